@@ -1,0 +1,5 @@
+file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(blort_cli ${sources})
+set_target_properties(blort_cli PROPERTIES OUTPUT_NAME blort)
+target_link_libraries(blort_cli PRIVATE blort::blort)
+install(TARGETS blort_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

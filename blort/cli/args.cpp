@@ -1,0 +1,56 @@
+#include "args.h"
+
+namespace blort::cli {
+
+Args::Args(int argc, char** argv, int first, const std::set<std::string>& value_options,
+           const std::set<std::string>& flags) {
+  for (int i = first; i < argc; ++i) {
+    std::string key = argv[i];
+    if (key.rfind("--", 0) != 0) throw Error("unexpected argument '" + key + "' (options start with --)");
+    key = key.substr(2);
+    const auto eq = key.find('=');
+    if (eq != std::string::npos) {
+      const std::string name = key.substr(0, eq);
+      if (!value_options.count(name)) throw Error("unknown option --" + name);
+      values_[name] = key.substr(eq + 1);
+    } else if (flags.count(key)) {
+      flags_.insert(key);
+    } else if (value_options.count(key)) {
+      if (i + 1 >= argc) throw Error("option --" + key + " needs a value");
+      values_[key] = argv[++i];
+    } else {
+      throw Error("unknown option --" + key);
+    }
+  }
+}
+
+std::string Args::get(const std::string& key, const std::string& fallback) const {
+  const auto it = values_.find(key);
+  return it == values_.end() ? fallback : it->second;
+}
+
+std::string Args::require(const std::string& key) const {
+  const auto it = values_.find(key);
+  if (it == values_.end()) throw Error("missing required option --" + key);
+  return it->second;
+}
+
+double Args::number(const std::string& key, double fallback) const {
+  if (!values_.count(key)) return fallback;
+  try {
+    size_t used = 0;
+    const double v = std::stod(values_.at(key), &used);
+    if (used != values_.at(key).size()) throw std::invalid_argument("");
+    return v;
+  } catch (const std::exception&) {
+    throw Error("option --" + key + ": '" + values_.at(key) + "' is not a number");
+  }
+}
+
+int Args::integer(const std::string& key, int fallback) const {
+  const double v = number(key, fallback);
+  if (v != static_cast<int>(v)) throw Error("option --" + key + " must be an integer");
+  return static_cast<int>(v);
+}
+
+}  // namespace blort::cli

@@ -1,0 +1,52 @@
+// blort: command-line entry point dispatching to subcommands.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "blort/core/error.h"
+#include "commands.h"
+
+namespace {
+
+void printUsage() {
+  std::printf(
+      "blort - headless render-and-compare 6-DoF object tracking (BLORT)\n\n"
+      "usage: blort <command> [options]   (blort <command> --help for its options)\n\n"
+      "commands:\n"
+      "  track     track a model through a video from an initial pose; writes poses CSV\n"
+      "  demo      generate a bundled sequence and track it (the main job on defaults)\n"
+      "  generate  render a synthetic test sequence with ground truth\n"
+      "  bench     frame-rate benchmark of the tracker (box at 2x50, 3x100, 4x300)\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // OpenMP threads must not spin while llvmpipe's threads rasterise on the same 2 cores.
+  setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
+  cv::setNumThreads(1);  // blort parallelises itself; OpenCV's pool would oversubscribe
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") ||
+      !std::strcmp(argv[1], "help")) {
+    printUsage();
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string command = argv[1];
+  try {
+    if (command == "track") return blort::cli::runTrack(argc, argv);
+    if (command == "bench") return blort::cli::runBench(argc, argv);
+    if (command == "demo") return blort::cli::runDemo(argc, argv);
+    if (command == "generate") return blort::cli::runGenerate(argc, argv);
+    std::fprintf(stderr, "blort: unknown command '%s' (see blort --help)\n", command.c_str());
+    return 2;
+  } catch (const blort::Error& e) {
+    std::fprintf(stderr, "blort %s: error: %s\n", command.c_str(), e.what());
+  } catch (const cv::Exception& e) {
+    std::fprintf(stderr, "blort %s: error: OpenCV: %s\n", command.c_str(), e.err.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "blort %s: error: %s\n", command.c_str(), e.what());
+  }
+  return 1;
+}

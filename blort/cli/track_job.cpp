@@ -1,0 +1,125 @@
+#include "track_job.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/videoio.hpp>
+#include <set>
+#include <sstream>
+
+#include "blort/core/camera.h"
+#include "blort/core/error.h"
+#include "blort/core/mesh.h"
+#include "blort/core/pose_io.h"
+#include "blort/tracker/tracker.h"
+
+namespace blort::cli {
+namespace {
+
+bool looksLikeVispXml(const std::string& path) {
+  std::ifstream in(path);
+  std::string head(512, '\0');
+  in.read(head.data(), head.size());
+  return head.find("<conf>") != std::string::npos;
+}
+
+std::set<int> parseFrameList(const std::string& spec) {
+  std::set<int> frames;
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      size_t used = 0;
+      const int f = std::stoi(item, &used);
+      if (used != item.size() || f < 0) throw std::invalid_argument("");
+      frames.insert(f);
+    } catch (const std::exception&) {
+      throw Error("--capture-texture-at: '" + item + "' is not a frame number (or use 'auto')");
+    }
+  }
+  return frames;
+}
+
+cv::VideoCapture openVideo(const std::string& path) {
+  const bool is_pattern = path.find('%') != std::string::npos;
+  if (!is_pattern && !std::filesystem::exists(path)) throw Error(path + ": video file not found");
+  cv::VideoCapture capture;
+  try {
+    capture.open(path, is_pattern ? cv::CAP_IMAGES : cv::CAP_ANY);
+  } catch (const cv::Exception&) {
+  }
+  if (!capture.isOpened()) throw Error(path + ": cannot open video (not a video or image sequence)");
+  return capture;
+}
+
+}  // namespace
+
+TrackSummary runTrackJob(const TrackJob& job) {
+  const auto t0 = std::chrono::steady_clock::now();
+  cv::VideoCapture video = openVideo(job.video_path);
+  cv::Mat frame;
+  if (!video.read(frame) || frame.empty()) throw Error(job.video_path + ": no frames could be read");
+  const Camera camera = looksLikeVispXml(job.camera_path)
+                            ? Camera::fromVispXml(job.camera_path, frame.cols, frame.rows)
+                            : Camera::fromFile(job.camera_path);
+  if (frame.cols != camera.width() || frame.rows != camera.height())
+    throw Error(job.video_path + ": frames are " + std::to_string(frame.cols) + "x" +
+                std::to_string(frame.rows) + " but " + job.camera_path + " says " +
+                std::to_string(camera.width()) + "x" + std::to_string(camera.height()));
+  MeshLoadOptions load_options;
+  load_options.scale = job.model_scale;
+  const Mesh mesh = loadMesh(job.model_path, load_options);
+  bool textured = false;
+  for (bool t : mesh.face_textured) textured = textured || t;
+  const std::string capture_spec = job.capture_spec.empty() ? (textured ? "" : "0") : job.capture_spec;
+  const bool auto_capture = capture_spec == "auto";
+  const std::set<int> capture_frames = auto_capture ? std::set<int>{} : parseFrameList(capture_spec);
+
+  std::ofstream out(job.out_path);
+  if (!out) throw Error(job.out_path + ": cannot write output CSV");
+  out << "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state\n";
+  cv::VideoWriter overlay;
+  if (!job.overlay_path.empty()) {
+    const std::string ext = std::filesystem::path(job.overlay_path).extension().string();
+    const int fourcc = ext == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
+                                     : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+    overlay.open(job.overlay_path, fourcc, 30.0, frame.size());
+    if (!overlay.isOpened()) throw Error(job.overlay_path + ": cannot write overlay video");
+  }
+
+  Tracker tracker(camera, job.config);
+  const int id = tracker.addModel(mesh);
+  tracker.setPose(id, job.initial_pose);
+  const int total = static_cast<int>(video.get(cv::CAP_PROP_FRAME_COUNT));
+  TrackSummary summary;
+  summary.renderer = tracker.rendererName();
+  if (!job.quiet) std::fprintf(stderr, "blort track: %s, renderer %s\n", job.video_path.c_str(), summary.renderer.c_str());
+  double track_ms = 0;
+  for (int index = 0; !frame.empty(); ++index) {
+    if (job.max_frames >= 0 && index >= job.max_frames) break;
+    if (frame.cols != camera.width() || frame.rows != camera.height())
+      throw Error(job.video_path + ": frame " + std::to_string(index) + " has a different size");
+    const auto t_track = std::chrono::steady_clock::now();
+    const ObjectEstimate e = tracker.track(frame).at(id);
+    track_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_track).count();
+    const bool capture_now = auto_capture ? (e.quality == Quality::Good && tracker.wantsTextureCapture(id))
+                                          : capture_frames.count(index) > 0;
+    if (capture_now) tracker.captureTexture(id);
+    out << index << ',' << formatPose(e.camera_T_object) << ',' << e.confidence << ','
+        << toString(e.state) << '\n';
+    if (e.state == TrackState::Lost) ++summary.lost_frames;
+    if (overlay.isOpened()) overlay.write(tracker.drawOverlay(frame));
+    ++summary.frames;
+    if (!job.quiet && (index % 50 == 0 || index + 1 == total))
+      std::fprintf(stderr, "  frame %d/%d  c=%.2f %s  %.1f ms/frame\n", index + 1, total, e.confidence,
+                   toString(e.state), track_ms / summary.frames);
+    if (!video.read(frame)) break;
+  }
+  if (!job.save_model_path.empty()) tracker.saveModel(id, job.save_model_path);
+  summary.mean_track_ms = track_ms / std::max(1, summary.frames);
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
+
+}  // namespace blort::cli

@@ -1,0 +1,72 @@
+#pragma once
+// Triangle mesh with optional colour texture: the object model the tracker renders.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+#include <array>
+#include <string>
+#include <vector>
+
+namespace blort {
+
+/// A triangle mesh in object coordinates (metres), with per-corner texture coordinates and one
+/// colour texture atlas. Triangles keep the id of the polygon ("face") they were triangulated
+/// from, so per-face decisions (texture vs geometry edges, capture) work on whole polygons.
+struct Mesh {
+  std::vector<Eigen::Vector3f> vertices;           ///< object frame, metres
+  std::vector<std::array<uint32_t, 3>> triangles;  ///< indices into vertices, counter-clockwise
+                                                   ///< seen from outside (outward normal)
+  std::vector<std::array<Eigen::Vector2f, 3>> triangle_uvs;  ///< per corner, [0,1]^2, v down
+                                                             ///< (OpenCV image rows)
+  std::vector<uint32_t> triangle_face;     ///< polygon (face) id of each triangle
+  std::vector<bool> face_textured;         ///< per face: has meaningful texture in `texture`
+  cv::Mat texture;                         ///< CV_8UC3 BGR atlas; empty when untextured
+  std::string name;                        ///< file stem, for messages
+
+  size_t faceCount() const { return face_textured.size(); }
+  /// Outward unit normal of triangle t (object frame).
+  Eigen::Vector3f triangleNormal(size_t t) const;
+  /// Centre and radius of a bounding sphere (metres).
+  Eigen::Vector3f boundingCenter() const;
+  float boundingRadius() const;
+  /// Throws blort::Error when indices are out of range, arrays disagree in size, or values are
+  /// not finite.
+  void validate() const;
+};
+
+/// A straight geometry edge between two mesh vertices (object frame) with the outward normals of
+/// its two adjacent faces (equal for a boundary edge).
+struct GeometryEdge {
+  Eigen::Vector3f a, b;
+  Eigen::Vector3f normal_left, normal_right;
+};
+
+/// Options for loading models.
+struct MeshLoadOptions {
+  double scale = 1.0;  ///< multiplies vertex coordinates (e.g. 0.001 for models in mm)
+};
+
+/// Loads OBJ (+MTL, textures), PLY, glTF/GLB, ViSP .cao and other assimp formats into a Mesh.
+/// All parts are merged into one mesh and all textures packed into one atlas. Throws
+/// blort::Error naming the file and the problem on missing/corrupt input.
+Mesh loadMesh(const std::string& path, const MeshLoadOptions& options = {});
+
+/// Parses a ViSP .cao model (points, faces from points; lines/cylinders/circles are rejected
+/// with a message if present in faces). Polygons are triangulated; untextured.
+Mesh loadCao(const std::string& path, double scale = 1.0);
+
+/// Writes the mesh as OBJ + MTL + PNG texture (path ends in .obj).
+void saveMeshObj(const Mesh& mesh, const std::string& path);
+
+/// Edges where adjacent faces meet at more than crease_angle_rad, plus boundary edges.
+/// Edges between triangles of the same polygon are never crease edges.
+std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad);
+
+/// Procedural models used by demos, tests and benchmarks (object origin at the centre).
+/// Box with the given extents (metres), one polygon per side; textured when texture is non-empty
+/// (the texture is laid out as a 3x2 atlas of the six sides).
+Mesh makeBox(const Eigen::Vector3f& extents, const cv::Mat& texture = cv::Mat());
+/// Cylinder along z with `segments` side faces and two caps (one polygon each).
+Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& texture = cv::Mat());
+
+}  // namespace blort

@@ -1,0 +1,158 @@
+#include "blort/imgproc/edges.h"
+
+#include <array>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "blort/core/error.h"
+
+namespace blort {
+
+cv::Mat toGreyFloat(const cv::Mat& image) {
+  if (image.empty()) throw Error("empty image");
+  cv::Mat grey;
+  if (image.channels() == 3)
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else if (image.channels() == 4)
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  else if (image.channels() == 1)
+    grey = image;
+  else
+    throw Error("unsupported image with " + std::to_string(image.channels()) + " channels");
+  cv::Mat out;
+  const double scale = grey.depth() == CV_8U ? 1.0 / 255.0 : grey.depth() == CV_16U ? 1.0 / 65535.0 : 1.0;
+  grey.convertTo(out, CV_32F, scale);
+  return out;
+}
+
+namespace {
+
+uint8_t orientationCode(float gx, float gy) {
+  // atan2 in (-pi, pi]; orientation mod pi mapped to 0..255.
+  float theta = std::atan2(gy, gx);
+  if (theta < 0) theta += static_cast<float>(M_PI);
+  return static_cast<uint8_t>(static_cast<int>(std::lround(theta / M_PI * 256.0)) & 255);
+}
+
+}  // namespace
+
+EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
+                    const cv::Mat& mask) {
+  if (grey.type() != CV_32F) throw Error("thinEdges: expected CV_32F grey image");
+  roi &= cv::Rect(0, 0, grey.cols, grey.rows);
+  EdgeImage out;
+  out.roi = roi;
+  out.orientation = cv::Mat::zeros(roi.size(), CV_8U);
+  out.strength = cv::Mat::zeros(roi.size(), CV_8U);
+  if (roi.width < 3 || roi.height < 3) return out;
+
+  // Work on the roi plus a border so the Gaussian and Sobel see real neighbours.
+  const int border = static_cast<int>(std::ceil(3 * params.gaussian_sigma)) + 2;
+  const cv::Rect padded = (roi + cv::Size(2 * border, 2 * border) - cv::Point(border, border)) &
+                          cv::Rect(0, 0, grey.cols, grey.rows);
+  cv::Mat smooth, gx, gy;
+  if (params.gaussian_sigma > 0)
+    cv::GaussianBlur(grey(padded), smooth, cv::Size(), params.gaussian_sigma);
+  else
+    smooth = grey(padded);
+  cv::Sobel(smooth, gx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+  cv::Sobel(smooth, gy, CV_32F, 0, 1, 3, 1.0 / 8.0);
+  cv::Mat magnitude;
+  cv::magnitude(gx, gy, magnitude);
+
+  const cv::Point offset = roi.tl() - padded.tl();
+  const float t = params.min_gradient;
+  for (int y = 0; y < roi.height; ++y) {
+    const int py = y + offset.y;
+    if (py < 1 || py >= padded.height - 1) continue;
+    const float* m0 = magnitude.ptr<float>(py - 1);
+    const float* m1 = magnitude.ptr<float>(py);
+    const float* m2 = magnitude.ptr<float>(py + 1);
+    const float* rx = gx.ptr<float>(py);
+    const float* ry = gy.ptr<float>(py);
+    const uint8_t* mrow = mask.empty() ? nullptr : mask.ptr<uint8_t>(roi.y + y);
+    uint8_t* orow = out.orientation.ptr<uint8_t>(y);
+    uint8_t* srow = out.strength.ptr<uint8_t>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const int px = x + offset.x;
+      if (px < 1 || px >= padded.width - 1) continue;
+      const float m = m1[px];
+      if (m < t || (mrow && !mrow[roi.x + x])) continue;
+      // Non-maximum suppression across the edge, gradient direction quantised to 4 sectors.
+      const float ax = std::abs(rx[px]), ay = std::abs(ry[px]);
+      float n1, n2;
+      if (ay <= 0.4142f * ax) {
+        n1 = m1[px - 1];
+        n2 = m1[px + 1];
+      } else if (ax <= 0.4142f * ay) {
+        n1 = m0[px];
+        n2 = m2[px];
+      } else if ((rx[px] > 0) == (ry[px] > 0)) {
+        n1 = m0[px - 1];
+        n2 = m2[px + 1];
+      } else {
+        n1 = m0[px + 1];
+        n2 = m2[px - 1];
+      }
+      // >= on one side and > on the other keeps exactly one pixel of a plateau.
+      if (m < n1 || m <= n2) continue;
+      orow[x] = orientationCode(rx[px], ry[px]);
+      srow[x] = 255;
+    }
+  }
+  return out;
+}
+
+EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
+  EdgeImage out;
+  out.roi = thin.roi;
+  out.orientation = thin.orientation.clone();
+  out.strength = thin.strength.clone();
+  const int K = params.spread_levels;
+  if (K <= 0 || thin.strength.empty()) return out;
+  // Distance to the nearest thin edge pixel and its label give both the decayed strength and
+  // the orientation to inherit, in one pass (cheaper than K dilations on the CPU).
+  cv::Mat not_edge = thin.strength == 0;
+  cv::Mat distance, labels;
+  cv::distanceTransform(not_edge, distance, labels, cv::DIST_L2, cv::DIST_MASK_5,
+                        cv::DIST_LABEL_PIXEL);
+  // Label l (1-based) is the l-th zero pixel of not_edge in row-major order.
+  std::vector<uint8_t> label_orientation(1, 0);
+  for (int y = 0; y < thin.strength.rows; ++y) {
+    const uint8_t* s = thin.strength.ptr<uint8_t>(y);
+    const uint8_t* o = thin.orientation.ptr<uint8_t>(y);
+    for (int x = 0; x < thin.strength.cols; ++x)
+      if (s[x]) label_orientation.push_back(o[x]);
+  }
+  std::array<uint8_t, 64> level_strength{};
+  for (int d = 0; d < 64; ++d)
+    level_strength[d] = d > K ? 0 : static_cast<uint8_t>(std::lround(255.0 * std::pow(params.spread_decay, d)));
+  for (int y = 0; y < distance.rows; ++y) {
+    const float* dist = distance.ptr<float>(y);
+    const int* label = labels.ptr<int>(y);
+    uint8_t* o = out.orientation.ptr<uint8_t>(y);
+    uint8_t* s = out.strength.ptr<uint8_t>(y);
+    for (int x = 0; x < distance.cols; ++x) {
+      if (s[x]) continue;
+      const int d = static_cast<int>(std::lround(dist[x]));
+      if (d > K || label[x] <= 0 || label[x] >= static_cast<int>(label_orientation.size())) continue;
+      s[x] = level_strength[d];
+      o[x] = label_orientation[label[x]];
+    }
+  }
+  return out;
+}
+
+const float* edgeCorrelationTable() {
+  static const std::array<float, 256> table = [] {
+    std::array<float, 256> t{};
+    for (int d = 0; d < 256; ++d) {
+      const int folded = std::min(d, 256 - d);  // 0..128 = 0..pi/2
+      t[d] = 1.0f - folded / 128.0f;
+    }
+    return t;
+  }();
+  return table.data();
+}
+
+}  // namespace blort

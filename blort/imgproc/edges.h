@@ -1,0 +1,40 @@
+#pragma once
+// CPU edge extraction: grey -> Gaussian -> gradient -> non-maximum thinning -> spreading.
+// Orientation is stored modulo pi as an 8-bit code (256 steps over 180 degrees) because the
+// paper's edge correlation Phi is insensitive to gradient sign.
+#include <opencv2/core.hpp>
+
+namespace blort {
+
+/// Parameters of the edge chain (paper §4.1: "edge image I^e"), units in pixels / grey in [0,1].
+struct EdgeParams {
+  double gaussian_sigma = 1.0;   ///< smoothing before the gradient (px)
+  float min_gradient = 0.03f;    ///< gradient magnitude (grey units / px) for an edge pixel
+  int spread_levels = 4;         ///< K: camera edges are spread over K px with decaying strength
+  float spread_decay = 0.75f;    ///< strength factor per px of distance from the thin edge
+};
+
+/// Thin or spread edge image over a region of interest.
+struct EdgeImage {
+  cv::Rect roi;          ///< where in the full image these pixels lie
+  cv::Mat orientation;   ///< CV_8U: gradient orientation mod pi, code = round(theta/pi*256)&255
+  cv::Mat strength;      ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
+};
+
+/// Converts BGR/grey 8-bit or float to CV_32F grey in [0,1].
+cv::Mat toGreyFloat(const cv::Mat& image);
+
+/// Thin (non-maximum suppressed) edges of `grey` (CV_32F, [0,1]) inside roi.
+/// `mask` (optional, CV_8U, same size as grey) restricts edges to non-zero mask pixels.
+EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
+                    const cv::Mat& mask = cv::Mat());
+
+/// Spreads thin edges over params.spread_levels pixels: each pixel takes the orientation of the
+/// nearest thin edge pixel and strength 255 * decay^distance (0 beyond K).
+EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params);
+
+/// Phi of the paper as 8-bit lookup: 1 - 2*delta/pi with delta the orientation difference
+/// folded into [0, pi/2]; index by (code_a - code_b) & 255.
+const float* edgeCorrelationTable();
+
+}  // namespace blort

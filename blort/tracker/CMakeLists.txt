@@ -1,0 +1,3 @@
+file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(blort_tracker STATIC ${sources})
+target_link_libraries(blort_tracker PUBLIC blort_imgproc blort_gl blort_core PRIVATE OpenMP::OpenMP_CXX)

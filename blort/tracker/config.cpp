@@ -1,0 +1,135 @@
+#include "blort/tracker/config.h"
+
+#include <opencv2/core.hpp>
+#include <regex>
+
+#include "blort/core/error.h"
+
+namespace blort {
+namespace {
+
+// One table drives load and save, so the two can never disagree on names.
+template <typename Visitor>
+void visitFields(TrackerConfig& c, Visitor&& v) {
+  v("filter_iterations", c.filter.iterations);
+  v("filter_particles", c.filter.particles);
+  v("filter_sigma_rotation_deg", c.filter.sigma_rotation_deg);
+  v("filter_sigma_translation_rel", c.filter.sigma_translation_rel);
+  v("filter_anneal", c.filter.anneal);
+  v("filter_sigma_min_scale", c.filter.sigma_min_scale);
+  v("filter_weight_power", c.filter.weight_power);
+  v("quality_smoothing", c.quality.smoothing);
+  v("quality_good_confidence", c.quality.good_confidence);
+  v("quality_fair_confidence", c.quality.fair_confidence);
+  v("quality_occluded_drop", c.quality.occluded_drop);
+  v("quality_lost_confidence", c.quality.lost_confidence);
+  v("quality_lost_frames", c.quality.lost_frames);
+  v("quality_lost_motion_rel", c.quality.lost_motion_rel);
+  v("edges_texture_max_angle_deg", c.edge_source.texture_max_angle_deg);
+  v("edges_texture_min_confidence", c.edge_source.texture_min_confidence);
+  v("capture_max_angle_deg", c.edge_source.capture_max_angle_deg);
+  v("capture_atlas_size", c.edge_source.capture_atlas_size);
+  v("camera_edges_sigma", c.camera_edges.gaussian_sigma);
+  v("camera_edges_min_gradient", c.camera_edges.min_gradient);
+  v("camera_edges_spread_levels", c.camera_edges.spread_levels);
+  v("camera_edges_spread_decay", c.camera_edges.spread_decay);
+  v("model_edges_sigma", c.model_edges.gaussian_sigma);
+  v("model_edges_min_gradient", c.model_edges.min_gradient);
+  v("max_model_edge_points", c.max_model_edge_points);
+  v("backend", c.backend);
+  v("gl_backend", c.gl_backend);
+  v("seed", c.seed);
+}
+
+struct Reader {
+  const cv::FileStorage& fs;
+  const std::string& path;
+  template <typename T>
+  void operator()(const char* key, T& value) const {
+    const cv::FileNode node = fs[key];
+    if (node.empty()) return;
+    if constexpr (std::is_same_v<T, std::string>) {
+      if (!node.isString()) throw Error(path + ": '" + key + "' must be a string");
+      value = static_cast<std::string>(node);
+    } else if constexpr (std::is_same_v<T, unsigned>) {
+      value = static_cast<unsigned>(static_cast<int>(node));
+    } else if constexpr (std::is_same_v<T, int>) {
+      if (!node.isInt()) throw Error(path + ": '" + key + "' must be an integer");
+      value = static_cast<int>(node);
+    } else {
+      if (!node.isReal() && !node.isInt()) throw Error(path + ": '" + key + "' must be a number");
+      value = static_cast<T>(static_cast<double>(node));
+    }
+  }
+};
+
+struct Writer {
+  cv::FileStorage& fs;
+  template <typename T>
+  void operator()(const char* key, const T& value) const {
+    if constexpr (std::is_same_v<T, unsigned>)
+      fs << key << static_cast<int>(value);
+    else if constexpr (std::is_same_v<T, float>)
+      fs << key << static_cast<double>(value);
+    else
+      fs << key << value;
+  }
+};
+
+}  // namespace
+
+TrackerConfig TrackerConfig::load(const std::string& path) {
+  cv::FileStorage fs;
+  try {
+    if (!fs.open(path, cv::FileStorage::READ)) throw Error("");
+  } catch (const std::exception&) {
+    throw Error(path + ": cannot open or parse tracker config (expected YAML)");
+  }
+  TrackerConfig config;
+  visitFields(config, Reader{fs, path});
+  try {
+    config.validate();
+  } catch (const Error& e) {
+    throw Error(path + ": " + e.what());
+  }
+  return config;
+}
+
+void TrackerConfig::save(const std::string& path) const {
+  cv::FileStorage fs(path, cv::FileStorage::WRITE);
+  if (!fs.isOpened()) throw Error(path + ": cannot write tracker config");
+  TrackerConfig copy = *this;
+  visitFields(copy, Writer{fs});
+}
+
+void TrackerConfig::validate() const {
+  auto check = [](bool ok, const char* what) {
+    if (!ok) throw Error(std::string("invalid tracker config: ") + what);
+  };
+  check(filter.iterations >= 1 && filter.iterations <= 20, "filter_iterations must be 1..20");
+  check(filter.particles >= 2 && filter.particles <= 100000, "filter_particles must be 2..100000");
+  check(filter.sigma_rotation_deg >= 0 && filter.sigma_rotation_deg < 90, "sigma_rotation_deg");
+  check(filter.sigma_translation_rel >= 0 && filter.sigma_translation_rel < 10, "sigma_translation_rel");
+  check(filter.anneal > 0 && filter.anneal <= 1, "filter_anneal must be in (0,1]");
+  check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1, "sigma_min_scale in [0,1]");
+  check(filter.weight_power > 0 && filter.weight_power < 100, "weight_power must be > 0");
+  check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
+  check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
+  check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
+  check(edge_source.capture_atlas_size >= 64 && edge_source.capture_atlas_size <= 8192,
+        "capture_atlas_size 64..8192");
+  check(backend == "auto" || backend == "cpu" || backend == "gl", "backend is auto|cpu|gl");
+}
+
+void parseParticleBudget(const std::string& text, ParticleFilterConfig& filter) {
+  static const std::regex re("^\\s*([0-9]+)\\s*[xX]\\s*([0-9]+)\\s*$");
+  std::smatch m;
+  if (!std::regex_match(text, m, re))
+    throw Error("particle budget '" + text + "': expected RxN, e.g. 3x100");
+  filter.iterations = std::stoi(m[1]);
+  filter.particles = std::stoi(m[2]);
+  if (filter.iterations < 1 || filter.particles < 2)
+    throw Error("particle budget '" + text + "': need R >= 1 and N >= 2");
+}
+
+}  // namespace blort

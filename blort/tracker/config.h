@@ -1,0 +1,63 @@
+#pragma once
+// Tracker configuration, in the paper's terms, loadable from / savable to YAML.
+#include <string>
+
+#include "blort/imgproc/edges.h"
+
+namespace blort {
+
+/// Parameters of the iterative particle filter (paper §4.2 / BLORT §IV-B).
+struct ParticleFilterConfig {
+  int iterations = 3;       ///< R: "recursions" of importance evaluation + resampling per frame
+  int particles = 100;      ///< N: particles per iteration
+  double sigma_rotation_deg = 4.0;   ///< rotation noise n(sigma) of the first iteration (degrees)
+  double sigma_translation_rel = 0.12;  ///< translation noise as a fraction of the object's
+                                        ///< bounding radius (m_w of the paper: object size)
+  double anneal = 0.55;     ///< sigma factor per iteration (rotation and translation alike)
+  double sigma_min_scale = 0.35;  ///< sigma(c) = sigma * (min + (1-min) * (1-c)), c = prior
+                                  ///< confidence of the particle: confident particles move less
+  double weight_power = 6.0;      ///< p in w = c^p: convergence speed
+};
+
+/// Thresholds of the quality / state machine, on the smoothed edge confidence at the mean pose.
+struct QualityConfig {
+  double smoothing = 0.3;        ///< alpha of the exponential smoothing of the confidence
+  double good_confidence = 0.45; ///< quality GOOD at or above
+  double fair_confidence = 0.28; ///< quality FAIR at or above, BAD below
+  double occluded_drop = 0.65;   ///< OCCLUDED when confidence < drop * running GOOD level
+  double lost_confidence = 0.18; ///< LOST when below this for `lost_frames` frames ...
+  int lost_frames = 8;           ///< ... consecutive frames
+  double lost_motion_rel = 1.5;  ///< ... or the mean jumps by more than this many object radii
+};
+
+/// Per-face choice between texture and geometry edges (the paper's Fig. 5 decision).
+struct EdgeSourceConfig {
+  double texture_max_angle_deg = 70.0;  ///< faces seen more obliquely use geometry edges
+  double texture_min_confidence = 0.2;  ///< below this smoothed confidence, geometry edges only
+  double capture_max_angle_deg = 60.0;  ///< texture capture only on faces seen within this angle
+  int capture_atlas_size = 1024;        ///< texels per side of the captured texture atlas
+};
+
+/// Everything a Tracker needs; defaults are the robust real-time setting.
+struct TrackerConfig {
+  ParticleFilterConfig filter;
+  QualityConfig quality;
+  EdgeSourceConfig edge_source;
+  EdgeParams camera_edges;            ///< camera image edge chain (spread over K levels)
+  EdgeParams model_edges{1.0, 0.04f, 0, 1.0f};  ///< rendered model edge chain (thin, no spread)
+  int max_model_edge_points = 2500;   ///< edge-texture samples per object and frame (CPU backend)
+  std::string backend = "auto";       ///< "auto" | "cpu" | "gl": likelihood evaluation backend
+  std::string gl_backend = "auto";    ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
+  unsigned seed = 42;                 ///< random seed of the particle noise (reproducible runs)
+
+  /// Reads a YAML file written by save() (any subset of keys; others keep defaults).
+  static TrackerConfig load(const std::string& path);
+  void save(const std::string& path) const;
+  /// Throws blort::Error on out-of-range values.
+  void validate() const;
+};
+
+/// Parses "RxN" (e.g. "3x100") into iterations and particles; throws blort::Error otherwise.
+void parseParticleBudget(const std::string& text, ParticleFilterConfig& filter);
+
+}  // namespace blort

@@ -1,0 +1,45 @@
+#pragma once
+// The render-and-compare interface: edge likelihood of pose hypotheses against a camera frame.
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "blort/core/camera.h"
+#include "blort/core/se3.h"
+#include "blort/gl/renderer.h"
+
+namespace blort {
+
+/// Raw match counts of one pose hypothesis (paper eq. 2): m = sum Phi, n = sum |I_S^e|.
+struct EdgeScore {
+  float m = 0;
+  float n = 0;
+};
+
+/// c = 1/2 (m/n + m/n_max) with the conventions for empty views (c = 0 when n == 0).
+inline double edgeConfidence(const EdgeScore& s, double n_max) {
+  if (s.n <= 0 || n_max <= 0) return 0.0;
+  return 0.5 * (s.m / s.n + s.m / n_max);
+}
+
+/// Evaluates edge scores of many pose hypotheses for the objects of one tracker. A backend owns
+/// the camera edge image of the current frame and, per object, the edge texture re-projected
+/// from the representative pose (paper §4.1).
+class Likelihood {
+ public:
+  virtual ~Likelihood() = default;
+  virtual std::string name() const = 0;
+  /// Registers an object whose mesh is drawn by `renderer` (not owned; must outlive this).
+  virtual int addObject(const gl::MeshRenderer& renderer) = 0;
+  /// Per frame: camera edges of the undistorted frame (CV_32F grey in [0,1]) inside roi.
+  virtual void setFrame(const cv::Mat& grey, cv::Rect roi) = 0;
+  /// Per frame and object: render at the representative pose, extract its edges and re-project
+  /// them as the object's temporary edge texture.
+  virtual void setRepresentative(int object, const Isometry3d& camera_T_object,
+                                 const gl::ShadingOptions& shading) = 0;
+  /// Scores of each hypothesis against the current frame's camera edges.
+  virtual void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
+                        std::vector<EdgeScore>& scores) = 0;
+};
+
+}  // namespace blort

@@ -1,0 +1,126 @@
+#include "blort/tracker/particle_filter.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "blort/core/error.h"
+
+namespace blort {
+
+std::vector<int> systematicResample(const std::vector<double>& weights, int count, double u0) {
+  std::vector<int> out;
+  out.reserve(count);
+  double total = 0;
+  for (double w : weights) total += std::max(0.0, w);
+  if (!(total > 0)) {
+    // Degenerate weights: keep the set as it is (cyclically), rather than inventing mass.
+    for (int i = 0; i < count; ++i) out.push_back(i % static_cast<int>(weights.size()));
+    return out;
+  }
+  const double step = total / count;
+  double target = u0 * step, cumulative = 0;
+  size_t j = 0;
+  for (int i = 0; i < count; ++i) {
+    while (j + 1 < weights.size() && cumulative + std::max(0.0, weights[j]) <= target) {
+      cumulative += std::max(0.0, weights[j]);
+      ++j;
+    }
+    out.push_back(static_cast<int>(j));
+    target += step;
+  }
+  return out;
+}
+
+ParticleFilter::ParticleFilter(const ParticleFilterConfig& config,
+                               const Eigen::Vector3d& object_center, double object_radius,
+                               unsigned seed)
+    : config_(config), object_center_(object_center), object_radius_(object_radius), rng_(seed) {
+  if (!(object_radius > 0)) throw Error("particle filter: object radius must be positive");
+  reset(Isometry3d::Identity());
+}
+
+void ParticleFilter::setConfig(const ParticleFilterConfig& config) { config_ = config; }
+
+void ParticleFilter::reset(const Isometry3d& camera_T_object) {
+  if (!isValidTransform(camera_T_object))
+    throw Error("pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
+  particles_.assign(config_.particles, Particle{camera_T_object, 0.0, 1.0});
+}
+
+void ParticleFilter::resample(int count) {
+  std::vector<double> weights(particles_.size());
+  for (size_t i = 0; i < particles_.size(); ++i) weights[i] = particles_[i].weight;
+  const double u0 = std::uniform_real_distribution<double>(0, 1)(rng_);
+  const std::vector<int> picks = systematicResample(weights, count, u0);
+  scratch_.resize(count);
+  for (int i = 0; i < count; ++i) scratch_[i] = particles_[picks[i]];
+  particles_.swap(scratch_);
+}
+
+Isometry3d ParticleFilter::perturb(const Isometry3d& camera_T_object, double sigma_rotation,
+                                   double sigma_translation) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const Eigen::Vector3d omega(normal(rng_), normal(rng_), normal(rng_));
+  const Eigen::Vector3d delta_t(normal(rng_), normal(rng_), normal(rng_));
+  // Rotate about the object's centre, expressed in the camera frame, then translate: the noise
+  // is then independent of where the model's origin happens to be (a corner, for ViSP's cube).
+  const Eigen::Vector3d centre = camera_T_object * object_center_;
+  Isometry3d delta = Isometry3d::Identity();
+  delta.linear() = so3Exp(omega * sigma_rotation);
+  delta.translation() = centre - delta.linear() * centre + delta_t * sigma_translation;
+  return orthonormalized(delta * camera_T_object);
+}
+
+FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& prediction) {
+  const double sigma_rotation0 = config_.sigma_rotation_deg * M_PI / 180.0;
+  const double sigma_translation0 = config_.sigma_translation_rel * object_radius_;
+  for (Particle& p : particles_) p.camera_T_object = prediction * p.camera_T_object;
+
+  double n_max = 0;
+  Particle best = particles_.front();
+  for (int r = 0; r < config_.iterations; ++r) {
+    resample(config_.particles);
+    const double anneal = std::pow(config_.anneal, r);
+    hypotheses_.resize(particles_.size());
+    for (size_t i = 0; i < particles_.size(); ++i) {
+      Particle& p = particles_[i];
+      // Elitism: the best hypothesis so far survives unperturbed, so a static object never
+      // loses accuracy to noise.
+      if (i == 0 && r > 0) p = best;
+      const double scale = anneal * (config_.sigma_min_scale +
+                                     (1.0 - config_.sigma_min_scale) * (1.0 - std::clamp(p.confidence, 0.0, 1.0)));
+      if (!(i == 0 && r > 0))
+        p.camera_T_object = perturb(p.camera_T_object, sigma_rotation0 * scale, sigma_translation0 * scale);
+      hypotheses_[i] = p.camera_T_object;
+    }
+    evaluate(hypotheses_, scores_);
+    n_max = 0;
+    for (const EdgeScore& s : scores_) n_max = std::max<double>(n_max, s.n);
+    size_t best_index = 0;
+    for (size_t i = 0; i < particles_.size(); ++i) {
+      particles_[i].confidence = edgeConfidence(scores_[i], n_max);
+      particles_[i].weight = std::pow(particles_[i].confidence, config_.weight_power);
+      if (particles_[i].weight > particles_[best_index].weight) best_index = i;
+    }
+    best = particles_[best_index];
+  }
+
+  std::vector<Isometry3d> poses(particles_.size());
+  std::vector<double> weights(particles_.size());
+  double weight_sum = 0;
+  for (size_t i = 0; i < particles_.size(); ++i) {
+    poses[i] = particles_[i].camera_T_object;
+    weights[i] = particles_[i].weight;
+    weight_sum += weights[i];
+  }
+  FilterStep out;
+  out.camera_T_object = weight_sum > 0 ? meanTransform(poses, weights) : best.camera_T_object;
+  // Confidence of the reported (mean) pose, against the same n_max as the particles.
+  hypotheses_.assign(1, out.camera_T_object);
+  evaluate(hypotheses_, scores_);
+  out.n_max = std::max<double>(n_max, scores_[0].n);
+  out.mean_confidence = edgeConfidence(scores_[0], out.n_max);
+  return out;
+}
+
+}  // namespace blort

@@ -1,0 +1,71 @@
+#pragma once
+// Iterative particle filter over camera_T_object (paper §4.2, "Iterative Particle Filtering").
+#include <functional>
+#include <random>
+#include <vector>
+
+#include "blort/core/se3.h"
+#include "blort/tracker/config.h"
+#include "blort/tracker/likelihood.h"
+
+namespace blort {
+
+/// One pose hypothesis with its confidence c and importance weight w = c^p.
+struct Particle {
+  Isometry3d camera_T_object = Isometry3d::Identity();
+  double confidence = 0;
+  double weight = 1;
+};
+
+/// Result of one filter step.
+struct FilterStep {
+  Isometry3d camera_T_object;  ///< weighted mean of the final iteration
+  double mean_confidence;      ///< c of the mean pose against the final n_max
+  double n_max;                ///< max n over the final particle set
+};
+
+/// Particle set of one object and the per-frame resample / perturb / evaluate loop.
+class ParticleFilter {
+ public:
+  /// object_center: centre of the object's bounds in the object frame (rotations perturb about
+  /// it, not about the model origin). object_radius in metres scales translation noise.
+  ParticleFilter(const ParticleFilterConfig& config, const Eigen::Vector3d& object_center,
+                 double object_radius, unsigned seed);
+
+  /// Resets the distribution to a single pose (all particles equal, confidence 0).
+  void reset(const Isometry3d& camera_T_object);
+
+  /// Evaluation callback: scores for a set of hypotheses.
+  using Evaluate = std::function<void(const std::vector<Isometry3d>&, std::vector<EdgeScore>&)>;
+
+  /// R iterations of resampling with replacement (systematic), Gaussian perturbation in se(3)
+  /// with sigma scaled by each particle's prior confidence and annealed per iteration, and
+  /// importance evaluation. `prediction` moves the prior before the first iteration (motion
+  /// model); identity for the paper's zero-order model.
+  FilterStep step(const Evaluate& evaluate, const Isometry3d& prediction = Isometry3d::Identity());
+
+  const std::vector<Particle>& particles() const { return particles_; }
+  const ParticleFilterConfig& config() const { return config_; }
+  void setConfig(const ParticleFilterConfig& config);
+
+ private:
+  void resample(int count);
+  Isometry3d perturb(const Isometry3d& camera_T_object, double sigma_rotation,
+                     double sigma_translation);
+
+  ParticleFilterConfig config_;
+  Eigen::Vector3d object_center_;
+  double object_radius_;
+  std::mt19937 rng_;
+  std::vector<Particle> particles_;
+  // Scratch buffers reused every frame (no per-frame allocation once warmed up).
+  std::vector<Particle> scratch_;
+  std::vector<Isometry3d> hypotheses_;
+  std::vector<EdgeScore> scores_;
+};
+
+/// Systematic (low-variance) resampling: indices of `count` draws proportional to weights.
+/// Exposed for tests. u0 in [0,1) is the single random offset.
+std::vector<int> systematicResample(const std::vector<double>& weights, int count, double u0);
+
+}  // namespace blort

@@ -1,0 +1,317 @@
+#include "blort/tracker/tracker.h"
+
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "blort/core/error.h"
+#include "blort/gl/context.h"
+#include "blort/gl/renderer.h"
+#include "blort/imgproc/edges.h"
+#include "blort/tracker/cpu_likelihood.h"
+#include "blort/tracker/particle_filter.h"
+#include "blort/tracker/texture_capture.h"
+
+namespace blort {
+
+const char* toString(Quality quality) {
+  switch (quality) {
+    case Quality::Good: return "GOOD";
+    case Quality::Fair: return "FAIR";
+    case Quality::Bad: return "BAD";
+  }
+  return "?";
+}
+
+const char* toString(TrackState state) {
+  switch (state) {
+    case TrackState::Ok: return "OK";
+    case TrackState::Occluded: return "OCCLUDED";
+    case TrackState::Lost: return "LOST";
+  }
+  return "?";
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+}  // namespace
+
+/// Everything the tracker knows about one object.
+struct TrackedModel {
+  Mesh mesh;
+  std::unique_ptr<gl::MeshRenderer> renderer;
+  ParticleFilter filter;
+  CaptureState capture;
+  ObjectEstimate estimate;
+  int likelihood_id = -1;
+  double radius = 0;
+  double good_level = 0;   // running confidence level while GOOD, reference for OCCLUDED
+  int low_frames = 0;      // consecutive frames under the LOST confidence
+  bool has_pose = false;
+  bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
+};
+
+struct Tracker::Impl {
+  Camera camera;
+  TrackerConfig config;
+  std::unique_ptr<gl::Context> context;
+  Undistorter undistorter;
+  std::unique_ptr<Likelihood> likelihood;
+  std::vector<std::unique_ptr<TrackedModel>> models;
+  cv::Mat last_frame;  // undistorted BGR of the last track() call
+  StageTimes times;
+
+  Impl(const Camera& cam, const TrackerConfig& cfg)
+      : camera(cam), config(cfg), undistorter(cam) {
+    config.validate();
+    context = gl::Context::create(gl::parseBackend(config.gl_backend));
+    // The GL likelihood backend is the reference/GPU path; on software rasterisers the native
+    // CPU evaluation of the same likelihood is several times faster.
+    likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
+                                                 config.max_model_edge_points);
+  }
+
+  TrackedModel& model(int id) {
+    if (id < 0 || id >= static_cast<int>(models.size()))
+      throw Error("no object with id " + std::to_string(id));
+    return *models[id];
+  }
+
+  cv::Rect cameraRoi() const {
+    cv::Rect roi;
+    for (const auto& m : models) {
+      if (!m->has_pose) continue;
+      const cv::Rect r = gl::MeshRenderer::projectedBounds(m->mesh, camera, m->estimate.camera_T_object, 0);
+      // Room for the particles' spread: a good fraction of the object's size plus a few pixels.
+      const int margin = static_cast<int>(0.4 * std::max(r.width, r.height)) + 24;
+      const cv::Rect grown(r.x - margin, r.y - margin, r.width + 2 * margin, r.height + 2 * margin);
+      roi = roi.area() ? (roi | grown) : grown;
+    }
+    return roi & cv::Rect(0, 0, camera.width(), camera.height());
+  }
+
+  gl::ShadingOptions shadingFor(const TrackedModel& m) const {
+    gl::ShadingOptions shading;
+    const std::vector<double> cosine = faceViewCosines(m.mesh, m.estimate.camera_T_object);
+    const double min_cosine = std::cos(config.edge_source.texture_max_angle_deg * M_PI / 180.0);
+    // Fig. 5 decision: texture edges on textured faces seen frontally enough while tracking is
+    // confident; geometry edges otherwise.
+    const bool confident =
+        m.fresh_pose || m.estimate.confidence >= config.edge_source.texture_min_confidence;
+    shading.use_texture.resize(m.mesh.faceCount());
+    for (size_t f = 0; f < m.mesh.faceCount(); ++f)
+      shading.use_texture[f] = m.mesh.face_textured[f] && confident && cosine[f] >= min_cosine;
+    return shading;
+  }
+
+  void updateState(TrackedModel& m, const FilterStep& step) {
+    const QualityConfig& q = config.quality;
+    ObjectEstimate& e = m.estimate;
+    const double jump = (step.camera_T_object.translation() - e.camera_T_object.translation()).norm();
+    e.raw_confidence = step.mean_confidence;
+    e.confidence = m.fresh_pose ? step.mean_confidence
+                                : q.smoothing * step.mean_confidence + (1 - q.smoothing) * e.confidence;
+    e.camera_T_object = step.camera_T_object;
+    e.quality = e.confidence >= q.good_confidence   ? Quality::Good
+                : e.confidence >= q.fair_confidence ? Quality::Fair
+                                                    : Quality::Bad;
+    if (e.quality == Quality::Good)
+      m.good_level = m.good_level > 0 ? 0.95 * m.good_level + 0.05 * e.raw_confidence : e.raw_confidence;
+    m.low_frames = e.raw_confidence < q.lost_confidence ? m.low_frames + 1 : 0;
+    const bool jumped = !m.fresh_pose && jump > q.lost_motion_rel * m.radius;
+    if (m.low_frames >= q.lost_frames || jumped)
+      e.state = TrackState::Lost;
+    else if (e.state == TrackState::Lost && e.quality != Quality::Good)
+      e.state = TrackState::Lost;  // leave LOST only on a clearly good match
+    else if (m.good_level > 0 && e.raw_confidence < q.occluded_drop * m.good_level)
+      e.state = TrackState::Occluded;
+    else
+      e.state = TrackState::Ok;
+    m.fresh_pose = false;
+  }
+};
+
+Tracker::Tracker(const Camera& camera, const TrackerConfig& config)
+    : impl_(std::make_unique<Impl>(camera, config)) {}
+
+Tracker::~Tracker() {
+  if (!impl_) return;
+  // GL objects must be destroyed with their context current.
+  gl::ScopedCurrent current(*impl_->context);
+  impl_->models.clear();
+}
+
+int Tracker::addModel(const Mesh& mesh) {
+  mesh.validate();
+  gl::ScopedCurrent current(*impl_->context);
+  auto m = std::make_unique<TrackedModel>(TrackedModel{
+      mesh, nullptr,
+      ParticleFilter(impl_->config.filter, mesh.boundingCenter().cast<double>(),
+                     std::max(1e-4f, mesh.boundingRadius()),
+                     impl_->config.seed + static_cast<unsigned>(impl_->models.size())),
+      {}, {}, -1, mesh.boundingRadius(), 0, 0, false, true});
+  bool any_textured = false;
+  for (bool t : m->mesh.face_textured) any_textured = any_textured || t;
+  if (!any_textured) buildCaptureAtlas(m->mesh, impl_->config.edge_source.capture_atlas_size);
+  m->renderer = std::make_unique<gl::MeshRenderer>(*impl_->context, m->mesh);
+  m->likelihood_id = impl_->likelihood->addObject(*m->renderer);
+  m->estimate.id = static_cast<int>(impl_->models.size());
+  impl_->models.push_back(std::move(m));
+  return static_cast<int>(impl_->models.size()) - 1;
+}
+
+void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
+  TrackedModel& m = impl_->model(id);
+  if (!isValidTransform(camera_T_object))
+    throw Error("object " + std::to_string(id) + ": pose is not a valid rigid transform (NaN?)");
+  if (camera_T_object.translation().z() <= 0)
+    throw Error("object " + std::to_string(id) + ": pose puts the object behind the camera");
+  m.filter.reset(camera_T_object);
+  m.estimate.camera_T_object = camera_T_object;
+  m.estimate.confidence = m.estimate.raw_confidence = 0;
+  m.estimate.state = TrackState::Ok;
+  m.estimate.quality = Quality::Bad;
+  m.low_frames = 0;
+  m.has_pose = true;
+  m.fresh_pose = true;
+}
+
+std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
+  Impl& d = *impl_;
+  if (frame.empty()) throw Error("empty frame");
+  const auto t_start = Clock::now();
+  cv::Mat bgr;
+  if (frame.channels() == 1)
+    cv::cvtColor(frame, bgr, cv::COLOR_GRAY2BGR);
+  else if (frame.channels() == 3 && frame.depth() == CV_8U)
+    bgr = frame;
+  else if (frame.channels() == 4 && frame.depth() == CV_8U)
+    cv::cvtColor(frame, bgr, cv::COLOR_BGRA2BGR);
+  else
+    throw Error("frame must be 8-bit grey, BGR or BGRA");
+  d.undistorter.apply(bgr, d.last_frame);
+  if (d.last_frame.data == frame.data) d.last_frame = d.last_frame.clone();
+  d.times = {};
+  d.times.undistort = msSince(t_start);
+
+  gl::ScopedCurrent current(*d.context);
+  auto t = Clock::now();
+  const cv::Mat grey = toGreyFloat(d.last_frame);
+  d.likelihood->setFrame(grey, d.cameraRoi());
+  d.times.camera_edges = msSince(t);
+
+  std::vector<ObjectEstimate> out;
+  for (auto& mp : d.models) {
+    TrackedModel& m = *mp;
+    if (!m.has_pose) {
+      out.push_back(m.estimate);
+      continue;
+    }
+    t = Clock::now();
+    d.likelihood->setRepresentative(m.likelihood_id, m.estimate.camera_T_object, d.shadingFor(m));
+    d.times.model_edges += msSince(t);
+    t = Clock::now();
+    const int id = m.likelihood_id;
+    Likelihood& likelihood = *d.likelihood;
+    const FilterStep step = m.filter.step(
+        [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores) {
+          likelihood.evaluate(id, poses, scores);
+        });
+    d.times.particles += msSince(t);
+    d.updateState(m, step);
+    out.push_back(m.estimate);
+  }
+  d.times.total = msSince(t_start);
+  return out;
+}
+
+int Tracker::captureTexture(int id) {
+  Impl& d = *impl_;
+  TrackedModel& m = d.model(id);
+  if (d.last_frame.empty()) throw Error("captureTexture: no frame tracked yet");
+  if (!m.has_pose) throw Error("captureTexture: object " + std::to_string(id) + " has no pose");
+  gl::ScopedCurrent current(*d.context);
+  const cv::Rect roi = gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
+  if (roi.area() == 0) return 0;
+  gl::ShadingOptions flat;
+  flat.use_texture.assign(m.mesh.faceCount(), false);
+  const gl::RenderedView view = m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
+  cv::Mat face_id(d.last_frame.size(), CV_32S, cv::Scalar(-1));
+  view.face_id.copyTo(face_id(roi));
+  const int updated = blort::captureTexture(m.mesh, m.capture, d.last_frame, face_id, d.camera,
+                                            m.estimate.camera_T_object,
+                                            d.config.edge_source.capture_max_angle_deg * M_PI / 180.0);
+  if (updated > 0) m.renderer->setTexture(m.mesh.texture);
+  return updated;
+}
+
+bool Tracker::wantsTextureCapture(int id) const {
+  const TrackedModel& m = impl_->model(id);
+  return m.has_pose && hasUncapturedVisibleFace(m.mesh, m.capture, impl_->camera,
+                                                m.estimate.camera_T_object,
+                                                impl_->config.edge_source.capture_max_angle_deg * M_PI / 180.0);
+}
+
+const Mesh& Tracker::model(int id) const { return impl_->model(id).mesh; }
+
+void Tracker::saveModel(int id, const std::string& obj_path) const {
+  saveMeshObj(impl_->model(id).mesh, obj_path);
+}
+
+ObjectEstimate Tracker::estimate(int id) const { return impl_->model(id).estimate; }
+
+size_t Tracker::objectCount() const { return impl_->models.size(); }
+
+cv::Mat Tracker::drawOverlay(const cv::Mat& frame) const {
+  Impl& d = *impl_;
+  cv::Mat canvas;
+  if (frame.channels() == 1)
+    cv::cvtColor(frame, canvas, cv::COLOR_GRAY2BGR);
+  else
+    canvas = frame.clone();
+  gl::ScopedCurrent current(*d.context);
+  for (const auto& mp : d.models) {
+    const TrackedModel& m = *mp;
+    if (!m.has_pose) continue;
+    const cv::Rect roi = gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
+    if (roi.area() == 0) continue;
+    gl::ShadingOptions flat;
+    flat.use_texture.assign(m.mesh.faceCount(), false);
+    const gl::RenderedView view = m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
+    const cv::Scalar colour = m.estimate.state == TrackState::Ok         ? cv::Scalar(0, 255, 0)
+                              : m.estimate.state == TrackState::Occluded ? cv::Scalar(0, 220, 255)
+                                                                         : cv::Scalar(0, 0, 255);
+    // Outline where the rendered face id changes: silhouette and the edges between faces whose
+    // normals differ (smooth parts of one surface are skipped).
+    const cv::Mat& ids = view.face_id;
+    for (int y = 0; y + 1 < ids.rows; ++y)
+      for (int x = 0; x + 1 < ids.cols; ++x) {
+        const int a = ids.at<int>(y, x), b = ids.at<int>(y, x + 1), c = ids.at<int>(y + 1, x);
+        if (a != b || a != c) {
+          const cv::Point p(x + roi.x, y + roi.y);
+          if (p.x < canvas.cols && p.y < canvas.rows) canvas.at<cv::Vec3b>(p) = cv::Vec3b(colour[0], colour[1], colour[2]);
+        }
+      }
+    char label[96];
+    std::snprintf(label, sizeof(label), "#%d c=%.2f %s %s", m.estimate.id, m.estimate.confidence,
+                  toString(m.estimate.quality), toString(m.estimate.state));
+    cv::putText(canvas, label, cv::Point(roi.x, std::max(12, roi.y - 4)), cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv::LINE_AA);
+  }
+  return canvas;
+}
+
+std::string Tracker::rendererName() const {
+  return impl_->context->renderer() + " [" + gl::backendName(impl_->context->backend()) +
+         ", likelihood " + impl_->likelihood->name() + "]";
+}
+
+const StageTimes& Tracker::lastStageTimes() const { return impl_->times; }
+const Camera& Tracker::camera() const { return impl_->camera; }
+const TrackerConfig& Tracker::config() const { return impl_->config; }
+
+}  // namespace blort

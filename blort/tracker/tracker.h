@@ -1,0 +1,82 @@
+#pragma once
+// The public tracking API: objects, poses, frames in; camera_T_object, confidence, state out.
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "blort/core/camera.h"
+#include "blort/core/mesh.h"
+#include "blort/core/se3.h"
+#include "blort/tracker/config.h"
+
+namespace blort {
+
+/// Edge-match quality of the current estimate (thresholds in QualityConfig).
+enum class Quality { Good, Fair, Bad };
+/// Tracking state from confidence and motion (QualityConfig documents the rules).
+enum class TrackState { Ok, Occluded, Lost };
+const char* toString(Quality quality);
+const char* toString(TrackState state);
+
+/// Per-object result of one tracked frame.
+struct ObjectEstimate {
+  int id = -1;
+  Isometry3d camera_T_object = Isometry3d::Identity();
+  double confidence = 0;           ///< smoothed edge confidence c at the mean pose, [0,1]
+  double raw_confidence = 0;       ///< this frame's unsmoothed confidence
+  Quality quality = Quality::Bad;
+  TrackState state = TrackState::Lost;
+};
+
+/// Time spent in each stage of the last track() call (milliseconds).
+struct StageTimes {
+  double undistort = 0, camera_edges = 0, model_edges = 0, particles = 0, total = 0;
+};
+
+/// Monocular edge-based 6-DoF tracker of known objects (BLORT §IV): owns an off-screen GL
+/// context, one particle filter per object and the chosen likelihood backend.
+class Tracker {
+ public:
+  /// Throws blort::Error for an invalid config or when no GL context can be created.
+  Tracker(const Camera& camera, const TrackerConfig& config = {});
+  ~Tracker();
+  Tracker(const Tracker&) = delete;
+  Tracker& operator=(const Tracker&) = delete;
+
+  /// Adds an object; returns its id. A mesh without any texture gets a capture atlas so that
+  /// captureTexture() can give it one.
+  int addModel(const Mesh& mesh);
+  /// Sets (resets) an object's pose: all particles collapse onto it. Throws on NaN/invalid pose.
+  void setPose(int id, const Isometry3d& camera_T_object);
+
+  /// Tracks all objects in one frame (BGR or grey, camera size; distorted frames are
+  /// undistorted here). Throws blort::Error on empty frames or wrong size.
+  std::vector<ObjectEstimate> track(const cv::Mat& frame);
+
+  /// Captures colour texture onto the object's visible faces from the last frame at its
+  /// current pose; returns the number of faces updated.
+  int captureTexture(int id);
+  /// True when the object shows a face that has never been captured (for auto capture).
+  bool wantsTextureCapture(int id) const;
+
+  const Mesh& model(int id) const;
+  /// Saves the object's mesh with its current (captured) texture as OBJ+MTL+PNG.
+  void saveModel(int id, const std::string& obj_path) const;
+  ObjectEstimate estimate(int id) const;
+  size_t objectCount() const;
+
+  /// Draws each object's projected model edges and state onto a copy of the undistorted frame.
+  cv::Mat drawOverlay(const cv::Mat& frame) const;
+
+  std::string rendererName() const;  ///< GL renderer + likelihood backend
+  const StageTimes& lastStageTimes() const;
+  const Camera& camera() const;
+  const TrackerConfig& config() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace blort

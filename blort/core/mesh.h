@@ -47,12 +47,15 @@ struct MeshLoadOptions {
 };
 
 /// Loads OBJ (+MTL, textures), PLY, glTF/GLB, ViSP .cao and other assimp formats into a Mesh.
-/// All parts are merged into one mesh and all textures packed into one atlas. Throws
+/// All parts are merged into one mesh and all textures packed into one atlas. Each polygon of
+/// the file is one face; triangles are grouped into one face with coplanar (0.1 deg) edge
+/// neighbours of the same material, so triangulated sides stay whole. Throws
 /// blort::Error naming the file and the problem on missing/corrupt input.
 Mesh loadMesh(const std::string& path, const MeshLoadOptions& options = {});
 
-/// Parses a ViSP .cao model (points, faces from points; lines/cylinders/circles are rejected
-/// with a message if present in faces). Polygons are triangulated; untextured.
+/// Parses a ViSP .cao (V1) model: faces from points and from lines (polygons, ear-clipped),
+/// cylinders (32 side quads + 2 caps) and circles (32-gon discs), load("...") includes.
+/// Closed parts are oriented outward; open parts keep ViSP's order. Untextured.
 Mesh loadCao(const std::string& path, double scale = 1.0);
 
 /// Writes the mesh as OBJ + MTL + PNG texture (path ends in .obj).

@@ -114,7 +114,7 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   // the orientation to inherit, in one pass (cheaper than K dilations on the CPU).
   cv::Mat not_edge = thin.strength == 0;
   cv::Mat distance, labels;
-  cv::distanceTransform(not_edge, distance, labels, cv::DIST_L2, cv::DIST_MASK_5,
+  cv::distanceTransform(not_edge, distance, labels, cv::DIST_L2, cv::DIST_MASK_PRECISE,
                         cv::DIST_LABEL_PIXEL);
   // Label l (1-based) is the l-th zero pixel of not_edge in row-major order.
   std::vector<uint8_t> label_orientation(1, 0);
@@ -124,9 +124,6 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     for (int x = 0; x < thin.strength.cols; ++x)
       if (s[x]) label_orientation.push_back(o[x]);
   }
-  std::array<uint8_t, 64> level_strength{};
-  for (int d = 0; d < 64; ++d)
-    level_strength[d] = d > K ? 0 : static_cast<uint8_t>(std::lround(255.0 * std::pow(params.spread_decay, d)));
   for (int y = 0; y < distance.rows; ++y) {
     const float* dist = distance.ptr<float>(y);
     const int* label = labels.ptr<int>(y);
@@ -134,9 +131,11 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     uint8_t* s = out.strength.ptr<uint8_t>(y);
     for (int x = 0; x < distance.cols; ++x) {
       if (s[x]) continue;
-      const int d = static_cast<int>(std::lround(dist[x]));
-      if (d > K || label[x] <= 0 || label[x] >= static_cast<int>(label_orientation.size())) continue;
-      s[x] = level_strength[d];
+      // Exact (not rounded) distance: a smooth fall-off lets particles resolve sub-pixel shifts.
+      if (dist[x] > K + 0.5f || label[x] <= 0 ||
+          label[x] >= static_cast<int>(label_orientation.size()))
+        continue;
+      s[x] = static_cast<uint8_t>(std::lround(255.0f * std::pow(params.spread_decay, dist[x])));
       o[x] = label_orientation[label[x]];
     }
   }

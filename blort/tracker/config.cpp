@@ -18,6 +18,9 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_anneal", c.filter.anneal);
   v("filter_sigma_min_scale", c.filter.sigma_min_scale);
   v("filter_weight_power", c.filter.weight_power);
+  v("filter_refine_rounds", c.filter.refine_rounds);
+  v("filter_refine_rotation_deg", c.filter.refine_rotation_deg);
+  v("filter_refine_translation_rel", c.filter.refine_translation_rel);
   v("quality_smoothing", c.quality.smoothing);
   v("quality_good_confidence", c.quality.good_confidence);
   v("quality_fair_confidence", c.quality.fair_confidence);
@@ -113,6 +116,7 @@ void TrackerConfig::validate() const {
   check(filter.anneal > 0 && filter.anneal <= 1, "filter_anneal must be in (0,1]");
   check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1, "sigma_min_scale in [0,1]");
   check(filter.weight_power > 0 && filter.weight_power < 100, "weight_power must be > 0");
+  check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
   check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");

@@ -16,7 +16,14 @@ struct ParticleFilterConfig {
   double anneal = 0.55;     ///< sigma factor per iteration (rotation and translation alike)
   double sigma_min_scale = 0.35;  ///< sigma(c) = sigma * (min + (1-min) * (1-c)), c = prior
                                   ///< confidence of the particle: confident particles move less
-  double weight_power = 6.0;      ///< p in w = c^p: convergence speed
+  double weight_power = 30.0;     ///< p in w = c^p: convergence speed (sharper peak)
+  /// After the particle iterations, rounds of a deterministic +-step search along the six twist
+  /// axes around the weighted mean (not in the paper: the mean of a few hundred samples is
+  /// noisy along weakly observable directions such as depth; a local search on the same
+  /// likelihood removes most of that noise for 12 evaluations per round). 0 disables.
+  int refine_rounds = 4;
+  double refine_rotation_deg = 0.6;   ///< initial rotation step of the refinement (degrees)
+  double refine_translation_rel = 0.02;  ///< initial translation step (fraction of radius)
 };
 
 /// Thresholds of the quality / state machine, on the smoothed edge confidence at the mean pose.

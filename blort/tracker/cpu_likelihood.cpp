@@ -119,15 +119,22 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
       const float w = P[2][0] * X + P[2][1] * Y + P[2][2] * Z + P[2][3];
       if (w <= 1e-4f) continue;
       const float inv = 1.0f / w;
-      const int u = static_cast<int>((P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3]) * inv + 0.5f);
-      const int v = static_cast<int>((P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv + 0.5f);
-      if (u < 0 || v < 0 || u >= width || v >= height) continue;  // not rendered: not counted
-      n += 1.0f;
-      const int ru = u - roi.x, rv = v - roi.y;
-      if (ru < 0 || rv < 0 || ru >= roi.width || rv >= roi.height) continue;
-      const size_t at = rv * stride + ru;
-      const uint8_t s = strength[at];
-      if (s) m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(obj.orientation[k] - orient[at])];
+      const float fu = (P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3]) * inv;
+      const float fv = (P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv;
+      if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
+      n += 1.0f;  // rendered inside the image: counts as a visible model edge pixel
+      // Strength bilinearly interpolated at the sub-pixel position (a smooth likelihood lets the
+      // particle mean resolve sub-pixel motion); orientation from the nearest pixel.
+      const float ru = fu - roi.x, rv = fv - roi.y;
+      if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
+      const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
+      const float au = ru - iu, av = rv - iv;
+      const uint8_t* s0 = strength + iv * stride + iu;
+      const float s = (1.0f - av) * ((1.0f - au) * s0[0] + au * s0[1]) +
+                      av * ((1.0f - au) * s0[stride] + au * s0[stride + 1]);
+      if (s <= 0.0f) continue;
+      const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
+      m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(obj.orientation[k] - orient[nearest])];
     }
     scores[i] = {m, n};
   }

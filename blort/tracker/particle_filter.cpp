@@ -57,18 +57,66 @@ void ParticleFilter::resample(int count) {
   particles_.swap(scratch_);
 }
 
+Isometry3d ParticleFilter::applyTwist(const Isometry3d& camera_T_object,
+                                      const Eigen::Vector3d& omega,
+                                      const Eigen::Vector3d& translation) const {
+  // Rotate about the object's centre, expressed in the camera frame, then translate: the noise
+  // is then independent of where the model's origin happens to be (a corner, for ViSP's cube).
+  const Eigen::Vector3d centre = camera_T_object * object_center_;
+  Isometry3d delta = Isometry3d::Identity();
+  delta.linear() = so3Exp(omega);
+  delta.translation() = centre - delta.linear() * centre + translation;
+  return orthonormalized(delta * camera_T_object);
+}
+
 Isometry3d ParticleFilter::perturb(const Isometry3d& camera_T_object, double sigma_rotation,
                                    double sigma_translation) {
   std::normal_distribution<double> normal(0.0, 1.0);
   const Eigen::Vector3d omega(normal(rng_), normal(rng_), normal(rng_));
   const Eigen::Vector3d delta_t(normal(rng_), normal(rng_), normal(rng_));
-  // Rotate about the object's centre, expressed in the camera frame, then translate: the noise
-  // is then independent of where the model's origin happens to be (a corner, for ViSP's cube).
-  const Eigen::Vector3d centre = camera_T_object * object_center_;
-  Isometry3d delta = Isometry3d::Identity();
-  delta.linear() = so3Exp(omega * sigma_rotation);
-  delta.translation() = centre - delta.linear() * centre + delta_t * sigma_translation;
-  return orthonormalized(delta * camera_T_object);
+  return applyTwist(camera_T_object, omega * sigma_rotation, delta_t * sigma_translation);
+}
+
+Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& start,
+                                  double n_max) {
+  Isometry3d current = start;
+  hypotheses_.assign(1, current);
+  evaluate(hypotheses_, scores_);
+  double current_c = edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n));
+  double step_r = config_.refine_rotation_deg * M_PI / 180.0;
+  double step_t = config_.refine_translation_rel * object_radius_;
+  for (int round = 0; round < config_.refine_rounds; ++round) {
+    // Six random directions in the (scaled) twist space, each tried both ways: unlike the
+    // coordinate axes, random directions also climb ridges that couple rotation and translation.
+    hypotheses_.clear();
+    std::normal_distribution<double> normal(0.0, 1.0);
+    for (int k = 0; k < 6; ++k) {
+      Vector6d d;
+      for (int j = 0; j < 6; ++j) d(j) = normal(rng_);
+      d.normalize();
+      for (double sign : {-1.0, 1.0})
+        hypotheses_.push_back(applyTwist(current, sign * step_r * std::sqrt(6.0) * d.head<3>(),
+                                         sign * step_t * std::sqrt(6.0) * d.tail<3>()));
+    }
+    evaluate(hypotheses_, scores_);
+    size_t best = 0;
+    double best_c = -1;
+    for (size_t i = 0; i < scores_.size(); ++i) {
+      const double c = edgeConfidence(scores_[i], std::max<double>(n_max, scores_[i].n));
+      if (c > best_c) {
+        best_c = c;
+        best = i;
+      }
+    }
+    if (best_c > current_c) {
+      current = hypotheses_[best];
+      current_c = best_c;
+    } else {
+      step_r *= 0.5;
+      step_t *= 0.5;
+    }
+  }
+  return current;
 }
 
 FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& prediction) {
@@ -115,6 +163,11 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   }
   FilterStep out;
   out.camera_T_object = weight_sum > 0 ? meanTransform(poses, weights) : best.camera_T_object;
+  if (config_.refine_rounds > 0) {
+    out.camera_T_object = refine(evaluate, out.camera_T_object, n_max);
+    // The refined pose joins the set as its heaviest member, so the next frame starts from it.
+    particles_.front().camera_T_object = out.camera_T_object;
+  }
   // Confidence of the reported (mean) pose, against the same n_max as the particles.
   hypotheses_.assign(1, out.camera_T_object);
   evaluate(hypotheses_, scores_);

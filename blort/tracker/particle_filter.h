@@ -50,6 +50,12 @@ class ParticleFilter {
 
  private:
   void resample(int count);
+  /// Local +-step search on the likelihood around `start` (see ParticleFilterConfig).
+  Isometry3d refine(const Evaluate& evaluate, const Isometry3d& start, double n_max);
+  /// Applies a twist [omega; t] to camera_T_object: rotation about the object's centre, then a
+  /// translation, both in the camera frame.
+  Isometry3d applyTwist(const Isometry3d& camera_T_object, const Eigen::Vector3d& omega,
+                        const Eigen::Vector3d& translation) const;
   Isometry3d perturb(const Isometry3d& camera_T_object, double sigma_rotation,
                      double sigma_translation);
 

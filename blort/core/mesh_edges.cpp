@@ -1,0 +1,87 @@
+// Geometry (crease and boundary) edges of a mesh, for edge-based likelihoods and overlays.
+#include <algorithm>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <unordered_map>
+
+#include "blort/core/mesh.h"
+
+namespace blort {
+namespace {
+
+/// Maps each vertex to the first vertex at exactly the same position, so that meshes that
+/// duplicate corners (e.g. per-side vertices) still have connected edges.
+std::vector<uint32_t> weldedIds(const std::vector<Eigen::Vector3f>& vertices) {
+  std::map<std::array<uint32_t, 3>, uint32_t> first;
+  std::vector<uint32_t> ids(vertices.size());
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    const Eigen::Vector3f q = vertices[i] + Eigen::Vector3f::Zero();  // -0 -> +0
+    std::array<uint32_t, 3> key;
+    std::memcpy(key.data(), q.data(), sizeof(key));
+    ids[i] = first.emplace(key, uint32_t(i)).first->second;
+  }
+  return ids;
+}
+
+/// One use of an undirected edge by a triangle, in that triangle's (counter-clockwise) direction.
+struct EdgeUse {
+  uint32_t triangle;
+  uint32_t from, to;  // original vertex indices
+};
+
+}  // namespace
+
+/// For each undirected edge: a boundary edge (one triangle) is always reported; an edge shared by
+/// triangles of different faces is reported when some pair's normals differ by more than the
+/// crease angle. Edge a -> b runs as in its first triangle, so normal_left is that triangle's
+/// (outward, counter-clockwise) face and normal_right the other's. Degenerate triangles are
+/// ignored. Output order is deterministic (sorted by welded vertex ids).
+std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad) {
+  const std::vector<uint32_t> weld = weldedIds(mesh.vertices);
+  const auto& V = mesh.vertices;
+  std::vector<Eigen::Vector3f> normals(mesh.triangles.size(), Eigen::Vector3f::Zero());
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<EdgeUse>> uses;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Eigen::Vector3f n = (V[tri[1]] - V[tri[0]]).cross(V[tri[2]] - V[tri[0]]);
+    if (!(n.norm() > 0)) continue;
+    normals[t] = n.normalized();
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t a = tri[c], b = tri[(c + 1) % 3];
+      const uint32_t wa = weld[a], wb = weld[b];
+      if (wa == wb) continue;
+      uses[{std::min(wa, wb), std::max(wa, wb)}].push_back({uint32_t(t), a, b});
+    }
+  }
+  const float cos_crease = float(std::cos(crease_angle_rad));
+  std::vector<GeometryEdge> out;
+  for (const auto& [key, list] : uses) {
+    const EdgeUse& first = list[0];
+    const Eigen::Vector3f& n0 = normals[first.triangle];
+    GeometryEdge e{V[first.from], V[first.to], n0, n0};
+    if (list.size() == 1) {  // boundary edge
+      out.push_back(e);
+      continue;
+    }
+    bool crease = false;
+    for (size_t i = 0; i < list.size() && !crease; ++i) {
+      for (size_t j = i + 1; j < list.size() && !crease; ++j) {
+        const uint32_t ti = list[i].triangle, tj = list[j].triangle;
+        if (mesh.triangle_face[ti] == mesh.triangle_face[tj]) continue;  // inside one polygon
+        if (normals[ti].dot(normals[tj]) < cos_crease) {
+          crease = true;
+          e.normal_left = normals[ti];
+          e.normal_right = normals[tj];
+          e.a = V[list[i].from];
+          e.b = V[list[i].to];
+        }
+      }
+    }
+    if (crease) out.push_back(e);
+  }
+  return out;
+}
+
+}  // namespace blort

@@ -1,0 +1,120 @@
+// End-to-end tracking on generated sequences with ground truth (regular, light, noise and
+// occlusion variants) and API behaviour on bad input.
+#include <gtest/gtest.h>
+
+#include "blort/core/error.h"
+#include "blort/core/pose_metrics.h"
+#include "blort/gl/context.h"
+#include "blort/synth/sequence.h"
+#include "blort/tracker/tracker.h"
+
+using namespace blort;
+
+namespace {
+
+Mesh texturedBox(unsigned seed) {
+  const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
+  Mesh box = makeBox(extents, synth::makeBoxTexture(extents, seed));
+  box.name = "box";
+  return box;
+}
+
+struct RunResult {
+  AccuracySummary accuracy;
+  int lost_frames = 0;
+};
+
+RunResult trackSequence(const Mesh& mesh, const synth::SequenceSpec& spec) {
+  const synth::Sequence truth = synth::makeTrajectory(spec, mesh);
+  std::vector<cv::Mat> frames;
+  {
+    auto context = gl::Context::create();
+    synth::SequenceRenderer renderer(*context, mesh, spec);
+    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  }
+  Tracker tracker(truth.camera);
+  const int id = tracker.addModel(mesh);
+  tracker.setPose(id, truth.camera_T_object[0]);
+  RunResult result;
+  std::vector<PoseError> errors;
+  for (int i = 0; i < spec.frames; ++i) {
+    const ObjectEstimate e = tracker.track(frames[i]).at(id);
+    errors.push_back(poseError(e.camera_T_object, truth.camera_T_object[i]));
+    result.lost_frames += e.state == TrackState::Lost;
+  }
+  result.accuracy = summarizeAccuracy(errors);
+  std::printf("[%s seed %u] success %.1f%%, median %.2f mm / %.2f deg, lost %d\n",
+              synth::toString(spec.variant), spec.seed, 100 * result.accuracy.success_rate,
+              1000 * result.accuracy.median_translation_m,
+              result.accuracy.median_rotation_rad * 180 / M_PI, result.lost_frames);
+  return result;
+}
+
+synth::SequenceSpec specFor(synth::Variant variant, unsigned seed) {
+  synth::SequenceSpec spec;
+  spec.variant = variant;
+  spec.seed = seed;
+  spec.frames = 120;
+  return spec;
+}
+
+}  // namespace
+
+TEST(Tracking, RegularSequencesAreTrackedAccurately) {
+  for (unsigned seed : {11u, 12u}) {
+    const RunResult r = trackSequence(texturedBox(seed), specFor(synth::Variant::Regular, seed));
+    EXPECT_GE(r.accuracy.success_rate, 0.98) << "seed " << seed;
+    EXPECT_LT(r.accuracy.median_translation_m, 0.005) << "seed " << seed;
+  }
+}
+
+class TrackingVariant : public ::testing::TestWithParam<synth::Variant> {};
+
+TEST_P(TrackingVariant, HardVariantsStayWithinNinetyPercent) {
+  const RunResult r = trackSequence(texturedBox(21), specFor(GetParam(), 21));
+  EXPECT_GE(r.accuracy.success_rate, 0.90);
+}
+
+INSTANTIATE_TEST_SUITE_P(Variants, TrackingVariant,
+                         ::testing::Values(synth::Variant::Light, synth::Variant::Noise,
+                                           synth::Variant::Occlusion),
+                         [](const auto& info) { return std::string(synth::toString(info.param)); });
+
+TEST(TrackerApi, RejectsBadInput) {
+  Eigen::Matrix3d K;
+  K << 600, 0, 320, 0, 600, 240, 0, 0, 1;
+  Tracker tracker(Camera(640, 480, K));
+  const int id = tracker.addModel(texturedBox(1));
+  Isometry3d nan_pose = Isometry3d::Identity();
+  nan_pose.translation() = Eigen::Vector3d(0, 0, std::nan(""));
+  EXPECT_THROW(tracker.setPose(id, nan_pose), Error);
+  EXPECT_THROW(tracker.setPose(id + 1, Isometry3d::Identity()), Error);
+  Isometry3d behind = Isometry3d::Identity();
+  behind.translation() = Eigen::Vector3d(0, 0, -0.5);
+  EXPECT_THROW(tracker.setPose(id, behind), Error);
+  EXPECT_THROW(tracker.track(cv::Mat()), Error);
+  EXPECT_THROW(tracker.track(cv::Mat(100, 100, CV_8UC3)), Error);
+  TrackerConfig bad;
+  bad.filter.particles = 0;
+  EXPECT_THROW(Tracker(Camera(640, 480, K), bad), Error);
+}
+
+TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {
+  Eigen::Matrix3d K;
+  K << 600, 0, 320, 0, 600, 240, 0, 0, 1;
+  const Camera camera(640, 480, K);
+  Tracker tracker(camera);
+  const int a = tracker.addModel(texturedBox(3));
+  const int b = tracker.addModel(texturedBox(4));
+  EXPECT_NE(a, b);
+  const Isometry3d pa = makeTransform({-0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())));
+  const Isometry3d pb = makeTransform({0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(-0.4, Eigen::Vector3d::UnitX())));
+  tracker.setPose(a, pa);
+  tracker.setPose(b, pb);
+  // An empty grey frame: nothing to match, both drift little and keep separate estimates.
+  const auto out = tracker.track(cv::Mat(480, 640, CV_8UC3, cv::Scalar(128, 128, 128)));
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_LT((out[0].camera_T_object.translation() - pa.translation()).norm(), 0.05);
+  EXPECT_LT((out[1].camera_T_object.translation() - pb.translation()).norm(), 0.05);
+  EXPECT_LT(out[0].confidence, 0.2);
+}

@@ -21,6 +21,9 @@ struct EdgeImage {
   cv::Mat strength;      ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
 };
 
+/// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy).
+uint8_t orientationCode(float gx, float gy);
+
 /// Converts BGR/grey 8-bit or float to CV_32F grey in [0,1].
 cv::Mat toGreyFloat(const cv::Mat& image);
 

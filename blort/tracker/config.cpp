@@ -18,6 +18,8 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_anneal", c.filter.anneal);
   v("filter_sigma_min_scale", c.filter.sigma_min_scale);
   v("filter_weight_power", c.filter.weight_power);
+  v("filter_motion_model", c.filter.motion_model);
+  v("filter_velocity_damping", c.filter.velocity_damping);
   v("filter_refine_rounds", c.filter.refine_rounds);
   v("filter_refine_rotation_deg", c.filter.refine_rotation_deg);
   v("filter_refine_translation_rel", c.filter.refine_translation_rel);
@@ -39,6 +41,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("model_edges_sigma", c.model_edges.gaussian_sigma);
   v("model_edges_min_gradient", c.model_edges.min_gradient);
   v("max_model_edge_points", c.max_model_edge_points);
+  v("geometry_edge_weight", c.geometry_edge_weight);
   v("backend", c.backend);
   v("gl_backend", c.gl_backend);
   v("seed", c.seed);
@@ -116,9 +119,13 @@ void TrackerConfig::validate() const {
   check(filter.anneal > 0 && filter.anneal <= 1, "filter_anneal must be in (0,1]");
   check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1, "sigma_min_scale in [0,1]");
   check(filter.weight_power > 0 && filter.weight_power < 100, "weight_power must be > 0");
+  check(filter.motion_model == "static" || filter.motion_model == "constant-velocity",
+        "filter_motion_model is static|constant-velocity");
+  check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1, "velocity_damping in [0,1]");
   check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
   check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
+  check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
   check(edge_source.capture_atlas_size >= 64 && edge_source.capture_atlas_size <= 8192,
         "capture_atlas_size 64..8192");

@@ -16,6 +16,11 @@ struct ParticleFilterConfig {
   double anneal = 0.55;     ///< sigma factor per iteration (rotation and translation alike)
   double sigma_min_scale = 0.35;  ///< sigma(c) = sigma * (min + (1-min) * (1-c)), c = prior
                                   ///< confidence of the particle: confident particles move less
+  /// Motion model applied to the particles before the first iteration: "static" (the paper's
+  /// zero-order model: static + noise) or "constant-velocity" (the last inter-frame motion,
+  /// damped by velocity_damping, about the object's centre).
+  std::string motion_model = "static";
+  double velocity_damping = 0.7;  ///< fraction of the last frame's motion that is predicted
   double weight_power = 30.0;     ///< p in w = c^p: convergence speed (sharper peak)
   /// After the particle iterations, rounds of a deterministic +-step search along the six twist
   /// axes around the weighted mean (not in the paper: the mean of a few hundred samples is
@@ -53,6 +58,9 @@ struct TrackerConfig {
   EdgeParams camera_edges;            ///< camera image edge chain (spread over K levels)
   EdgeParams model_edges{1.0, 0.04f, 0, 1.0f};  ///< rendered model edge chain (thin, no spread)
   int max_model_edge_points = 2500;   ///< edge-texture samples per object and frame (CPU backend)
+  /// Weight of one explicit geometry-edge sample (silhouette / crease, one per projected pixel)
+  /// relative to a texture-edge sample; 0 takes geometry edges from the rendered view only.
+  double geometry_edge_weight = 1.0;
   std::string backend = "auto";       ///< "auto" | "cpu" | "gl": likelihood evaluation backend
   std::string gl_backend = "auto";    ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
   unsigned seed = 42;                 ///< random seed of the particle noise (reproducible runs)

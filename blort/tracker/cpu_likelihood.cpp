@@ -6,25 +6,45 @@
 
 namespace blort {
 
+/// A mesh edge that can appear in the image: a sharp crease or boundary (visible when one
+/// adjacent face is front-facing) or a smooth edge (visible only on the contour, when exactly
+/// one adjacent face is front-facing).
+struct ModelEdge {
+  Eigen::Vector3f a, b;
+  Eigen::Vector3f normal_left, normal_right;
+  bool sharp;
+};
+
 /// Edge texture of one object for the current frame, as object-frame samples.
 struct CpuLikelihood::Object {
   const gl::MeshRenderer* renderer;
+  std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
   std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;   // edge orientation code in the representative view
 };
 
 CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
-                             const EdgeParams& model_edges, int max_model_points)
+                             const EdgeParams& model_edges, int max_model_points,
+                             float geometry_edge_weight)
     : camera_(camera),
       camera_params_(camera_edges),
       model_params_(model_edges),
-      max_model_points_(max_model_points) {}
+      max_model_points_(max_model_points),
+      geometry_edge_weight_(geometry_edge_weight) {}
 
 CpuLikelihood::~CpuLikelihood() = default;
 
 int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   objects_.push_back(std::make_unique<Object>());
   objects_.back()->renderer = &renderer;
+  // Every edge between faces whose normals differ by more than ~1 degree may become contour;
+  // those beyond 30 degrees are sharp creases, always visible when one side faces the camera.
+  const double sharp_cos = std::cos(30.0 * M_PI / 180.0);
+  for (const GeometryEdge& e : creaseEdges(renderer.mesh(), 1.0 * M_PI / 180.0)) {
+    const bool boundary = e.normal_left == e.normal_right;
+    objects_.back()->geometry.push_back(
+        {e.a, e.b, e.normal_left, e.normal_right, boundary || e.normal_left.dot(e.normal_right) < sharp_cos});
+  }
   return static_cast<int>(objects_.size()) - 1;
 }
 
@@ -52,6 +72,20 @@ float edgeDepth(const cv::Mat& depth, int x, int y) {
   return best;
 }
 
+// Pixels at least `margin` px away from any change of face id (and not background).
+cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin) {
+  cv::Mat border(face_id.size(), CV_8U, cv::Scalar(0));
+  for (int y = 0; y < face_id.rows; ++y)
+    for (int x = 0; x < face_id.cols; ++x) {
+      const int f = face_id.at<int>(y, x);
+      const bool change = f < 0 || (x + 1 < face_id.cols && face_id.at<int>(y, x + 1) != f) ||
+                          (y + 1 < face_id.rows && face_id.at<int>(y + 1, x) != f);
+      if (change) border.at<uint8_t>(y, x) = 255;
+    }
+  cv::dilate(border, border, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)));
+  return border == 0;
+}
+
 }  // namespace
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,
@@ -66,7 +100,13 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   if (roi.width < 4 || roi.height < 4) return;
   const gl::RenderedView view = obj.renderer->render(camera_, camera_T_object, shading, roi);
   const cv::Mat grey = toGreyFloat(view.colour);
-  const EdgeImage thin = thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_);
+  cv::Mat interior;
+  if (geometry_edge_weight_ > 0) {
+    // Texture edges from face interiors only: face borders and the silhouette are sampled
+    // explicitly per particle (see the class comment), so they must not count twice.
+    interior = faceInteriorMask(view.face_id, 2);
+  }
+  const EdgeImage thin = thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_, interior);
 
   std::vector<cv::Point> pixels;
   cv::findNonZero(thin.strength, pixels);
@@ -136,8 +176,63 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
       const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
       m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(obj.orientation[k] - orient[nearest])];
     }
+    if (geometry_edge_weight_ > 0) {
+      const EdgeScore g = scoreGeometryEdges(obj, camera_T_object[i], P);
+      m += geometry_edge_weight_ * g.m;
+      n += geometry_edge_weight_ * g.n;
+    }
     scores[i] = {m, n};
   }
+}
+
+EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
+                                            const float (&P)[3][4]) const {
+  const float* phi = edgeCorrelationTable();
+  const cv::Rect roi = camera_edges_.roi;
+  const uint8_t* strength = camera_edges_.strength.data;
+  const uint8_t* orient = camera_edges_.orientation.data;
+  const size_t stride = camera_edges_.strength.step;
+  const Eigen::Vector3f eye = (camera_T_object.inverse().translation()).cast<float>();
+  auto project = [&](const Eigen::Vector3f& X, float& u, float& v) {
+    const float w = P[2][0] * X.x() + P[2][1] * X.y() + P[2][2] * X.z() + P[2][3];
+    if (w <= 1e-4f) return false;
+    u = (P[0][0] * X.x() + P[0][1] * X.y() + P[0][2] * X.z() + P[0][3]) / w;
+    v = (P[1][0] * X.x() + P[1][1] * X.y() + P[1][2] * X.z() + P[1][3]) / w;
+    return true;
+  };
+  EdgeScore score;
+  for (const ModelEdge& e : obj.geometry) {
+    const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
+    const bool front_left = e.normal_left.dot(eye - mid) > 0;
+    const bool front_right = e.normal_right.dot(eye - mid) > 0;
+    const bool visible = e.sharp ? (front_left || front_right) : (front_left != front_right);
+    if (!visible) continue;
+    float ua, va, ub, vb;
+    if (!project(e.a, ua, va) || !project(e.b, ub, vb)) continue;
+    const float du = ub - ua, dv = vb - va;
+    const float length = std::sqrt(du * du + dv * dv);
+    if (length < 1.0f) continue;
+    // Gradient orientation is normal to the projected line.
+    const uint8_t code = orientationCode(-dv, du);
+    const int samples = static_cast<int>(length);
+    for (int k = 0; k < samples; ++k) {
+      const float t = (k + 0.5f) / samples;
+      const float fu = ua + t * du, fv = va + t * dv;
+      if (!(fu >= -0.5f && fv >= -0.5f && fu < camera_.width() - 0.5f && fv < camera_.height() - 0.5f)) continue;
+      score.n += 1.0f;
+      const float ru = fu - roi.x, rv = fv - roi.y;
+      if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
+      const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
+      const float au = ru - iu, av = rv - iv;
+      const uint8_t* s0 = strength + iv * stride + iu;
+      const float s = (1.0f - av) * ((1.0f - au) * s0[0] + au * s0[1]) +
+                      av * ((1.0f - au) * s0[stride] + au * s0[stride + 1]);
+      if (s <= 0.0f) continue;
+      const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
+      score.m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(code - orient[nearest])];
+    }
+  }
+  return score;
 }
 
 size_t CpuLikelihood::modelEdgeCount(int object) const { return objects_.at(object)->x.size(); }

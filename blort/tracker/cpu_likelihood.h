@@ -14,10 +14,19 @@ namespace blort {
 /// set of edge texels this is the same function the GL path computes by rasterising the edge
 /// texture; it differs only in resampling when a particle's scale differs from the
 /// representative view's.
+///
+/// Geometry edges (silhouette and creases) are not taken from the representative render but
+/// sampled per particle from the mesh's edges, with per-particle visibility (front/back facing
+/// of the two adjacent faces). A particle turned to show more of a side then also shows more of
+/// its outline, which is what the paper's m/n_max term rewards; edges lifted from a
+/// representative view could not grow that way. Texture edges come from face interiors only.
 class CpuLikelihood : public Likelihood {
  public:
+  /// geometry_edge_weight: weight of one explicit geometry-edge sample relative to one texture
+  /// edge sample (0 disables explicit geometry edges; see setRepresentative).
   CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
-                const EdgeParams& model_edges, int max_model_points);
+                const EdgeParams& model_edges, int max_model_points,
+                float geometry_edge_weight = 1.0f);
   ~CpuLikelihood() override;
 
   std::string name() const override { return "cpu"; }
@@ -35,9 +44,12 @@ class CpuLikelihood : public Likelihood {
 
  private:
   struct Object;
+  EdgeScore scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
+                               const float (&P)[3][4]) const;
   Camera camera_;
   EdgeParams camera_params_, model_params_;
   int max_model_points_;
+  float geometry_edge_weight_;
   EdgeImage camera_edges_;
   std::vector<std::unique_ptr<Object>> objects_;
 };

@@ -43,11 +43,14 @@ double msSince(Clock::time_point t0) {
 
 /// Everything the tracker knows about one object.
 struct TrackedModel {
+  TrackedModel(const Mesh& m, const ParticleFilter& f) : mesh(m), filter(f), radius(m.boundingRadius()) {}
   Mesh mesh;
   std::unique_ptr<gl::MeshRenderer> renderer;
   ParticleFilter filter;
   CaptureState capture;
   ObjectEstimate estimate;
+  Isometry3d previous_camera_T_object = Isometry3d::Identity();  // estimate one frame earlier
+  bool has_previous = false;
   int likelihood_id = -1;
   double radius = 0;
   double good_level = 0;   // running confidence level while GOOD, reference for OCCLUDED
@@ -73,7 +76,8 @@ struct Tracker::Impl {
     // The GL likelihood backend is the reference/GPU path; on software rasterisers the native
     // CPU evaluation of the same likelihood is several times faster.
     likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
-                                                 config.max_model_edge_points);
+                                                 config.max_model_edge_points,
+                                                 static_cast<float>(config.geometry_edge_weight));
   }
 
   TrackedModel& model(int id) {
@@ -109,6 +113,24 @@ struct Tracker::Impl {
     return shading;
   }
 
+  /// Constant-velocity prediction: the last inter-frame motion (rotation about the object's
+  /// centre and motion of the centre, camera frame), damped; identity for the static model.
+  Isometry3d predictMotion(const TrackedModel& m) const {
+    if (config.filter.motion_model != "constant-velocity" || !m.has_previous ||
+        m.estimate.state == TrackState::Lost)
+      return Isometry3d::Identity();
+    const double alpha = config.filter.velocity_damping;
+    const Eigen::Vector3d centre_object = m.mesh.boundingCenter().cast<double>();
+    const Eigen::Vector3d c1 = m.estimate.camera_T_object * centre_object;
+    const Eigen::Vector3d c0 = m.previous_camera_T_object * centre_object;
+    const Eigen::Matrix3d R = m.estimate.camera_T_object.linear() *
+                              m.previous_camera_T_object.linear().transpose();
+    Isometry3d delta = Isometry3d::Identity();
+    delta.linear() = so3Exp(alpha * so3Log(R));
+    delta.translation() = c1 - delta.linear() * c1 + alpha * (c1 - c0);
+    return delta;
+  }
+
   void updateState(TrackedModel& m, const FilterStep& step) {
     const QualityConfig& q = config.quality;
     ObjectEstimate& e = m.estimate;
@@ -116,6 +138,8 @@ struct Tracker::Impl {
     e.raw_confidence = step.mean_confidence;
     e.confidence = m.fresh_pose ? step.mean_confidence
                                 : q.smoothing * step.mean_confidence + (1 - q.smoothing) * e.confidence;
+    m.previous_camera_T_object = e.camera_T_object;
+    m.has_previous = !m.fresh_pose || m.has_previous;
     e.camera_T_object = step.camera_T_object;
     e.quality = e.confidence >= q.good_confidence   ? Quality::Good
                 : e.confidence >= q.fair_confidence ? Quality::Fair
@@ -149,12 +173,10 @@ Tracker::~Tracker() {
 int Tracker::addModel(const Mesh& mesh) {
   mesh.validate();
   gl::ScopedCurrent current(*impl_->context);
-  auto m = std::make_unique<TrackedModel>(TrackedModel{
-      mesh, nullptr,
-      ParticleFilter(impl_->config.filter, mesh.boundingCenter().cast<double>(),
-                     std::max(1e-4f, mesh.boundingRadius()),
-                     impl_->config.seed + static_cast<unsigned>(impl_->models.size())),
-      {}, {}, -1, mesh.boundingRadius(), 0, 0, false, true});
+  auto m = std::make_unique<TrackedModel>(
+      mesh, ParticleFilter(impl_->config.filter, mesh.boundingCenter().cast<double>(),
+                           std::max(1e-4f, mesh.boundingRadius()),
+                           impl_->config.seed + static_cast<unsigned>(impl_->models.size())));
   bool any_textured = false;
   for (bool t : m->mesh.face_textured) any_textured = any_textured || t;
   if (!any_textured) buildCaptureAtlas(m->mesh, impl_->config.edge_source.capture_atlas_size);
@@ -178,6 +200,7 @@ void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
   m.estimate.quality = Quality::Bad;
   m.low_frames = 0;
   m.has_pose = true;
+  m.has_previous = false;
   m.fresh_pose = true;
 }
 
@@ -213,7 +236,10 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
       continue;
     }
     t = Clock::now();
-    d.likelihood->setRepresentative(m.likelihood_id, m.estimate.camera_T_object, d.shadingFor(m));
+    // The representative pose: the weighted mean of the previous step, moved by the motion model.
+    const Isometry3d prediction = d.predictMotion(m);
+    d.likelihood->setRepresentative(m.likelihood_id, prediction * m.estimate.camera_T_object,
+                                    d.shadingFor(m));
     d.times.model_edges += msSince(t);
     t = Clock::now();
     const int id = m.likelihood_id;
@@ -221,7 +247,8 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     const FilterStep step = m.filter.step(
         [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores) {
           likelihood.evaluate(id, poses, scores);
-        });
+        },
+        prediction);
     d.times.particles += msSince(t);
     d.updateState(m, step);
     out.push_back(m.estimate);

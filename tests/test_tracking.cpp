@@ -2,6 +2,10 @@
 // occlusion variants) and API behaviour on bad input.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <unistd.h>
+
 #include "blort/core/error.h"
 #include "blort/core/pose_metrics.h"
 #include "blort/gl/context.h"
@@ -117,4 +121,72 @@ TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {
   EXPECT_LT((out[0].camera_T_object.translation() - pa.translation()).norm(), 0.05);
   EXPECT_LT((out[1].camera_T_object.translation() - pb.translation()).norm(), 0.05);
   EXPECT_LT(out[0].confidence, 0.2);
+}
+
+TEST(TrackerStates, BlankFramesAfterACutMakeTheTrackLost) {
+  const Mesh box = texturedBox(31);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 31);
+  spec.frames = 20;
+  const synth::Sequence truth = synth::makeTrajectory(spec, box);
+  auto context = gl::Context::create();
+  synth::SequenceRenderer renderer(*context, box, spec);
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  Tracker tracker(truth.camera);
+  const int id = tracker.addModel(box);
+  tracker.setPose(id, truth.camera_T_object[0]);
+  for (const cv::Mat& f : frames) EXPECT_NE(tracker.track(f).at(id).state, TrackState::Lost);
+  EXPECT_EQ(tracker.estimate(id).quality, Quality::Good);
+  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  int lost_at = -1;
+  for (int i = 0; i < 30 && lost_at < 0; ++i)
+    if (tracker.track(blank).at(id).state == TrackState::Lost) lost_at = i;
+  ASSERT_GE(lost_at, 0) << "never reported LOST on blank frames";
+  EXPECT_LE(lost_at, tracker.config().quality.lost_frames + 2);
+}
+
+TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
+  const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
+  const cv::Mat texture = synth::makeBoxTexture(extents, 41);
+  const Mesh textured = makeBox(extents, texture);
+  Mesh plain = makeBox(extents);
+  plain.name = "plain";
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 41);
+  spec.frames = 60;
+  const synth::Sequence truth = synth::makeTrajectory(spec, textured);
+  std::vector<cv::Mat> frames;
+  {
+    auto context = gl::Context::create();
+    synth::SequenceRenderer renderer(*context, textured, spec);
+    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  }
+  Tracker tracker(truth.camera);
+  const int id = tracker.addModel(plain);
+  for (bool t : tracker.model(id).face_textured) EXPECT_FALSE(t);
+  tracker.setPose(id, truth.camera_T_object[0]);
+  const ObjectEstimate first = tracker.track(frames[0]).at(id);
+  const int faces = tracker.captureTexture(id);
+  EXPECT_GE(faces, 1);
+  EXPECT_LE(faces, 3);  // a box shows at most three sides
+  int textured_faces = 0;
+  for (bool t : tracker.model(id).face_textured) textured_faces += t;
+  EXPECT_EQ(textured_faces, faces);
+  // The captured atlas is no longer black where a face was captured.
+  EXPECT_GT(cv::mean(tracker.model(id).texture)[0] + cv::mean(tracker.model(id).texture)[1], 5.0);
+  std::vector<PoseError> errors;
+  for (int i = 1; i < spec.frames; ++i) {
+    const ObjectEstimate e = tracker.track(frames[i]).at(id);
+    if (getenv("AUTOCAP") && tracker.wantsTextureCapture(id) && e.quality == Quality::Good) tracker.captureTexture(id);
+    errors.push_back(poseError(e.camera_T_object, truth.camera_T_object[i]));
+    if (getenv("DUMP") && i == 5) { cv::imwrite("/tmp/cap_atlas.png", tracker.model(id).texture); cv::imwrite("/tmp/cap_ov.png", tracker.drawOverlay(frames[i])); }
+  }
+  const AccuracySummary acc = summarizeAccuracy(errors);
+  std::printf("captured-texture box: success %.1f%%, median %.2f mm\n", 100 * acc.success_rate,
+              1000 * acc.median_translation_m);
+  EXPECT_GE(acc.success_rate, 0.9);
+  // Saving writes a loadable model with the captured texture.
+  const std::string path = (std::filesystem::temp_directory_path() / ("blort_capture_" + std::to_string(::getpid()) + ".obj")).string();
+  tracker.saveModel(id, path);
+  const Mesh back = loadMesh(path);
+  EXPECT_FALSE(back.texture.empty());
 }

@@ -104,8 +104,11 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   out.roi = thin.roi;
   out.orientation = thin.orientation.clone();
   out.strength = thin.strength.clone();
+  out.distance = cv::Mat(thin.strength.size(), CV_8U, cv::Scalar(255));
+  out.distance.setTo(0, thin.strength);
   const int K = params.spread_levels;
-  if (K <= 0 || thin.strength.empty()) return out;
+  const int reach = std::max(K, params.coarse_spread_levels);
+  if (reach <= 0 || thin.strength.empty()) return out;
   // Distance to the nearest thin edge pixel and its label give both the decayed strength and
   // the orientation to inherit, in one pass (cheaper than K dilations on the CPU).
   cv::Mat not_edge = thin.strength == 0;
@@ -125,14 +128,17 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     const int* label = labels.ptr<int>(y);
     uint8_t* o = out.orientation.ptr<uint8_t>(y);
     uint8_t* s = out.strength.ptr<uint8_t>(y);
+    uint8_t* dcode = out.distance.ptr<uint8_t>(y);
     for (int x = 0; x < distance.cols; ++x) {
       if (s[x]) continue;
-      // Exact (not rounded) distance: a smooth fall-off lets particles resolve sub-pixel shifts.
-      if (dist[x] > K + 0.5f || label[x] <= 0 ||
+      if (dist[x] > reach + 0.5f || label[x] <= 0 ||
           label[x] >= static_cast<int>(label_orientation.size()))
         continue;
-      s[x] = static_cast<uint8_t>(std::lround(255.0f * std::pow(params.spread_decay, dist[x])));
       o[x] = label_orientation[label[x]];
+      dcode[x] = static_cast<uint8_t>(std::min(254.0f, std::round(dist[x] * kDistanceUnitsPerPixel)));
+      // Exact (not rounded) distance: a smooth fall-off lets particles resolve sub-pixel shifts.
+      if (dist[x] <= K + 0.5f)
+        s[x] = static_cast<uint8_t>(std::lround(255.0f * std::pow(params.spread_decay, dist[x])));
     }
   }
   return out;

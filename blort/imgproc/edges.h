@@ -12,13 +12,24 @@ struct EdgeParams {
   float min_gradient = 0.03f;    ///< gradient magnitude (grey units / px) for an edge pixel
   int spread_levels = 4;         ///< K: camera edges are spread over K px with decaying strength
   float spread_decay = 0.75f;    ///< strength factor per px of distance from the thin edge
+  /// Coarse-to-fine: the first particle iteration sees edges spread over coarse_spread_levels px
+  /// with coarse_spread_decay, later iterations interpolate down to (spread_levels,
+  /// spread_decay). Wide spreading gives the likelihood a slope far from the edges, so large
+  /// inter-frame motion is still found; narrow spreading gives precision. 0 = off.
+  int coarse_spread_levels = 10;
+  float coarse_spread_decay = 0.88f;
 };
+
+/// Distance code of EdgeImage::distance: quarter pixels, 255 = no edge within reach.
+constexpr float kDistanceUnitsPerPixel = 4.0f;
 
 /// Thin or spread edge image over a region of interest.
 struct EdgeImage {
   cv::Rect roi;          ///< where in the full image these pixels lie
   cv::Mat orientation;   ///< CV_8U: gradient orientation mod pi, code = round(theta/pi*256)&255
   cv::Mat strength;      ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
+  cv::Mat distance;      ///< CV_8U distance to the nearest thin edge (kDistanceUnitsPerPixel
+                         ///< per px, 255 beyond reach); filled by spreadEdges
 };
 
 /// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy).
@@ -33,7 +44,8 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
                     const cv::Mat& mask = cv::Mat());
 
 /// Spreads thin edges over params.spread_levels pixels: each pixel takes the orientation of the
-/// nearest thin edge pixel and strength 255 * decay^distance (0 beyond K).
+/// nearest thin edge pixel and strength 255 * decay^distance (0 beyond K). Orientation and
+/// `distance` reach max(spread_levels, coarse_spread_levels) px.
 EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params);
 
 /// Phi of the paper as 8-bit lookup: 1 - 2*delta/pi with delta the orientation difference

@@ -38,6 +38,8 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("camera_edges_min_gradient", c.camera_edges.min_gradient);
   v("camera_edges_spread_levels", c.camera_edges.spread_levels);
   v("camera_edges_spread_decay", c.camera_edges.spread_decay);
+  v("camera_edges_coarse_spread_levels", c.camera_edges.coarse_spread_levels);
+  v("camera_edges_coarse_spread_decay", c.camera_edges.coarse_spread_decay);
   v("model_edges_sigma", c.model_edges.gaussian_sigma);
   v("model_edges_min_gradient", c.model_edges.min_gradient);
   v("max_model_edge_points", c.max_model_edge_points);
@@ -126,6 +128,8 @@ void TrackerConfig::validate() const {
   check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
   check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");
+  check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,
+        "coarse_spread_levels 0..59");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
   check(edge_source.capture_atlas_size >= 64 && edge_source.capture_atlas_size <= 8192,
         "capture_atlas_size 64..8192");

@@ -1,5 +1,7 @@
 #include "blort/tracker/cpu_likelihood.h"
 
+#include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
@@ -30,7 +32,24 @@ CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edge
       camera_params_(camera_edges),
       model_params_(model_edges),
       max_model_points_(max_model_points),
-      geometry_edge_weight_(geometry_edge_weight) {}
+      geometry_edge_weight_(geometry_edge_weight) {
+  setCoarseness(0.0);
+}
+
+void CpuLikelihood::setCoarseness(double coarseness) {
+  const double t = std::clamp(coarseness, 0.0, 1.0);
+  const bool coarse = camera_params_.coarse_spread_levels > 0;
+  const double levels = coarse ? camera_params_.spread_levels +
+                                     t * (camera_params_.coarse_spread_levels - camera_params_.spread_levels)
+                               : camera_params_.spread_levels;
+  const double decay = coarse ? camera_params_.spread_decay +
+                                    t * (camera_params_.coarse_spread_decay - camera_params_.spread_decay)
+                              : camera_params_.spread_decay;
+  for (int code = 0; code < 256; ++code) {
+    const double d = code / kDistanceUnitsPerPixel;
+    strength_of_distance_[code] = (code == 255 || d > levels + 0.5) ? 0.0f : static_cast<float>(std::pow(decay, d));
+  }
+}
 
 CpuLikelihood::~CpuLikelihood() = default;
 
@@ -133,15 +152,16 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   const Object& obj = *objects_.at(object);
   scores.assign(camera_T_object.size(), EdgeScore{});
   const int count = static_cast<int>(obj.x.size());
-  if (count == 0 || camera_edges_.strength.empty()) return;
+  if (camera_edges_.strength.empty() || (count == 0 && obj.geometry.empty())) return;
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
   const int width = camera_.width(), height = camera_.height();
   const float fx = static_cast<float>(camera_.fx()), fy = static_cast<float>(camera_.fy());
   const float cx = static_cast<float>(camera_.cx()), cy = static_cast<float>(camera_.cy());
-  const uint8_t* strength = camera_edges_.strength.data;
+  const uint8_t* distance = camera_edges_.distance.data;
   const uint8_t* orient = camera_edges_.orientation.data;
-  const size_t stride = camera_edges_.strength.step;
+  const size_t stride = camera_edges_.distance.step;
+  const float* lut = strength_of_distance_;
 
 #pragma omp parallel for schedule(static)
   for (int i = 0; i < static_cast<int>(camera_T_object.size()); ++i) {
@@ -169,12 +189,12 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
       if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
       const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
       const float au = ru - iu, av = rv - iv;
-      const uint8_t* s0 = strength + iv * stride + iu;
-      const float s = (1.0f - av) * ((1.0f - au) * s0[0] + au * s0[1]) +
-                      av * ((1.0f - au) * s0[stride] + au * s0[stride + 1]);
+      const uint8_t* d0 = distance + iv * stride + iu;
+      const float s = (1.0f - av) * ((1.0f - au) * lut[d0[0]] + au * lut[d0[1]]) +
+                      av * ((1.0f - au) * lut[d0[stride]] + au * lut[d0[stride + 1]]);
       if (s <= 0.0f) continue;
       const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
-      m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(obj.orientation[k] - orient[nearest])];
+      m += s * phi[static_cast<uint8_t>(obj.orientation[k] - orient[nearest])];
     }
     if (geometry_edge_weight_ > 0) {
       const EdgeScore g = scoreGeometryEdges(obj, camera_T_object[i], P);
@@ -189,9 +209,10 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
                                             const float (&P)[3][4]) const {
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
-  const uint8_t* strength = camera_edges_.strength.data;
+  const uint8_t* distance = camera_edges_.distance.data;
   const uint8_t* orient = camera_edges_.orientation.data;
-  const size_t stride = camera_edges_.strength.step;
+  const size_t stride = camera_edges_.distance.step;
+  const float* lut = strength_of_distance_;
   const Eigen::Vector3f eye = (camera_T_object.inverse().translation()).cast<float>();
   auto project = [&](const Eigen::Vector3f& X, float& u, float& v) {
     const float w = P[2][0] * X.x() + P[2][1] * X.y() + P[2][2] * X.z() + P[2][3];
@@ -224,12 +245,12 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
       if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
       const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
       const float au = ru - iu, av = rv - iv;
-      const uint8_t* s0 = strength + iv * stride + iu;
-      const float s = (1.0f - av) * ((1.0f - au) * s0[0] + au * s0[1]) +
-                      av * ((1.0f - au) * s0[stride] + au * s0[stride + 1]);
+      const uint8_t* d0 = distance + iv * stride + iu;
+      const float s = (1.0f - av) * ((1.0f - au) * lut[d0[0]] + au * lut[d0[1]]) +
+                      av * ((1.0f - au) * lut[d0[stride]] + au * lut[d0[stride + 1]]);
       if (s <= 0.0f) continue;
       const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
-      score.m += s * (1.0f / 255.0f) * phi[static_cast<uint8_t>(code - orient[nearest])];
+      score.m += s * phi[static_cast<uint8_t>(code - orient[nearest])];
     }
   }
   return score;

@@ -34,6 +34,7 @@ class CpuLikelihood : public Likelihood {
   void setFrame(const cv::Mat& grey, cv::Rect roi) override;
   void setRepresentative(int object, const Isometry3d& camera_T_object,
                          const gl::ShadingOptions& shading) override;
+  void setCoarseness(double coarseness) override;
   void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                 std::vector<EdgeScore>& scores) override;
 
@@ -51,6 +52,7 @@ class CpuLikelihood : public Likelihood {
   int max_model_points_;
   float geometry_edge_weight_;
   EdgeImage camera_edges_;
+  float strength_of_distance_[256];  // camera edge strength per distance code (coarseness LUT)
   std::vector<std::unique_ptr<Object>> objects_;
 };
 

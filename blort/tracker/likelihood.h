@@ -37,6 +37,10 @@ class Likelihood {
   /// them as the object's temporary edge texture.
   virtual void setRepresentative(int object, const Isometry3d& camera_T_object,
                                  const gl::ShadingOptions& shading) = 0;
+  /// Coarse-to-fine control of the camera edge spreading for the following evaluate() calls:
+  /// 1 = the coarsest spreading of EdgeParams (first particle iteration), 0 = the finest.
+  /// Backends that keep one spreading per frame use the finest and ignore this.
+  virtual void setCoarseness(double coarseness) { (void)coarseness; }
   /// Scores of each hypothesis against the current frame's camera edges.
   virtual void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                         std::vector<EdgeScore>& scores) = 0;

@@ -81,7 +81,7 @@ Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& st
                                   double n_max) {
   Isometry3d current = start;
   hypotheses_.assign(1, current);
-  evaluate(hypotheses_, scores_);
+  evaluate(hypotheses_, scores_, 0.0);
   double current_c = edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n));
   double step_r = config_.refine_rotation_deg * M_PI / 180.0;
   double step_t = config_.refine_translation_rel * object_radius_;
@@ -98,7 +98,7 @@ Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& st
         hypotheses_.push_back(applyTwist(current, sign * step_r * std::sqrt(6.0) * d.head<3>(),
                                          sign * step_t * std::sqrt(6.0) * d.tail<3>()));
     }
-    evaluate(hypotheses_, scores_);
+    evaluate(hypotheses_, scores_, 0.0);
     size_t best = 0;
     double best_c = -1;
     for (size_t i = 0; i < scores_.size(); ++i) {
@@ -141,7 +141,9 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
         p.camera_T_object = perturb(p.camera_T_object, sigma_rotation0 * scale, sigma_translation0 * scale);
       hypotheses_[i] = p.camera_T_object;
     }
-    evaluate(hypotheses_, scores_);
+    const double coarseness =
+        config_.iterations > 1 ? static_cast<double>(config_.iterations - 1 - r) / (config_.iterations - 1) : 0.0;
+    evaluate(hypotheses_, scores_, coarseness);
     n_max = 0;
     for (const EdgeScore& s : scores_) n_max = std::max<double>(n_max, s.n);
     size_t best_index = 0;
@@ -170,7 +172,7 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   }
   // Confidence of the reported (mean) pose, against the same n_max as the particles.
   hypotheses_.assign(1, out.camera_T_object);
-  evaluate(hypotheses_, scores_);
+  evaluate(hypotheses_, scores_, 0.0);
   out.n_max = std::max<double>(n_max, scores_[0].n);
   out.mean_confidence = edgeConfidence(scores_[0], out.n_max);
   return out;

@@ -245,7 +245,8 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     const int id = m.likelihood_id;
     Likelihood& likelihood = *d.likelihood;
     const FilterStep step = m.filter.step(
-        [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores) {
+        [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores, double coarseness) {
+          likelihood.setCoarseness(coarseness);
           likelihood.evaluate(id, poses, scores);
         },
         prediction);

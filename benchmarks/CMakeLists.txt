@@ -16,3 +16,9 @@ if(VISP_FOUND)
 else()
   message(STATUS "blort: ViSP not found, skipping blort_visp_peer (install libvisp-dev to build it)")
 endif()
+
+# ---- blort_eval: accuracy/speed evaluation on a suite of generated RBOT-like sequences ----
+# Renders boxes and cylinders (all variants, 0.35-0.8 m) once per sequence, tracks them with one
+# or more tracker configs (YAML) and prints success rates / errors / ms per frame.
+add_executable(blort_eval eval_sequences.cpp)
+target_link_libraries(blort_eval PRIVATE blort::blort)

@@ -176,9 +176,9 @@ TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
   std::vector<PoseError> errors;
   for (int i = 1; i < spec.frames; ++i) {
     const ObjectEstimate e = tracker.track(frames[i]).at(id);
-    if (getenv("AUTOCAP") && tracker.wantsTextureCapture(id) && e.quality == Quality::Good) tracker.captureTexture(id);
+    // The `auto` policy of the CLI: capture newly visible faces while tracking is GOOD.
+    if (tracker.wantsTextureCapture(id) && e.quality == Quality::Good) tracker.captureTexture(id);
     errors.push_back(poseError(e.camera_T_object, truth.camera_T_object[i]));
-    if (getenv("DUMP") && i == 5) { cv::imwrite("/tmp/cap_atlas.png", tracker.model(id).texture); cv::imwrite("/tmp/cap_ov.png", tracker.drawOverlay(frames[i])); }
   }
   const AccuracySummary acc = summarizeAccuracy(errors);
   std::printf("captured-texture box: success %.1f%%, median %.2f mm\n", 100 * acc.success_rate,

@@ -10,8 +10,9 @@ namespace blort {
 struct ParticleFilterConfig {
   int iterations = 3;       ///< R: "recursions" of importance evaluation + resampling per frame
   int particles = 100;      ///< N: particles per iteration
-  double sigma_rotation_deg = 4.0;   ///< rotation noise n(sigma) of the first iteration (degrees)
-  double sigma_translation_rel = 0.12;  ///< translation noise as a fraction of the object's
+  double sigma_rotation_deg = 2.5;   ///< rotation noise n(sigma) of the first iteration (degrees;
+                                     ///< blort_eval sweep: larger sigmas only add jitter)
+  double sigma_translation_rel = 0.08;  ///< translation noise as a fraction of the object's
                                         ///< bounding radius (m_w of the paper: object size)
   double anneal = 0.55;     ///< sigma factor per iteration (rotation and translation alike)
   double sigma_min_scale = 0.35;  ///< sigma(c) = sigma * (min + (1-min) * (1-c)), c = prior
@@ -19,14 +20,14 @@ struct ParticleFilterConfig {
   /// Motion model applied to the particles before the first iteration: "static" (the paper's
   /// zero-order model: static + noise) or "constant-velocity" (the last inter-frame motion,
   /// damped by velocity_damping, about the object's centre).
-  std::string motion_model = "static";
+  std::string motion_model = "constant-velocity";  // blort_eval: +8..16 points over "static"
   double velocity_damping = 0.7;  ///< fraction of the last frame's motion that is predicted
   double weight_power = 30.0;     ///< p in w = c^p: convergence speed (sharper peak)
   /// After the particle iterations, rounds of a deterministic +-step search along the six twist
   /// axes around the weighted mean (not in the paper: the mean of a few hundred samples is
   /// noisy along weakly observable directions such as depth; a local search on the same
   /// likelihood removes most of that noise for 12 evaluations per round). 0 disables.
-  int refine_rounds = 4;
+  int refine_rounds = 10;
   double refine_rotation_deg = 0.6;   ///< initial rotation step of the refinement (degrees)
   double refine_translation_rel = 0.02;  ///< initial translation step (fraction of radius)
 };

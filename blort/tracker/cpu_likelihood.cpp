@@ -163,7 +163,8 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   const size_t stride = camera_edges_.distance.step;
   const float* lut = strength_of_distance_;
 
-#pragma omp parallel for schedule(static)
+// Dynamic chunks: on a loaded 2-core machine a descheduled thread must not stall the batch.
+#pragma omp parallel for schedule(dynamic, 4)
   for (int i = 0; i < static_cast<int>(camera_T_object.size()); ++i) {
     const Eigen::Matrix4f T = camera_T_object[i].matrix().cast<float>();
     // Rows of K*[R|t], so a sample projects with 9 multiply-adds and one division.

@@ -45,6 +45,7 @@ void ParticleFilter::reset(const Isometry3d& camera_T_object) {
   if (!isValidTransform(camera_T_object))
     throw Error("pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
   particles_.assign(config_.particles, Particle{camera_T_object, 0.0, 1.0});
+  estimate_ = camera_T_object;
 }
 
 void ParticleFilter::resample(int count) {
@@ -123,6 +124,7 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   const double sigma_rotation0 = config_.sigma_rotation_deg * M_PI / 180.0;
   const double sigma_translation0 = config_.sigma_translation_rel * object_radius_;
   for (Particle& p : particles_) p.camera_T_object = prediction * p.camera_T_object;
+  const Isometry3d predicted_estimate = orthonormalized(prediction * estimate_);
 
   double n_max = 0;
   Particle best = particles_.front();
@@ -132,17 +134,22 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     hypotheses_.resize(particles_.size());
     for (size_t i = 0; i < particles_.size(); ++i) {
       Particle& p = particles_[i];
-      // Elitism: the best hypothesis so far survives unperturbed, so a static object never
-      // loses accuracy to noise.
-      if (i == 0 && r > 0) p = best;
-      const double scale = anneal * (config_.sigma_min_scale +
-                                     (1.0 - config_.sigma_min_scale) * (1.0 - std::clamp(p.confidence, 0.0, 1.0)));
-      if (!(i == 0 && r > 0))
-        p.camera_T_object = perturb(p.camera_T_object, sigma_rotation0 * scale, sigma_translation0 * scale);
+      // Elitism: the (predicted) previous estimate enters the first iteration unperturbed and
+      // the best hypothesis so far survives each later one, so noise never costs accuracy.
+      const bool elite = i == 0;
+      if (elite) p.camera_T_object = r == 0 ? predicted_estimate : best.camera_T_object;
+      if (!elite) {
+        const double c = std::clamp(p.confidence, 0.0, 1.0);
+        const double scale =
+            anneal * (config_.sigma_min_scale + (1.0 - config_.sigma_min_scale) * (1.0 - c));
+        p.camera_T_object =
+            perturb(p.camera_T_object, sigma_rotation0 * scale, sigma_translation0 * scale);
+      }
       hypotheses_[i] = p.camera_T_object;
     }
-    const double coarseness =
-        config_.iterations > 1 ? static_cast<double>(config_.iterations - 1 - r) / (config_.iterations - 1) : 0.0;
+    const double coarseness = config_.iterations > 1
+                                  ? static_cast<double>(config_.iterations - 1 - r) / (config_.iterations - 1)
+                                  : 0.0;
     evaluate(hypotheses_, scores_, coarseness);
     n_max = 0;
     for (const EdgeScore& s : scores_) n_max = std::max<double>(n_max, s.n);
@@ -157,24 +164,32 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
 
   std::vector<Isometry3d> poses(particles_.size());
   std::vector<double> weights(particles_.size());
-  double weight_sum = 0;
+  double weight_sum = 0, max_weight = 0;
   for (size_t i = 0; i < particles_.size(); ++i) {
     poses[i] = particles_[i].camera_T_object;
     weights[i] = particles_[i].weight;
     weight_sum += weights[i];
+    max_weight = std::max(max_weight, weights[i]);
+  }
+  // The paper reports the weighted mean; it is smooth but can sit below the best particle when
+  // the weights are spread along a weakly observable direction. Start from whichever of the
+  // two matches better (same n_max, finest spreading), then refine locally.
+  Isometry3d start = best.camera_T_object;
+  if (weight_sum > 0) {
+    hypotheses_.assign(1, meanTransform(poses, weights));
+    evaluate(hypotheses_, scores_, 0.0);
+    if (edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n)) >= best.confidence)
+      start = hypotheses_[0];
   }
   FilterStep out;
-  out.camera_T_object = weight_sum > 0 ? meanTransform(poses, weights) : best.camera_T_object;
-  if (config_.refine_rounds > 0) {
-    out.camera_T_object = refine(evaluate, out.camera_T_object, n_max);
-    // The refined pose joins the set as its heaviest member, so the next frame starts from it.
-    particles_.front().camera_T_object = out.camera_T_object;
-  }
-  // Confidence of the reported (mean) pose, against the same n_max as the particles.
+  out.camera_T_object = config_.refine_rounds > 0 ? refine(evaluate, start, n_max) : start;
   hypotheses_.assign(1, out.camera_T_object);
   evaluate(hypotheses_, scores_, 0.0);
   out.n_max = std::max<double>(n_max, scores_[0].n);
   out.mean_confidence = edgeConfidence(scores_[0], out.n_max);
+  // The reported pose joins the set as its heaviest member, so the next frame starts from it.
+  particles_.front() = Particle{out.camera_T_object, out.mean_confidence, std::max(max_weight, 1e-300)};
+  estimate_ = out.camera_T_object;
   return out;
 }
 

@@ -66,6 +66,7 @@ class ParticleFilter {
   double object_radius_;
   std::mt19937 rng_;
   std::vector<Particle> particles_;
+  Isometry3d estimate_ = Isometry3d::Identity();  // last reported pose (or the reset pose)
   // Scratch buffers reused every frame (no per-frame allocation once warmed up).
   std::vector<Particle> scratch_;
   std::vector<Isometry3d> hypotheses_;

@@ -22,3 +22,18 @@ if(TARGET blort_visp_peer AND TARGET blort_test_visp_cube)
     BLORT_VISP_PEER="$<TARGET_FILE:blort_visp_peer>")
   add_dependencies(blort_test_visp_cube blort_visp_peer)
 endif()
+
+# ---- CLI and install tests (tests/test_cli.cpp, tests/install_example_test.cmake) ----
+# blort_test_cli runs the built `blort` executable as a subprocess.
+if(TARGET blort_test_cli AND TARGET blort_cli)
+  target_compile_definitions(blort_test_cli PRIVATE BLORT_CLI_PATH="$<TARGET_FILE:blort_cli>")
+  add_dependencies(blort_test_cli blort_cli)
+endif()
+# Installs this build into a scratch prefix, builds examples/ against it with
+# find_package(blort) (same compiler; sanitizer flags when BLORT_SANITIZE) and runs the example.
+add_test(NAME install_and_build_example
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_example -DCONFIG=$<CONFIG>
+          -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -DSANITIZE=${BLORT_SANITIZE}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example_test.cmake)
+set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600 RUN_SERIAL ON)

@@ -1,5 +1,8 @@
 #include "args.h"
 
+#include <climits>
+#include <cmath>
+
 namespace blort::cli {
 
 Args::Args(int argc, char** argv, int first, const std::set<std::string>& value_options,
@@ -49,7 +52,9 @@ double Args::number(const std::string& key, double fallback) const {
 
 int Args::integer(const std::string& key, int fallback) const {
   const double v = number(key, fallback);
-  if (v != static_cast<int>(v)) throw Error("option --" + key + " must be an integer");
+  // Range check first: casting NaN or an out-of-range double to int is undefined behaviour.
+  if (!(v >= INT_MIN && v <= INT_MAX) || v != std::trunc(v))
+    throw Error("option --" + key + " must be an integer");
   return static_cast<int>(v);
 }
 

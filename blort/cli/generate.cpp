@@ -1,4 +1,5 @@
 // blort generate: renders a synthetic test sequence with ground truth to a directory.
+#include <cmath>
 #include <cstdio>
 
 #include "args.h"
@@ -48,6 +49,8 @@ int runGenerate(int argc, char** argv) {
   spec.validate();
   MeshLoadOptions options;
   options.scale = args.number("scale", 1.0);
+  if (!(options.scale > 0) || !std::isfinite(options.scale))
+    throw Error("option --scale: '" + args.get("scale") + "' is not a positive number");
   const Mesh mesh = args.has("model") ? loadMesh(args.get("model"), options) : defaultBox(spec.seed);
   auto context = gl::Context::create(gl::parseBackend(args.get("gl-backend", "auto")));
   const std::string dir = args.require("out");

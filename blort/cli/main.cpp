@@ -4,6 +4,7 @@
 #include <cstring>
 #include <exception>
 #include <opencv2/core.hpp>
+#include <opencv2/core/utils/logger.hpp>
 #include <string>
 
 #include "blort/core/error.h"
@@ -28,6 +29,13 @@ int main(int argc, char** argv) {
   // OpenMP threads must not spin while llvmpipe's threads rasterise on the same 2 cores.
   setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
   cv::setNumThreads(1);  // blort parallelises itself; OpenCV's pool would oversubscribe
+  // Bad input is reported as one "blort <command>: error: ..." line. OpenCV's and FFmpeg's own
+  // chatter (videoio backend probing, a missing file, the end of an image sequence) would bury
+  // it; OPENCV_LOG_LEVEL / OPENCV_FFMPEG_LOGLEVEL / OPENCV_FFMPEG_DEBUG bring it back.
+  if (!std::getenv("OPENCV_LOG_LEVEL"))
+    cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  if (!std::getenv("OPENCV_FFMPEG_LOGLEVEL") && !std::getenv("OPENCV_FFMPEG_DEBUG"))
+    setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);  // AV_LOG_QUIET
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") ||
       !std::strcmp(argv[1], "help")) {
     printUsage();

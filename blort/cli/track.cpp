@@ -1,5 +1,6 @@
 // blort track: the tracking job over a video, writing a pose CSV and optionally an overlay.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -31,7 +32,7 @@ const char* kTrackHelp =
     "  --init-pose P          camera_T_object as tx,ty,tz,qx,qy,qz,qw (metres, quaternion)\n"
     "  --init-visp F          ViSP .pos file (tx ty tz thetaux thetauy thetauz)\n"
     "  --config cfg.yaml      tracker configuration (see README; defaults otherwise)\n"
-    "  --particles RxN        R iterations of N particles per frame [3x100]\n"
+    "  --particles RxN        R iterations of N particles per frame [4x200]\n"
     "  --capture-texture-at L frames (comma list, e.g. 0 or 0,40) or 'auto' to capture the\n"
     "                         model's colour texture from the video [0 for untextured models]\n"
     "  --out poses.csv        frame,tx,ty,tz,qx,qy,qz,qw,confidence,state (one row per frame)\n"
@@ -58,6 +59,8 @@ int runTrack(int argc, char** argv) {
   TrackJob job;
   job.model_path = args.require("model");
   job.model_scale = args.number("scale", 1.0);
+  if (!(job.model_scale > 0) || !std::isfinite(job.model_scale))
+    throw Error("option --scale: '" + args.get("scale") + "' is not a positive number");
   job.camera_path = args.require("camera");
   job.video_path = args.require("video");
   job.out_path = args.require("out");

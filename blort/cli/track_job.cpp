@@ -60,6 +60,8 @@ TrackSummary runTrackJob(const TrackJob& job) {
   cv::VideoCapture video = openVideo(job.video_path);
   cv::Mat frame;
   if (!video.read(frame) || frame.empty()) throw Error(job.video_path + ": no frames could be read");
+  if (!std::filesystem::exists(job.camera_path))
+    throw Error(job.camera_path + ": camera file not found");
   const Camera camera = looksLikeVispXml(job.camera_path)
                             ? Camera::fromVispXml(job.camera_path, frame.cols, frame.rows)
                             : Camera::fromFile(job.camera_path);
@@ -86,6 +88,13 @@ TrackSummary runTrackJob(const TrackJob& job) {
                                      : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
     overlay.open(job.overlay_path, fourcc, 30.0, frame.size());
     if (!overlay.isOpened()) throw Error(job.overlay_path + ": cannot write overlay video");
+  }
+
+  if (!job.save_model_path.empty()) {  // fail now, not after tracking the whole video
+    const std::filesystem::path parent = std::filesystem::path(job.save_model_path).parent_path();
+    if (!parent.empty() && !std::filesystem::is_directory(parent))
+      throw Error(job.save_model_path + ": cannot save model (no directory " + parent.string() +
+                  ")");
   }
 
   Tracker tracker(camera, job.config);

@@ -4,7 +4,6 @@
 #include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <regex>
 #include <sstream>
 
 #include "blort/core/error.h"
@@ -72,11 +71,21 @@ Camera Camera::fromVispXml(const std::string& path, int width, int height) {
   std::stringstream buffer;
   buffer << in.rdbuf();
   const std::string text = buffer.str();
-  auto value = [&](const char* tag) {
-    const std::regex re(std::string("<") + tag + ">\\s*([-+0-9.eE]+)\\s*</" + tag + ">");
-    std::smatch match;
-    if (!std::regex_search(text, match, re)) throw Error(path + ": no <" + tag + "> in <camera>");
-    return std::stod(match[1]);
+  // The first <tag>number</tag> in the file (ViSP writes the intrinsics only once, in <camera>).
+  auto value = [&](const std::string& tag) {
+    const std::string open = "<" + tag + ">", close = "</" + tag + ">";
+    const size_t begin = text.find(open);
+    const size_t end = begin == std::string::npos ? begin : text.find(close, begin);
+    if (end == std::string::npos) throw Error(path + ": no <" + tag + "> in <camera>");
+    const std::string number = text.substr(begin + open.size(), end - begin - open.size());
+    try {
+      size_t used = 0;
+      const double v = std::stod(number, &used);
+      if (number.find_first_not_of(" \t\r\n", used) != std::string::npos) throw std::invalid_argument("");
+      return v;
+    } catch (const std::exception&) {
+      throw Error(path + ": <" + tag + "> is not a number");
+    }
   };
   Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
   k(0, 0) = value("px");

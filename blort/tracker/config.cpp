@@ -1,7 +1,6 @@
 #include "blort/tracker/config.h"
 
 #include <opencv2/core.hpp>
-#include <regex>
 
 #include "blort/core/error.h"
 
@@ -137,12 +136,16 @@ void TrackerConfig::validate() const {
 }
 
 void parseParticleBudget(const std::string& text, ParticleFilterConfig& filter) {
-  static const std::regex re("^\\s*([0-9]+)\\s*[xX]\\s*([0-9]+)\\s*$");
-  std::smatch m;
-  if (!std::regex_match(text, m, re))
-    throw Error("particle budget '" + text + "': expected RxN, e.g. 3x100");
-  filter.iterations = std::stoi(m[1]);
-  filter.particles = std::stoi(m[2]);
+  const std::string message = "particle budget '" + text + "': expected RxN, e.g. 3x100";
+  const size_t x = text.find_first_of("xX");
+  auto parse = [&](const std::string& part) {
+    if (part.empty() || part.size() > 6 || part.find_first_not_of("0123456789") != std::string::npos)
+      throw Error(message);
+    return std::stoi(part);
+  };
+  if (x == std::string::npos) throw Error(message);
+  filter.iterations = parse(text.substr(0, x));
+  filter.particles = parse(text.substr(x + 1));
   if (filter.iterations < 1 || filter.particles < 2)
     throw Error("particle budget '" + text + "': need R >= 1 and N >= 2");
 }

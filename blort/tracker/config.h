@@ -8,8 +8,9 @@ namespace blort {
 
 /// Parameters of the iterative particle filter (paper §4.2 / BLORT §IV-B).
 struct ParticleFilterConfig {
-  int iterations = 3;       ///< R: "recursions" of importance evaluation + resampling per frame
-  int particles = 100;      ///< N: particles per iteration
+  int iterations = 4;       ///< R: "recursions" of importance evaluation + resampling per frame
+  int particles = 200;      ///< N: particles per iteration (4x200: blort_eval quick suite
+                            ///< 66% vs 53% for 3x100, 25 ms/frame at 0.35 m on 2 cores)
   double sigma_rotation_deg = 2.5;   ///< rotation noise n(sigma) of the first iteration (degrees;
                                      ///< blort_eval sweep: larger sigmas only add jitter)
   double sigma_translation_rel = 0.08;  ///< translation noise as a fraction of the object's

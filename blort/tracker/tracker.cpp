@@ -9,6 +9,7 @@
 #include "blort/gl/renderer.h"
 #include "blort/imgproc/edges.h"
 #include "blort/tracker/cpu_likelihood.h"
+#include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/particle_filter.h"
 #include "blort/tracker/texture_capture.h"
 
@@ -73,11 +74,17 @@ struct Tracker::Impl {
       : camera(cam), config(cfg), undistorter(cam) {
     config.validate();
     context = gl::Context::create(gl::parseBackend(config.gl_backend));
-    // The GL likelihood backend is the reference/GPU path; on software rasterisers the native
-    // CPU evaluation of the same likelihood is several times faster.
-    likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
-                                                 config.max_model_edge_points,
-                                                 static_cast<float>(config.geometry_edge_weight));
+    // The GL likelihood is the reference and GPU path; on software rasterisers (llvmpipe) the
+    // native CPU evaluation of the same likelihood is several times faster.
+    const bool use_gl = config.backend == "gl" || (config.backend == "auto" && !context->isSoftware());
+    if (use_gl) {
+      gl::ScopedCurrent current(*context);
+      likelihood = std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges);
+    } else {
+      likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
+                                                   config.max_model_edge_points,
+                                                   static_cast<float>(config.geometry_edge_weight));
+    }
   }
 
   TrackedModel& model(int id) {
@@ -167,6 +174,7 @@ Tracker::~Tracker() {
   if (!impl_) return;
   // GL objects must be destroyed with their context current.
   gl::ScopedCurrent current(*impl_->context);
+  impl_->likelihood.reset();
   impl_->models.clear();
 }
 

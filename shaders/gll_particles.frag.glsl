@@ -1,0 +1,37 @@
+#version 430 core
+// GlLikelihood particle pass: per pixel of a particle's view, the model edge from the edge
+// texture re-projected from the representative view (paper §4.1), matched against the camera
+// edge at the same image position. Writes (m, n) = (s_m * s_c * Phi, s_m) with s_m in {0,1}.
+// Branch-free and with two texel fetches per fragment: on llvmpipe this shader is the cost.
+in vec3 v_representative;  // (u*z, v*z, z) of the surface point in the representative view
+flat in ivec2 v_shift;     // image pixel minus atlas pixel for this instance's tile
+
+uniform ivec4 u_model_roi;   // representative ROI (working pixels): x, y, width, height
+uniform sampler2D u_model;   // (orientation or -1, depth, dx, dy); no edges on its outer ring
+uniform sampler2D u_camera;  // (strength, orientation) over the full image, 0 outside the ROI
+uniform ivec2 u_image;       // full-resolution image size
+uniform float u_inv_scale;   // full-resolution pixels per working pixel
+uniform vec2 u_bias;         // visibility tolerance: absolute (m) + relative to depth
+
+layout(location = 0) out vec2 out_mn;
+
+const float PI = 3.14159265358979;
+
+void main() {
+  vec3 q = v_representative;
+  // Surface points project into the representative ROI; clamping lands stray ones on the
+  // edge-free outer ring instead of testing bounds.
+  ivec2 texel = clamp(ivec2(floor(q.xy / q.z + 0.5)) - u_model_roi.xy, ivec2(0),
+                      u_model_roi.zw - 1);
+  vec4 model = texelFetch(u_model, texel, 0);
+  // Shadow-map test: points hidden in the representative view carry no edge.
+  bool edge = model.x >= 0.0 && abs(q.z - model.y) <= u_bias.x + u_bias.y * model.y;
+  ivec2 pixel = ivec2(gl_FragCoord.xy) + v_shift + ivec2(model.zw);
+  ivec2 c = ivec2(floor((vec2(pixel) + 0.5) * u_inv_scale));
+  ivec2 inside = clamp(c, ivec2(0), u_image - 1);
+  vec2 camera = texelFetch(u_camera, inside, 0).xy;
+  float delta = abs(model.x - camera.y);
+  delta = min(delta, PI - delta);  // orientation mod pi: fold into [0, pi/2]
+  float m = c == inside ? camera.x * (1.0 - 2.0 / PI * delta) : 0.0;
+  out_mn = edge ? vec2(m, 1.0) : vec2(0.0);
+}

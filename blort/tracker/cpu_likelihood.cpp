@@ -105,6 +105,23 @@ cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin) {
   return border == 0;
 }
 
+/// Camera edge score at a sub-pixel position of the ROI: strength (bilinear over the distance
+/// LUT) times Phi of the nearest pixel's orientation against `code`. 0 outside the ROI.
+inline float cameraMatch(const uint8_t* distance, const uint8_t* orient, size_t stride,
+                         const cv::Rect& roi, const float* lut, const float* phi, float fu,
+                         float fv, uint8_t code) {
+  const float ru = fu - roi.x, rv = fv - roi.y;
+  if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) return 0.0f;
+  const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
+  const float au = ru - iu, av = rv - iv;
+  const uint8_t* d0 = distance + iv * stride + iu;
+  const float s = (1.0f - av) * ((1.0f - au) * lut[d0[0]] + au * lut[d0[1]]) +
+                  av * ((1.0f - au) * lut[d0[stride]] + au * lut[d0[stride + 1]]);
+  if (s <= 0.0f) return 0.0f;
+  const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
+  return s * phi[static_cast<uint8_t>(code - orient[nearest])];
+}
+
 }  // namespace
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,
@@ -184,18 +201,9 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
       const float fv = (P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv;
       if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
       n += 1.0f;  // rendered inside the image: counts as a visible model edge pixel
-      // Strength bilinearly interpolated at the sub-pixel position (a smooth likelihood lets the
-      // particle mean resolve sub-pixel motion); orientation from the nearest pixel.
-      const float ru = fu - roi.x, rv = fv - roi.y;
-      if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
-      const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
-      const float au = ru - iu, av = rv - iv;
-      const uint8_t* d0 = distance + iv * stride + iu;
-      const float s = (1.0f - av) * ((1.0f - au) * lut[d0[0]] + au * lut[d0[1]]) +
-                      av * ((1.0f - au) * lut[d0[stride]] + au * lut[d0[stride + 1]]);
-      if (s <= 0.0f) continue;
-      const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
-      m += s * phi[static_cast<uint8_t>(obj.orientation[k] - orient[nearest])];
+      // Strength interpolated at the sub-pixel position: a smooth likelihood lets the particle
+      // mean resolve sub-pixel motion.
+      m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, obj.orientation[k]);
     }
     if (geometry_edge_weight_ > 0) {
       const EdgeScore g = scoreGeometryEdges(obj, camera_T_object[i], P);
@@ -242,16 +250,7 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
       const float fu = ua + t * du, fv = va + t * dv;
       if (!(fu >= -0.5f && fv >= -0.5f && fu < camera_.width() - 0.5f && fv < camera_.height() - 0.5f)) continue;
       score.n += 1.0f;
-      const float ru = fu - roi.x, rv = fv - roi.y;
-      if (!(ru >= 0.0f && rv >= 0.0f && ru < roi.width - 1.0f && rv < roi.height - 1.0f)) continue;
-      const int iu = static_cast<int>(ru), iv = static_cast<int>(rv);
-      const float au = ru - iu, av = rv - iv;
-      const uint8_t* d0 = distance + iv * stride + iu;
-      const float s = (1.0f - av) * ((1.0f - au) * lut[d0[0]] + au * lut[d0[1]]) +
-                      av * ((1.0f - au) * lut[d0[stride]] + au * lut[d0[stride + 1]]);
-      if (s <= 0.0f) continue;
-      const size_t nearest = (iv + (av >= 0.5f)) * stride + iu + (au >= 0.5f);
-      score.m += s * phi[static_cast<uint8_t>(code - orient[nearest])];
+      score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
     }
   }
   return score;

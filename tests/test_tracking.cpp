@@ -28,7 +28,8 @@ struct RunResult {
   int lost_frames = 0;
 };
 
-RunResult trackSequence(const Mesh& mesh, const synth::SequenceSpec& spec) {
+RunResult trackSequence(const Mesh& mesh, const synth::SequenceSpec& spec,
+                        const TrackerConfig& config = {}) {
   const synth::Sequence truth = synth::makeTrajectory(spec, mesh);
   std::vector<cv::Mat> frames;
   {
@@ -36,7 +37,7 @@ RunResult trackSequence(const Mesh& mesh, const synth::SequenceSpec& spec) {
     synth::SequenceRenderer renderer(*context, mesh, spec);
     for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
   }
-  Tracker tracker(truth.camera);
+  Tracker tracker(truth.camera, config);
   const int id = tracker.addModel(mesh);
   tracker.setPose(id, truth.camera_T_object[0]);
   RunResult result;
@@ -111,6 +112,19 @@ TEST(Tracking, FastMotionRegressionGuard) {
   for (unsigned seed : {11u, 12u, 13u})
     runs.push_back(trackSequence(texturedBox(seed), specFor(synth::Variant::Regular, seed)));
   EXPECT_GE(meanSuccess(runs), 0.55);  // 68% measured with the defaults
+}
+
+// The GL render-and-compare path (tile atlas, shader edge chain) drives the same tracker: the
+// reference/GPU backend must track too, not only agree with the reference on single frames.
+TEST(Tracking, GlBackendTracksAModerateSequence) {
+  TrackerConfig config;
+  config.backend = "gl";
+  parseParticleBudget("3x100", config.filter);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 13, 0.6);
+  spec.frames = 50;
+  const RunResult r = trackSequence(texturedBox(13), spec, config);
+  EXPECT_GE(r.accuracy.success_rate, 0.9);
+  EXPECT_LT(r.accuracy.median_translation_m, 0.008);
 }
 
 TEST(TrackerApi, RejectsBadInput) {

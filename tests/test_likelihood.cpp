@@ -198,7 +198,15 @@ class LikelihoodTest : public ::testing::Test {
   static inline cv::Rect roi;
   static inline gl::ShadingOptions shading;
   static inline std::vector<Isometry3d> particles;
-  static inline const TrackerConfig config{};
+  // The GL edge chain locates edges on pixel centres; EdgeParams::subpixel (a CPU-chain
+  // refinement) is off so that GL, CPU and reference compute the same function here.
+  static TrackerConfig pixelAccurateConfig() {
+    TrackerConfig c;
+    c.camera_edges.subpixel = false;
+    c.model_edges.subpixel = false;
+    return c;
+  }
+  static inline const TrackerConfig config = pixelAccurateConfig();
 };
 
 TEST_F(LikelihoodTest, CameraEdgesMatchCpuChain) {

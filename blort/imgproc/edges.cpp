@@ -1,5 +1,6 @@
 #include "blort/imgproc/edges.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -40,6 +41,8 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
   out.roi = roi;
   out.orientation = cv::Mat::zeros(roi.size(), CV_8U);
   out.strength = cv::Mat::zeros(roi.size(), CV_8U);
+  out.offset = cv::Mat::zeros(roi.size(), CV_32FC2);
+  out.normal = cv::Mat::zeros(roi.size(), CV_32FC2);
   if (roi.width < 3 || roi.height < 3) return out;
 
   // Work on the roi plus a border so the Gaussian and Sobel see real neighbours.
@@ -77,23 +80,35 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
       // Non-maximum suppression across the edge, gradient direction quantised to 4 sectors.
       const float ax = std::abs(rx[px]), ay = std::abs(ry[px]);
       float n1, n2;
+      cv::Point2f step;  // from the n1 neighbour towards the n2 neighbour
       if (ay <= 0.4142f * ax) {
         n1 = m1[px - 1];
         n2 = m1[px + 1];
+        step = {1, 0};
       } else if (ax <= 0.4142f * ay) {
         n1 = m0[px];
         n2 = m2[px];
+        step = {0, 1};
       } else if ((rx[px] > 0) == (ry[px] > 0)) {
         n1 = m0[px - 1];
         n2 = m2[px + 1];
+        step = {1, 1};
       } else {
         n1 = m0[px + 1];
         n2 = m2[px - 1];
+        step = {-1, 1};
       }
       // >= on one side and > on the other keeps exactly one pixel of a plateau.
       if (m < n1 || m <= n2) continue;
       orow[x] = orientationCode(rx[px], ry[px]);
       srow[x] = 255;
+      out.normal.at<cv::Vec2f>(y, x) = cv::Vec2f(rx[px] / m, ry[px] / m);
+      if (params.subpixel) {
+        // Vertex of the parabola through (-1, n1), (0, m), (1, n2), within half a step.
+        const float curvature = n1 - 2 * m + n2;
+        const float t = curvature < 0 ? std::clamp(0.5f * (n1 - n2) / curvature, -0.5f, 0.5f) : 0.0f;
+        out.offset.at<cv::Vec2f>(y, x) = cv::Vec2f(t * step.x, t * step.y);
+      }
     }
   }
   return out;
@@ -116,13 +131,36 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   cv::distanceTransform(not_edge, distance, labels, cv::DIST_L2, cv::DIST_MASK_PRECISE,
                         cv::DIST_LABEL_PIXEL);
   // Label l (1-based) is the l-th zero pixel of not_edge in row-major order.
-  std::vector<uint8_t> label_orientation(1, 0);
+  struct EdgePixel {
+    uint8_t orientation;
+    cv::Point2f position;  // sub-pixel, ROI coordinates
+    cv::Vec2f normal;
+  };
+  std::vector<EdgePixel> label_edge(1);
+  const bool subpixel = params.subpixel && !thin.offset.empty() && !thin.normal.empty();
   for (int y = 0; y < thin.strength.rows; ++y) {
     const uint8_t* s = thin.strength.ptr<uint8_t>(y);
     const uint8_t* o = thin.orientation.ptr<uint8_t>(y);
     for (int x = 0; x < thin.strength.cols; ++x)
-      if (s[x]) label_orientation.push_back(o[x]);
+      if (s[x]) {
+        EdgePixel e{o[x], cv::Point2f(static_cast<float>(x), static_cast<float>(y)), cv::Vec2f(0, 0)};
+        if (subpixel) {
+          const cv::Vec2f off = thin.offset.at<cv::Vec2f>(y, x);
+          e.position += cv::Point2f(off[0], off[1]);
+          e.normal = thin.normal.at<cv::Vec2f>(y, x);
+        }
+        label_edge.push_back(e);
+      }
   }
+  // Distance from a pixel centre to the edge through its nearest edge pixel: across the edge
+  // line, plus whatever lies beyond half a pixel along it (edge ends, corners).
+  auto edgeDistance = [&](int x, int y, float euclidean, const EdgePixel& e) {
+    if (!subpixel) return euclidean;
+    const float dx = x - e.position.x, dy = y - e.position.y;
+    const float across = dx * e.normal[0] + dy * e.normal[1];
+    const float along = std::max(0.0f, std::abs(-dx * e.normal[1] + dy * e.normal[0]) - 0.5f);
+    return std::sqrt(across * across + along * along);
+  };
   for (int y = 0; y < distance.rows; ++y) {
     const float* dist = distance.ptr<float>(y);
     const int* label = labels.ptr<int>(y);
@@ -130,15 +168,16 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     uint8_t* s = out.strength.ptr<uint8_t>(y);
     uint8_t* dcode = out.distance.ptr<uint8_t>(y);
     for (int x = 0; x < distance.cols; ++x) {
-      if (s[x]) continue;
       if (dist[x] > reach + 0.5f || label[x] <= 0 ||
-          label[x] >= static_cast<int>(label_orientation.size()))
+          label[x] >= static_cast<int>(label_edge.size()))
         continue;
-      o[x] = label_orientation[label[x]];
-      dcode[x] = static_cast<uint8_t>(std::min(254.0f, std::round(dist[x] * kDistanceUnitsPerPixel)));
+      const EdgePixel& e = label_edge[label[x]];
+      const float d = s[x] && !subpixel ? 0.0f : edgeDistance(x, y, dist[x], e);
+      o[x] = e.orientation;
+      dcode[x] = static_cast<uint8_t>(std::min(254.0f, std::round(d * kDistanceUnitsPerPixel)));
       // Exact (not rounded) distance: a smooth fall-off lets particles resolve sub-pixel shifts.
-      if (dist[x] <= K + 0.5f)
-        s[x] = static_cast<uint8_t>(std::lround(255.0f * std::pow(params.spread_decay, dist[x])));
+      if (d <= K + 0.5f)
+        s[x] = static_cast<uint8_t>(std::lround(255.0f * std::pow(params.spread_decay, d)));
     }
   }
   return out;

@@ -18,6 +18,12 @@ struct EdgeParams {
   /// inter-frame motion is still found; narrow spreading gives precision. 0 = off.
   int coarse_spread_levels = 10;
   float coarse_spread_decay = 0.88f;
+  /// Locate thin edges to sub-pixel precision (parabola through the gradient magnitude across
+  /// the edge) and measure spreading distances to the edge line, not to the pixel centre.
+  /// Without it every edge sits on a pixel centre, so a pose whose model edges also land on
+  /// pixel centres (the representative pose they were extracted at) scores up to ~10% higher
+  /// than an equally good pose between pixels: a bias that makes the tracker stick.
+  bool subpixel = true;
 };
 
 /// Distance code of EdgeImage::distance: quarter pixels, 255 = no edge within reach.
@@ -30,6 +36,9 @@ struct EdgeImage {
   cv::Mat strength;      ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
   cv::Mat distance;      ///< CV_8U distance to the nearest thin edge (kDistanceUnitsPerPixel
                          ///< per px, 255 beyond reach); filled by spreadEdges
+  cv::Mat offset;        ///< CV_32FC2 sub-pixel position of each thin edge pixel relative to
+                         ///< its centre (zeros without EdgeParams::subpixel); filled by thinEdges
+  cv::Mat normal;        ///< CV_32FC2 unit gradient of each thin edge pixel; filled by thinEdges
 };
 
 /// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy).

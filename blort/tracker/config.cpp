@@ -39,6 +39,8 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("camera_edges_spread_decay", c.camera_edges.spread_decay);
   v("camera_edges_coarse_spread_levels", c.camera_edges.coarse_spread_levels);
   v("camera_edges_coarse_spread_decay", c.camera_edges.coarse_spread_decay);
+  v("camera_edges_subpixel", c.camera_edges.subpixel);
+  v("model_edges_subpixel", c.model_edges.subpixel);
   v("model_edges_sigma", c.model_edges.gaussian_sigma);
   v("model_edges_min_gradient", c.model_edges.min_gradient);
   v("max_model_edge_points", c.max_model_edge_points);
@@ -58,6 +60,9 @@ struct Reader {
     if constexpr (std::is_same_v<T, std::string>) {
       if (!node.isString()) throw Error(path + ": '" + key + "' must be a string");
       value = static_cast<std::string>(node);
+    } else if constexpr (std::is_same_v<T, bool>) {
+      if (!node.isInt()) throw Error(path + ": '" + key + "' must be 0 or 1");
+      value = static_cast<int>(node) != 0;
     } else if constexpr (std::is_same_v<T, unsigned>) {
       value = static_cast<unsigned>(static_cast<int>(node));
     } else if constexpr (std::is_same_v<T, int>) {
@@ -74,7 +79,7 @@ struct Writer {
   cv::FileStorage& fs;
   template <typename T>
   void operator()(const char* key, const T& value) const {
-    if constexpr (std::is_same_v<T, unsigned>)
+    if constexpr (std::is_same_v<T, unsigned> || std::is_same_v<T, bool>)
       fs << key << static_cast<int>(value);
     else if constexpr (std::is_same_v<T, float>)
       fs << key << static_cast<double>(value);

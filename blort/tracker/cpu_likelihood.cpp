@@ -153,7 +153,8 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
     const cv::Point p = pixels[i];
     const float d = edgeDepth(view.depth, p.x, p.y);
     if (d <= 0) continue;
-    const double u = p.x + roi.x, v = p.y + roi.y;
+    const cv::Vec2f off = thin.offset.empty() ? cv::Vec2f(0, 0) : thin.offset.at<cv::Vec2f>(p);
+    const double u = p.x + off[0] + roi.x, v = p.y + off[1] + roi.y;
     const Eigen::Vector3d in_camera((u - camera_.cx()) / camera_.fx() * d,
                                     (v - camera_.cy()) / camera_.fy() * d, d);
     const Eigen::Vector3d X = object_T_camera * in_camera;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <thread>
 #include <opencv2/imgcodecs.hpp>
 #include <unistd.h>
 
@@ -232,4 +233,36 @@ TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
   tracker.saveModel(id, path);
   const Mesh back = loadMesh(path);
   EXPECT_FALSE(back.texture.empty());
+}
+
+// Each Tracker owns its GL context: two trackers in two threads give exactly the results of a
+// single-threaded run.
+TEST(TrackerApi, TrackersInSeparateThreadsAreIndependent) {
+  const Mesh box = texturedBox(51);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 51, 0.6);
+  spec.frames = 15;
+  const synth::Sequence truth = synth::makeTrajectory(spec, box);
+  std::vector<cv::Mat> frames;
+  {
+    auto context = gl::Context::create();
+    synth::SequenceRenderer renderer(*context, box, spec);
+    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  }
+  auto run = [&](std::vector<Isometry3d>& out) {
+    Tracker tracker(truth.camera);
+    const int id = tracker.addModel(box);
+    tracker.setPose(id, truth.camera_T_object[0]);
+    for (const cv::Mat& f : frames) out.push_back(tracker.track(f).at(id).camera_T_object);
+  };
+  std::vector<Isometry3d> serial, a, b;
+  run(serial);
+  std::thread ta([&] { run(a); }), tb([&] { run(b); });
+  ta.join();
+  tb.join();
+  ASSERT_EQ(a.size(), serial.size());
+  ASSERT_EQ(b.size(), serial.size());
+  for (size_t i = 0; i < serial.size(); ++i) {
+    EXPECT_LT((a[i].matrix() - serial[i].matrix()).norm(), 1e-9) << "frame " << i;
+    EXPECT_LT((b[i].matrix() - serial[i].matrix()).norm(), 1e-9) << "frame " << i;
+  }
 }

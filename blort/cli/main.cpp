@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <unistd.h>
 #include <exception>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utils/logger.hpp>
@@ -27,7 +28,12 @@ void printUsage() {
 
 int main(int argc, char** argv) {
   // OpenMP threads must not spin while llvmpipe's threads rasterise on the same 2 cores.
-  setenv("OMP_WAIT_POLICY", "PASSIVE", 0);
+  // libgomp reads its environment when it is loaded, before main, so set the policy and start
+  // the program once more (only when the user has not chosen a policy).
+  if (!std::getenv("OMP_WAIT_POLICY")) {
+    setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then go on with the default
+  }
   cv::setNumThreads(1);  // blort parallelises itself; OpenCV's pool would oversubscribe
   // Bad input is reported as one "blort <command>: error: ..." line. OpenCV's and FFmpeg's own
   // chatter (videoio backend probing, a missing file, the end of an image sequence) would bury

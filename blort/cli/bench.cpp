@@ -36,7 +36,7 @@ int runBench(int argc, char** argv) {
   for (int i = 2; i < argc; ++i)
     if (std::string(argv[i]) == "--help") {
       std::printf(
-          "usage: blort bench [--frames N] [--budgets 2x50,3x100,4x300] [--csv out.csv]\n"
+          "usage: blort bench [--frames N] [--budgets 2x50,3x100,4x300,4x200] [--csv out.csv]\n"
           "                   [--backend auto|cpu|gl] [--gl-backend B]\n\n"
           "Tracks a generated 640x480 textured box sequence at each particle budget (R iterations\n"
           "x N particles) and prints ms/frame, fps and accuracy (image processing included,\n"
@@ -61,7 +61,8 @@ int runBench(int argc, char** argv) {
   }
   std::vector<BenchRow> rows;
   std::string renderer_name;
-  std::stringstream budgets(args.get("budgets", "2x50,3x100,4x300"));
+  // The paper's budgets, then the default configuration's.
+  std::stringstream budgets(args.get("budgets", "2x50,3x100,4x300,4x200"));
   for (std::string budget; std::getline(budgets, budget, ',');) {
     TrackerConfig config = base;
     parseParticleBudget(budget, config.filter);

@@ -1,14 +1,20 @@
 #version 430 core
 // MeshRenderer: writes colour (texture or flat Lambert of a per-face grey), face id and metric
-// camera z into three colour attachments.
+// camera z into three colour attachments. With NO_FACE_ID_OUTPUT (GlLikelihood's representative
+// view) the face id is not written and depth goes to attachment 1: both backends then shade the
+// model identically, so they see the same texture and geometry edges.
 in float v_depth;
 in vec2 v_uv;
 flat in int v_face;
 flat in vec3 v_normal;
 
 layout(location = 0) out vec4 out_colour;
+#ifdef NO_FACE_ID_OUTPUT
+layout(location = 1) out float out_depth;
+#else
 layout(location = 1) out int out_face;
 layout(location = 2) out float out_depth;
+#endif
 
 // Per face: 1 -> sample u_texture, 0 -> flat shading.
 layout(std430, binding = 0) readonly buffer FaceUseTexture { uint face_use_texture[]; };
@@ -32,6 +38,8 @@ void main() {
     colour = vec3(faceAlbedo(v_face) * shade);
   }
   out_colour = vec4(colour, 1.0);
+#ifndef NO_FACE_ID_OUTPUT
   out_face = v_face;
+#endif
   out_depth = v_depth;
 }

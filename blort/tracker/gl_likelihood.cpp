@@ -264,7 +264,7 @@ GlLikelihood::Impl::Impl(gl::Context& context, const Camera& cam, const EdgePara
       spread_v(gl, {"gll_quad.vert.glsl", "gll_spread_v.frag.glsl"}),
       camera_strength(gl, {"gll_quad.vert.glsl", "gll_camera_strength.frag.glsl"}),
       attach(gl, {"gll_quad.vert.glsl", "gll_attach.frag.glsl"}),
-      view(gl, {"gll_view.vert.glsl", "gll_view.frag.glsl"}),
+      view(gl, {"gll_view.vert.glsl", "mesh.frag.glsl"}, "#define NO_FACE_ID_OUTPUT\n"),
       particles(gl, {"gll_particles.vert.glsl", "gll_particles.frag.glsl"}),
       reduce(gl, {"gll_reduce.comp.glsl"}),
       empty_vao(gl) {

@@ -29,15 +29,20 @@ struct RunResult {
   int lost_frames = 0;
 };
 
+/// Renders every frame of a generated sequence in memory (own GL context, released after).
+std::vector<cv::Mat> renderFrames(const Mesh& mesh, const synth::SequenceSpec& spec,
+                                  const synth::Sequence& truth) {
+  auto context = gl::Context::create();
+  synth::SequenceRenderer renderer(*context, mesh, spec);
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  return frames;
+}
+
 RunResult trackSequence(const Mesh& mesh, const synth::SequenceSpec& spec,
                         const TrackerConfig& config = {}) {
   const synth::Sequence truth = synth::makeTrajectory(spec, mesh);
-  std::vector<cv::Mat> frames;
-  {
-    auto context = gl::Context::create();
-    synth::SequenceRenderer renderer(*context, mesh, spec);
-    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
-  }
+  const std::vector<cv::Mat> frames = renderFrames(mesh, spec, truth);
   Tracker tracker(truth.camera, config);
   const int id = tracker.addModel(mesh);
   tracker.setPose(id, truth.camera_T_object[0]);
@@ -172,10 +177,7 @@ TEST(TrackerStates, BlankFramesAfterACutMakeTheTrackLost) {
   synth::SequenceSpec spec = specFor(synth::Variant::Regular, 31);
   spec.frames = 20;
   const synth::Sequence truth = synth::makeTrajectory(spec, box);
-  auto context = gl::Context::create();
-  synth::SequenceRenderer renderer(*context, box, spec);
-  std::vector<cv::Mat> frames;
-  for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
   Tracker tracker(truth.camera);
   const int id = tracker.addModel(box);
   tracker.setPose(id, truth.camera_T_object[0]);
@@ -198,12 +200,7 @@ TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
   synth::SequenceSpec spec = specFor(synth::Variant::Regular, 41);
   spec.frames = 60;
   const synth::Sequence truth = synth::makeTrajectory(spec, textured);
-  std::vector<cv::Mat> frames;
-  {
-    auto context = gl::Context::create();
-    synth::SequenceRenderer renderer(*context, textured, spec);
-    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
-  }
+  const std::vector<cv::Mat> frames = renderFrames(textured, spec, truth);
   Tracker tracker(truth.camera);
   const int id = tracker.addModel(plain);
   for (bool t : tracker.model(id).face_textured) EXPECT_FALSE(t);
@@ -242,12 +239,7 @@ TEST(TrackerApi, TrackersInSeparateThreadsAreIndependent) {
   synth::SequenceSpec spec = specFor(synth::Variant::Regular, 51, 0.6);
   spec.frames = 15;
   const synth::Sequence truth = synth::makeTrajectory(spec, box);
-  std::vector<cv::Mat> frames;
-  {
-    auto context = gl::Context::create();
-    synth::SequenceRenderer renderer(*context, box, spec);
-    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
-  }
+  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
   auto run = [&](std::vector<Isometry3d>& out) {
     Tracker tracker(truth.camera);
     const int id = tracker.addModel(box);

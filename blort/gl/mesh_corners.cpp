@@ -1,6 +1,7 @@
 #include "blort/gl/mesh_corners.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace blort::gl {
 
@@ -26,6 +27,23 @@ size_t faceSlots(const Mesh& mesh) {
   size_t slots = std::max<size_t>(mesh.faceCount(), 1);
   for (uint32_t f : mesh.triangle_face) slots = std::max<size_t>(slots, f + 1);
   return slots;
+}
+
+Texture uploadMeshTexture(const Api& gl, const cv::Mat& bgr) {
+  Texture texture(gl);
+  const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(bgr.cols, bgr.rows))));
+  gl.BindTexture(GL_TEXTURE_2D, texture.id());
+  gl.TexStorage2D(GL_TEXTURE_2D, levels, GL_RGBA8, bgr.cols, bgr.rows);
+  gl.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  gl.PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+  gl.TexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, bgr.cols, bgr.rows, GL_BGR, GL_UNSIGNED_BYTE, bgr.data);
+  gl.GenerateMipmap(GL_TEXTURE_2D);
+  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  gl.BindTexture(GL_TEXTURE_2D, 0);
+  return texture;
 }
 
 }  // namespace blort::gl

@@ -3,7 +3,10 @@
 #include <cstdint>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "blort/core/mesh.h"
+#include "blort/gl/program.h"
 
 namespace blort::gl {
 
@@ -20,5 +23,10 @@ std::vector<Corner> buildCorners(const Mesh& mesh);
 
 /// Slots of a per-face flag buffer: face ids index it in the shaders.
 size_t faceSlots(const Mesh& mesh);
+
+/// Uploads a continuous CV_8UC3 BGR image as an immutable, mipmapped, linearly filtered,
+/// edge-clamped RGBA8 texture (image row 0 = texture row t = 0, the mesh's v-down uvs). Every
+/// pass that samples the mesh texture uses it, so all of them see the same colours.
+Texture uploadMeshTexture(const Api& gl, const cv::Mat& bgr);
 
 }  // namespace blort::gl

@@ -110,20 +110,7 @@ void MeshRenderer::Impl::uploadVertices(const Mesh& mesh) {
 void MeshRenderer::Impl::uploadTexture(const cv::Mat& texture_bgr) {
   const cv::Mat bgr = continuousBgr(texture_bgr);
   // Immutable storage, so a new texture object per upload (texture changes are rare).
-  texture = Texture(gl);
-  const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(bgr.cols, bgr.rows))));
-  gl.BindTexture(GL_TEXTURE_2D, texture.id());
-  gl.TexStorage2D(GL_TEXTURE_2D, levels, GL_RGBA8, bgr.cols, bgr.rows);
-  gl.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  gl.PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
-  // Image row 0 becomes texture row t=0, matching the mesh's v-down uv convention.
-  gl.TexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, bgr.cols, bgr.rows, GL_BGR, GL_UNSIGNED_BYTE, bgr.data);
-  gl.GenerateMipmap(GL_TEXTURE_2D);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  gl.BindTexture(GL_TEXTURE_2D, 0);
+  texture = uploadMeshTexture(gl, bgr);
 }
 
 void MeshRenderer::Impl::updateFaceFlags(const Mesh& mesh, const ShadingOptions& shading) {

@@ -435,19 +435,7 @@ void GlLikelihood::Impl::syncTexture(Object& obj) {
   if (bgr.channels() == 4) cv::cvtColor(bgr, bgr, cv::COLOR_BGRA2BGR);
   if (!bgr.isContinuous()) bgr = bgr.clone();
   // Same storage and filtering as MeshRenderer, so both render the same colours.
-  obj.texture = gl::Texture(gl);
-  const int levels = 1 + static_cast<int>(std::floor(std::log2(std::max(bgr.cols, bgr.rows))));
-  gl.BindTexture(GL_TEXTURE_2D, obj.texture.id());
-  gl.TexStorage2D(GL_TEXTURE_2D, levels, GL_RGBA8, bgr.cols, bgr.rows);
-  gl.PixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  gl.PixelStorei(GL_UNPACK_ROW_LENGTH, 0);
-  gl.TexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, bgr.cols, bgr.rows, GL_BGR, GL_UNSIGNED_BYTE, bgr.data);
-  gl.GenerateMipmap(GL_TEXTURE_2D);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-  gl.TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  gl.BindTexture(GL_TEXTURE_2D, 0);
+  obj.texture = gl::uploadMeshTexture(gl, bgr);
 }
 
 void GlLikelihood::Impl::updateFaceFlags(Object& obj, const gl::ShadingOptions& shading) {

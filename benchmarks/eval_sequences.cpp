@@ -20,6 +20,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <sstream>
 #include <string>
@@ -233,6 +234,20 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
   r.distance = s.spec.distance_m;
   r.seed = s.spec.seed;
   double total_ms = 0;
+  const bool compare = g_trace && getenv("BLORT_EVAL_COMPARE");
+  std::unique_ptr<gl::Context> compare_context;
+  std::unique_ptr<gl::MeshRenderer> compare_renderer;
+  std::unique_ptr<CpuLikelihood> compare_lh;
+  int compare_id = 0;
+  if (compare) {
+    compare_context = gl::Context::create();
+    gl::ScopedCurrent current(*compare_context);
+    compare_renderer = std::make_unique<gl::MeshRenderer>(*compare_context, model);
+    compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges, config.model_edges,
+                                                 config.max_model_edge_points,
+                                                 static_cast<float>(config.geometry_edge_weight));
+    compare_id = compare_lh->addObject(*compare_renderer);
+  }
   for (size_t i = 0; i < frames.size(); ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const ObjectEstimate e = tracker.track(frames[i]).at(id);
@@ -240,6 +255,18 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
     const PoseError err = poseError(e.camera_T_object, truth.camera_T_object[i]);
     errors.push_back(err);
     if (e.state == TrackState::Lost) ++r.lost;
+    if (compare) {  // debugging aid: does the truth score better than the estimate?
+      gl::ScopedCurrent current(*compare_context);
+      compare_lh->setFrame(toGreyFloat(frames[i]), cv::Rect(0, 0, frames[i].cols, frames[i].rows));
+      gl::ShadingOptions sh;
+      sh.use_texture = model.face_textured;
+      compare_lh->setRepresentative(compare_id, e.camera_T_object, sh);
+      std::vector<EdgeScore> sc;
+      compare_lh->evaluate(compare_id, {e.camera_T_object, truth.camera_T_object[i]}, sc);
+      const double nm = std::max(sc[0].n, sc[1].n);
+      std::fprintf(stderr, "    compare %3zu  c(est) %.3f c(gt) %.3f  n %.0f %.0f  m %.0f %.0f\n", i,
+                   edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), sc[0].n, sc[1].n, sc[0].m, sc[1].m);
+    }
     if (g_trace)
     {
       const Eigen::Vector3d d = e.camera_T_object.translation() - truth.camera_T_object[i].translation();

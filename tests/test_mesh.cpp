@@ -323,6 +323,40 @@ TEST(MeshPrimitives, CylinderTextureLayout) {
 // Crease edges
 // ------------------------------------------------------------------------------------------------
 
+TEST(MeshPrimitives, AppendMeshRenumbersFacesAndMovesVertices) {
+  const cv::Mat atlas = testTexture(96, 64);
+  Mesh scene;
+  Eigen::Isometry3f shift = Eigen::Isometry3f::Identity();
+  shift.translation() = Vector3f(1, 0, 0);
+  blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f), atlas));
+  blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f), atlas), shift);
+  EXPECT_NO_THROW(scene.validate());
+  ASSERT_EQ(scene.faceCount(), 12u);
+  EXPECT_EQ(scene.vertices.size(), 2 * makeBox(Vector3f(0.1f, 0.1f, 0.1f)).vertices.size());
+  EXPECT_EQ(scene.triangle_face.back(), 11u);
+  EXPECT_NEAR(scene.vertices.back().x() - scene.vertices[scene.vertices.size() / 2 - 1].x(), 1.0f, 1e-6f);
+  EXPECT_EQ(creaseEdges(scene, 1e-3).size(), 24u);
+  // One mesh holds one atlas: a part with other texture pixels is refused.
+  EXPECT_THROW(blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f), testTexture(64, 64))), blort::Error);
+  EXPECT_THROW(blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f))), blort::Error);
+}
+
+TEST(MeshPrimitives, BlockSceneHasThePapersFaceCount) {
+  const Mesh scene = blort::makeBlockScene(16, 0.16f, 3, testTexture(96, 64));
+  EXPECT_NO_THROW(scene.validate());
+  EXPECT_EQ(scene.faceCount(), 1536u);
+  for (const Vector3f& v : scene.vertices) {
+    EXPECT_LE(std::abs(v.x()), 0.08f + 1e-6f);
+    EXPECT_LE(std::abs(v.y()), 0.08f + 1e-6f);
+    EXPECT_GE(v.z(), -1e-6f);  // standing on z = 0
+  }
+  // Same seed, same scene; another seed, other heights.
+  EXPECT_EQ(blort::makeBlockScene(16, 0.16f, 3).vertices, blort::makeBlockScene(16, 0.16f, 3).vertices);
+  EXPECT_NE(blort::makeBlockScene(16, 0.16f, 4).vertices, blort::makeBlockScene(16, 0.16f, 3).vertices);
+  EXPECT_THROW(blort::makeBlockScene(0, 0.16f, 3), blort::Error);
+  EXPECT_THROW(blort::makeBlockScene(4, -1.0f, 3), blort::Error);
+}
+
 TEST(MeshEdges, BoxHasTwelveCreases) {
   const auto edges = creaseEdges(makeBox(kBoxSize), 30.0 * M_PI / 180);
   ASSERT_EQ(edges.size(), 12u);

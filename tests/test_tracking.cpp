@@ -258,3 +258,83 @@ TEST(TrackerApi, TrackersInSeparateThreadsAreIndependent) {
     EXPECT_LT((b[i].matrix() - serial[i].matrix()).norm(), 1e-9) << "frame " << i;
   }
 }
+
+namespace {
+
+/// External predictor for the tests: the true inter-frame motion of the generated sequence
+/// (what a perfect physics or push predictor would supply), counting its calls.
+class GroundTruthMotion : public MotionModel {
+ public:
+  explicit GroundTruthMotion(const std::vector<Isometry3d>& truth) : truth_(truth) {}
+  std::string name() const override { return "ground-truth"; }
+  Isometry3d predict(const MotionHistory& history) override {
+    frames_seen.push_back(history.frame);
+    const size_t f = static_cast<size_t>(history.frame);
+    if (f == 0 || f >= truth_.size()) return Isometry3d::Identity();
+    // delta * truth[f-1] = truth[f], applied to the current estimate.
+    return truth_[f] * truth_[f - 1].inverse();
+  }
+  std::vector<long> frames_seen;
+
+ private:
+  std::vector<Isometry3d> truth_;
+};
+
+class NanMotion : public MotionModel {
+ public:
+  std::string name() const override { return "nan"; }
+  Isometry3d predict(const MotionHistory&) override {
+    Isometry3d bad = Isometry3d::Identity();
+    bad.translation().x() = std::nan("");
+    return bad;
+  }
+};
+
+}  // namespace
+
+// The motion-model interface: an external predictor is called once per frame with the frame
+// index and history, and a good prediction makes fast motion trackable with few particles.
+TEST(MotionModels, ExternalPredictorPropagatesTheParticles) {
+  const Mesh box = texturedBox(31);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 31, 1.6);  // 4 deg / 9.6 mm per frame
+  spec.frames = 50;
+  const synth::Sequence truth = synth::makeTrajectory(spec, box);
+  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
+  auto run = [&](const std::shared_ptr<MotionModel>& motion) {
+    TrackerConfig config;
+    parseParticleBudget("2x50", config.filter);
+    Tracker tracker(truth.camera, config);
+    const int id = tracker.addModel(box);
+    if (motion) tracker.setMotionModel(id, motion);
+    tracker.setPose(id, truth.camera_T_object[0]);
+    std::vector<PoseError> errors;
+    for (int i = 0; i < spec.frames; ++i)
+      errors.push_back(poseError(tracker.track(frames[i]).at(id).camera_T_object, truth.camera_T_object[i]));
+    return summarizeAccuracy(errors).success_rate;
+  };
+  const double static_success = run(std::make_shared<StaticMotion>());
+  auto oracle = std::make_shared<GroundTruthMotion>(truth.camera_T_object);
+  const double oracle_success = run(oracle);
+  std::printf("fast motion at 2x50: static %.1f%%, ground-truth predictor %.1f%%\n", 100 * static_success,
+              100 * oracle_success);
+  ASSERT_EQ(oracle->frames_seen.size(), static_cast<size_t>(spec.frames));
+  for (int i = 0; i < spec.frames; ++i) EXPECT_EQ(oracle->frames_seen[i], i);
+  EXPECT_GE(oracle_success, 0.95);
+  EXPECT_GT(oracle_success, static_success);
+}
+
+TEST(MotionModels, InvalidPredictionsAreRejected) {
+  const Mesh box = texturedBox(32);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 32);
+  const Camera camera = spec.camera();
+  Tracker tracker(camera);
+  const int id = tracker.addModel(box);
+  EXPECT_THROW(tracker.setMotionModel(id, nullptr), Error);
+  EXPECT_THROW(tracker.setMotionModel(id + 1, std::make_shared<StaticMotion>()), Error);
+  tracker.setMotionModel(id, std::make_shared<NanMotion>());
+  tracker.setPose(id, makeTransform(Eigen::Vector3d(0, 0, 0.5), Eigen::Quaterniond::Identity()));
+  const cv::Mat frame(camera.height(), camera.width(), CV_8UC3, cv::Scalar(90, 90, 90));
+  EXPECT_THROW(tracker.track(frame), Error);
+  EXPECT_THROW(makeMotionModel("teleport", 0.5), Error);
+  EXPECT_THROW(ConstantVelocityMotion(1.5), Error);
+}

@@ -71,5 +71,15 @@ std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad)
 Mesh makeBox(const Eigen::Vector3f& extents, const cv::Mat& texture = cv::Mat());
 /// Cylinder along z with `segments` side faces and two caps (one polygon each).
 Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& texture = cv::Mat());
+/// Appends `part`, moved by into_T_part, to `into`: its faces get new ids after into's. Both must
+/// share one texture atlas (the same pixels) or `into` must be empty; throws blort::Error
+/// otherwise, since one mesh holds one atlas.
+void appendMesh(Mesh& into, const Mesh& part,
+                const Eigen::Isometry3f& into_T_part = Eigen::Isometry3f::Identity());
+/// A table-top "block world" scene as one rigid model: a blocks_per_side^2 grid of boxes of
+/// random heights (seeded) on a square footprint (metres), all textured with the same 3x2 box
+/// atlas (may be empty). 6 faces per block: 256 blocks give the paper's 1536-face complex scene.
+Mesh makeBlockScene(int blocks_per_side, float footprint_m, unsigned seed,
+                    const cv::Mat& texture = cv::Mat());
 
 }  // namespace blort

@@ -138,4 +138,58 @@ Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& textu
   return m;
 }
 
+void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_part) {
+  const bool into_empty = into.vertices.empty() && into.faceCount() == 0;
+  if (into_empty) {
+    into.texture = part.texture;
+  } else if (into.texture.empty() != part.texture.empty() ||
+             (!into.texture.empty() &&
+              (into.texture.size() != part.texture.size() ||
+               cv::norm(into.texture, part.texture, cv::NORM_INF) != 0))) {
+    throw Error("appendMesh: '" + part.name + "' does not share the texture atlas of '" +
+                into.name + "'");
+  }
+  const uint32_t vertex_offset = static_cast<uint32_t>(into.vertices.size());
+  const uint32_t face_offset = static_cast<uint32_t>(into.faceCount());
+  for (const Eigen::Vector3f& v : part.vertices) into.vertices.push_back(into_T_part * v);
+  for (size_t t = 0; t < part.triangles.size(); ++t) {
+    const auto& tri = part.triangles[t];
+    into.triangles.push_back({tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset});
+    into.triangle_uvs.push_back(part.triangle_uvs[t]);
+    into.triangle_face.push_back(part.triangle_face[t] + face_offset);
+  }
+  into.face_textured.insert(into.face_textured.end(), part.face_textured.begin(),
+                            part.face_textured.end());
+}
+
+Mesh makeBlockScene(int blocks_per_side, float footprint_m, unsigned seed, const cv::Mat& texture) {
+  if (blocks_per_side < 1 || blocks_per_side > 64)
+    throw Error("makeBlockScene: blocks_per_side must be 1..64");
+  if (!(footprint_m > 0) || !std::isfinite(footprint_m))
+    throw Error("makeBlockScene: footprint must be positive and finite");
+  Mesh scene;
+  scene.name = "block_scene";
+  const float cell = footprint_m / blocks_per_side;
+  const cv::Mat atlas = toBgr(texture, "makeBlockScene");
+  // Deterministic heights from a small LCG: the scene must be the same on every machine.
+  uint32_t state = seed * 2654435761u + 1u;
+  auto uniform = [&state]() {
+    state = state * 1664525u + 1013904223u;
+    return static_cast<float>(state >> 8) / static_cast<float>(1u << 24);
+  };
+  for (int row = 0; row < blocks_per_side; ++row)
+    for (int col = 0; col < blocks_per_side; ++col) {
+      // Blocks slightly smaller than their cell, so neighbouring sides stay separate polygons.
+      const float height = cell * (0.5f + 2.5f * uniform());
+      const Mesh block = makeBox(Eigen::Vector3f(0.8f * cell, 0.8f * cell, height), atlas);
+      Eigen::Isometry3f scene_T_block = Eigen::Isometry3f::Identity();
+      scene_T_block.translation() = Eigen::Vector3f((col + 0.5f) * cell - 0.5f * footprint_m,
+                                                    (row + 0.5f) * cell - 0.5f * footprint_m,
+                                                    0.5f * height);
+      appendMesh(scene, block, scene_T_block);
+    }
+  scene.name = "block_scene";
+  return scene;
+}
+
 }  // namespace blort

@@ -22,6 +22,11 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_refine_rounds", c.filter.refine_rounds);
   v("filter_refine_rotation_deg", c.filter.refine_rotation_deg);
   v("filter_refine_translation_rel", c.filter.refine_translation_rel);
+  v("schedule_frame_budget_ms", c.schedule.frame_budget_ms);
+  v("schedule_min_particles", c.schedule.min_particles);
+  v("schedule_max_particles", c.schedule.max_particles);
+  v("schedule_base_priority", c.schedule.base_priority);
+  v("schedule_motion_weight", c.schedule.motion_weight);
   v("quality_smoothing", c.quality.smoothing);
   v("quality_good_confidence", c.quality.good_confidence);
   v("quality_fair_confidence", c.quality.fair_confidence);
@@ -129,6 +134,12 @@ void TrackerConfig::validate() const {
         "filter_motion_model is static|constant-velocity");
   check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1, "velocity_damping in [0,1]");
   check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
+  check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5, "schedule_frame_budget_ms must be >= 0");
+  check(schedule.min_particles >= 2 && schedule.min_particles <= schedule.max_particles &&
+            schedule.max_particles <= 100000,
+        "schedule_min_particles / schedule_max_particles: need 2 <= min <= max <= 100000");
+  check(schedule.base_priority > 0, "schedule_base_priority must be > 0");
+  check(schedule.motion_weight >= 0, "schedule_motion_weight must be >= 0");
   check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
   check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");

@@ -52,9 +52,26 @@ struct EdgeSourceConfig {
   int capture_atlas_size = 1024;        ///< texels per side of the captured texture atlas
 };
 
+/// Particle scheduling across the objects of one tracker (BLORT §VI: "the number of particles
+/// can be changed dynamically for each object while tracking to e.g. maintain a given frame
+/// rate"). With a frame budget, each frame's particles per iteration are shared out by priority
+///   p = base_priority + (1 - c) + motion_weight * (|dt| / radius + |dtheta|)
+/// (c: smoothed confidence, dt, dtheta: the object's last inter-frame motion in metres and
+/// radians), using each object's measured cost per particle, so that moving or uncertain
+/// objects get many particles and static, confident ones a few.
+struct ScheduleConfig {
+  double frame_budget_ms = 0;   ///< target time of one track() call (ms); 0 = off: every object
+                                ///< uses filter_particles
+  int min_particles = 20;       ///< per iteration and object, however static and confident
+  int max_particles = 1500;     ///< per iteration and object
+  double base_priority = 0.25;  ///< priority every object has
+  double motion_weight = 10.0;  ///< priority per object radius (or radian) moved per frame
+};
+
 /// Everything a Tracker needs; defaults are the robust real-time setting.
 struct TrackerConfig {
   ParticleFilterConfig filter;
+  ScheduleConfig schedule;
   QualityConfig quality;
   EdgeSourceConfig edge_source;
   EdgeParams camera_edges;            ///< camera image edge chain (spread over K levels)

@@ -23,6 +23,16 @@ struct CpuLikelihood::Object {
   std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
   std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;   // edge orientation code in the representative view
+  // Geometry edges of this frame: the edges that can be visible near the representative pose
+  // and object-frame samples along their unoccluded parts (one per projected pixel, capped).
+  std::vector<int> candidates;        // indices into `geometry`
+  std::vector<float> gx, gy, gz;      // sample positions
+  std::vector<int> gedge;             // per sample: index into `candidates`
+  // Per candidate: both face normals and their offsets n . midpoint, so that a particle's
+  // facing test is two dot products with its eye position.
+  std::vector<Eigen::Vector3f> cand_normal_left, cand_normal_right;
+  std::vector<float> cand_offset_left, cand_offset_right;
+  std::vector<uint8_t> cand_sharp;
 };
 
 CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
@@ -56,10 +66,12 @@ CpuLikelihood::~CpuLikelihood() = default;
 int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   objects_.push_back(std::make_unique<Object>());
   objects_.back()->renderer = &renderer;
-  // Every edge between faces whose normals differ by more than ~1 degree may become contour;
+  // Every edge between faces whose normals differ at all may become contour;
   // those beyond 30 degrees are sharp creases, always visible when one side faces the camera.
   const double sharp_cos = std::cos(30.0 * M_PI / 180.0);
-  for (const GeometryEdge& e : creaseEdges(renderer.mesh(), 1.0 * M_PI / 180.0)) {
+  // The threshold is far below one facet of a finely tessellated cylinder (0.94 degrees at 384
+  // faces), whose contour would otherwise vanish.
+  for (const GeometryEdge& e : creaseEdges(renderer.mesh(), 0.05 * M_PI / 180.0)) {
     const bool boundary = e.normal_left == e.normal_right;
     objects_.back()->geometry.push_back(
         {e.a, e.b, e.normal_left, e.normal_right, boundary || e.normal_left.dot(e.normal_right) < sharp_cos});
@@ -122,7 +134,98 @@ inline float cameraMatch(const uint8_t* distance, const uint8_t* orient, size_t 
   return s * phi[static_cast<uint8_t>(code - orient[nearest])];
 }
 
+/// True when a camera-frame point is hidden behind the rendered surface of the representative
+/// view: every pixel of its 4-neighbourhood shows the object clearly in front of it.
+bool occludedInView(const cv::Mat& depth, float u, float v, float z) {
+  const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
+  const float tolerance = 0.002f + 0.01f * z;  // depth quantisation and grazing faces
+  const int dx[5] = {0, 1, -1, 0, 0}, dy[5] = {0, 0, 0, 1, -1};
+  for (int k = 0; k < 5; ++k) {
+    const int xx = x + dx[k], yy = y + dy[k];
+    if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) return false;
+    const float d = depth.at<float>(yy, xx);
+    if (d <= 0 || d >= z - tolerance) return false;
+  }
+  return true;
+}
+
 }  // namespace
+
+void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T_object,
+                                         const gl::RenderedView& view) const {
+  obj.candidates.clear();
+  obj.gx.clear();
+  obj.gy.clear();
+  obj.gz.clear();
+  obj.gedge.clear();
+  obj.cand_normal_left.clear();
+  obj.cand_normal_right.clear();
+  obj.cand_offset_left.clear();
+  obj.cand_offset_right.clear();
+  obj.cand_sharp.clear();
+  auto spacingFor = [&](double geometry_px) {
+    return std::max(1.0, geometry_px / std::max(1, max_model_points_));
+  };
+  if (geometry_edge_weight_ <= 0) return;
+  const Eigen::Isometry3f T = camera_T_object.cast<float>();
+  const Eigen::Vector3f eye = camera_T_object.inverse().translation().cast<float>();
+  // Candidates: edges visible at the representative pose or within ~15 degrees of becoming so
+  // (the particles' spread), so that a particle turned a little still shows its new outline.
+  const float near_grazing = static_cast<float>(std::sin(15.0 * M_PI / 180.0));
+  struct Span {
+    int candidate;
+    Eigen::Vector3f a, b;
+    float length_px;
+    bool visible_here;  // visible at the representative pose: its depth can be tested
+  };
+  std::vector<Span> spans;
+  double total_px = 0;
+  for (size_t i = 0; i < obj.geometry.size(); ++i) {
+    const ModelEdge& e = obj.geometry[i];
+    const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
+    const Eigen::Vector3f to_eye = (eye - mid).normalized();
+    const float l = e.normal_left.dot(to_eye), r = e.normal_right.dot(to_eye);
+    const bool candidate = e.sharp ? std::max(l, r) > -near_grazing
+                                   : (std::min(std::abs(l), std::abs(r)) < near_grazing || (l > 0) != (r > 0));
+    if (!candidate) continue;
+    const bool visible_here = e.sharp ? std::max(l, r) > 0 : (l > 0) != (r > 0);
+    const Eigen::Vector3f a = T * e.a, b = T * e.b;
+    if (a.z() <= 1e-4f || b.z() <= 1e-4f) continue;
+    const Eigen::Vector2d pa = camera_.project(a.cast<double>()), pb = camera_.project(b.cast<double>());
+    const float length = static_cast<float>((pb - pa).norm());
+    if (length < 1.0f) continue;
+    spans.push_back({static_cast<int>(obj.candidates.size()), e.a, e.b, length, visible_here});
+    obj.candidates.push_back(static_cast<int>(i));
+    obj.cand_normal_left.push_back(e.normal_left);
+    obj.cand_normal_right.push_back(e.normal_right);
+    obj.cand_offset_left.push_back(e.normal_left.dot(mid));
+    obj.cand_offset_right.push_back(e.normal_right.dot(mid));
+    obj.cand_sharp.push_back(e.sharp);
+    total_px += length;
+  }
+  // One sample per projected pixel, thinned uniformly when the outline is longer than
+  // max_model_points pixels (complex models), like the texture samples.
+  const double spacing = spacingFor(total_px);
+  for (const Span& span : spans) {
+    const int samples = std::max(1, static_cast<int>(span.length_px / spacing));
+    for (int k = 0; k < samples; ++k) {
+      const float t = (k + 0.5f) / samples;
+      const Eigen::Vector3f X = span.a + t * (span.b - span.a);
+      const Eigen::Vector3f C = T * X;
+      const Eigen::Vector2d uv = camera_.project(C.cast<double>());
+      // Parts hidden by other parts of the model (non-convex meshes, scenes) never match. Only
+      // edges facing the camera here can be tested: one that faces away is behind its own
+      // faces at this pose but becomes outline for a particle turned to show it.
+      if (span.visible_here && occludedInView(view.depth, static_cast<float>(uv.x()) - view.roi.x,
+                         static_cast<float>(uv.y()) - view.roi.y, C.z()))
+        continue;
+      obj.gx.push_back(X.x());
+      obj.gy.push_back(X.y());
+      obj.gz.push_back(X.z());
+      obj.gedge.push_back(span.candidate);
+    }
+  }
+}
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,
                                       const gl::ShadingOptions& shading) {
@@ -131,6 +234,11 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   obj.y.clear();
   obj.z.clear();
   obj.orientation.clear();
+  obj.candidates.clear();
+  obj.gx.clear();
+  obj.gy.clear();
+  obj.gz.clear();
+  obj.gedge.clear();
   const cv::Rect roi = gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_,
                                                          camera_T_object, 4);
   if (roi.width < 4 || roi.height < 4) return;
@@ -147,6 +255,7 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   std::vector<cv::Point> pixels;
   cv::findNonZero(thin.strength, pixels);
   // Uniform subsampling keeps the evaluation cost bounded for richly textured objects.
+  buildGeometrySamples(obj, camera_T_object, view);
   const size_t stride = std::max<size_t>(1, (pixels.size() + max_model_points_ - 1) / max_model_points_);
   const Isometry3d object_T_camera = camera_T_object.inverse();
   for (size_t i = 0; i < pixels.size(); i += stride) {
@@ -170,7 +279,7 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   const Object& obj = *objects_.at(object);
   scores.assign(camera_T_object.size(), EdgeScore{});
   const int count = static_cast<int>(obj.x.size());
-  if (camera_edges_.strength.empty() || (count == 0 && obj.geometry.empty())) return;
+  if (camera_edges_.strength.empty() || (count == 0 && obj.gx.empty())) return;
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
   const int width = camera_.width(), height = camera_.height();
@@ -217,6 +326,8 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
 
 EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                             const float (&P)[3][4]) const {
+  EdgeScore score;
+  if (obj.gx.empty()) return score;
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
   const uint8_t* distance = camera_edges_.distance.data;
@@ -224,6 +335,11 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
   const size_t stride = camera_edges_.distance.step;
   const float* lut = strength_of_distance_;
   const Eigen::Vector3f eye = (camera_T_object.inverse().translation()).cast<float>();
+  // Per candidate edge and particle: visible when a sharp edge has a front-facing side, or a
+  // smooth edge lies on the contour (exactly one side front-facing).
+  // The gradient orientation is normal to the edge's projected line in this particle's view
+  // (not the representative's): how the outline turns is what tells rotations apart. 0 marks
+  // an invisible edge, 256 + code a visible one.
   auto project = [&](const Eigen::Vector3f& X, float& u, float& v) {
     const float w = P[2][0] * X.x() + P[2][1] * X.y() + P[2][2] * X.z() + P[2][3];
     if (w <= 1e-4f) return false;
@@ -231,28 +347,32 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     v = (P[1][0] * X.x() + P[1][1] * X.y() + P[1][2] * X.z() + P[1][3]) / w;
     return true;
   };
-  EdgeScore score;
-  for (const ModelEdge& e : obj.geometry) {
-    const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
-    const bool front_left = e.normal_left.dot(eye - mid) > 0;
-    const bool front_right = e.normal_right.dot(eye - mid) > 0;
-    const bool visible = e.sharp ? (front_left || front_right) : (front_left != front_right);
+  thread_local std::vector<uint16_t> edge_code;
+  const size_t candidates = obj.candidates.size();
+  edge_code.assign(candidates, 0);
+  for (size_t c = 0; c < candidates; ++c) {
+    const bool front_left = obj.cand_normal_left[c].dot(eye) > obj.cand_offset_left[c];
+    const bool front_right = obj.cand_normal_right[c].dot(eye) > obj.cand_offset_right[c];
+    const bool visible = obj.cand_sharp[c] ? (front_left || front_right) : (front_left != front_right);
     if (!visible) continue;
+    const ModelEdge& e = obj.geometry[obj.candidates[c]];
     float ua, va, ub, vb;
     if (!project(e.a, ua, va) || !project(e.b, ub, vb)) continue;
-    const float du = ub - ua, dv = vb - va;
-    const float length = std::sqrt(du * du + dv * dv);
-    if (length < 1.0f) continue;
-    // Gradient orientation is normal to the projected line.
-    const uint8_t code = orientationCode(-dv, du);
-    const int samples = static_cast<int>(length);
-    for (int k = 0; k < samples; ++k) {
-      const float t = (k + 0.5f) / samples;
-      const float fu = ua + t * du, fv = va + t * dv;
-      if (!(fu >= -0.5f && fv >= -0.5f && fu < camera_.width() - 0.5f && fv < camera_.height() - 0.5f)) continue;
-      score.n += 1.0f;
-      score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
-    }
+    edge_code[c] = static_cast<uint16_t>(256 + orientationCode(-(vb - va), ub - ua));
+  }
+  const float width = static_cast<float>(camera_.width()), height = static_cast<float>(camera_.height());
+  for (size_t k = 0; k < obj.gx.size(); ++k) {
+    const uint16_t code = edge_code[obj.gedge[k]];
+    if (!code) continue;
+    const float X = obj.gx[k], Y = obj.gy[k], Z = obj.gz[k];
+    const float w = P[2][0] * X + P[2][1] * Y + P[2][2] * Z + P[2][3];
+    if (w <= 1e-4f) continue;
+    const float inv = 1.0f / w;
+    const float fu = (P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3]) * inv;
+    const float fv = (P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv;
+    if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
+    score.n += 1.0f;
+    score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, static_cast<uint8_t>(code - 256));
   }
   return score;
 }

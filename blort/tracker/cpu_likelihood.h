@@ -15,9 +15,11 @@ namespace blort {
 /// texture; it differs only in resampling when a particle's scale differs from the
 /// representative view's.
 ///
-/// Geometry edges (silhouette and creases) are not taken from the representative render but
-/// sampled per particle from the mesh's edges, with per-particle visibility (front/back facing
-/// of the two adjacent faces). A particle turned to show more of a side then also shows more of
+/// Geometry edges (silhouette and creases) are not taken from the representative render's
+/// edge image but from the mesh's edges: those that can show near the representative pose are
+/// sampled along their parts the representative depth buffer does not hide (self-occlusion of
+/// non-convex models), and each particle decides visibility per edge from the front/back facing
+/// of its two adjacent faces. A particle turned to show more of a side then also shows more of
 /// its outline, which is what the paper's m/n_max term rewards; edges lifted from a
 /// representative view could not grow that way. Texture edges come from face interiors only.
 class CpuLikelihood : public Likelihood {
@@ -45,6 +47,11 @@ class CpuLikelihood : public Likelihood {
 
  private:
   struct Object;
+  /// Geometry edges that can show near the representative pose, sampled along their parts not
+  /// hidden by the model itself (depth test against the representative render), at most
+  /// max_model_points samples.
+  void buildGeometrySamples(Object& obj, const Isometry3d& camera_T_object,
+                            const gl::RenderedView& view) const;
   EdgeScore scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                const float (&P)[3][4]) const;
   Camera camera_;

@@ -1,5 +1,6 @@
 #include "blort/tracker/tracker.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -40,6 +41,12 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// Pose evaluations of one filter step with `particles` per iteration: the iterations, the
+/// weighted mean, the local refinement (12 per round) and the final score.
+double evaluationsPerStep(const ParticleFilterConfig& filter, int particles) {
+  return static_cast<double>(filter.iterations) * particles + 12.0 * filter.refine_rounds + 3.0;
+}
+
 }  // namespace
 
 /// Everything the tracker knows about one object.
@@ -58,6 +65,8 @@ struct TrackedModel {
   int low_frames = 0;      // consecutive frames under the LOST confidence
   bool has_pose = false;
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
+  std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
+  double ms_per_evaluation = 0;  // measured filter cost per pose evaluation (scheduling)
 };
 
 struct Tracker::Impl {
@@ -69,6 +78,40 @@ struct Tracker::Impl {
   std::vector<std::unique_ptr<TrackedModel>> models;
   cv::Mat last_frame;  // undistorted BGR of the last track() call
   StageTimes times;
+  long frame_index = 0;  // frames tracked so far
+  double fixed_ms = 0;   // measured per-frame cost outside the filters (scheduling)
+
+  /// Shares the frame budget out as particles per object (ScheduleConfig); until an object's
+  /// cost is measured it keeps filter.particles.
+  void scheduleParticles() {
+    const ScheduleConfig& s = config.schedule;
+    std::vector<double> priority(models.size(), 0.0);
+    double priority_sum = 0;
+    for (size_t i = 0; i < models.size(); ++i) {
+      const TrackedModel& m = *models[i];
+      if (!m.has_pose) continue;
+      double motion = 0;
+      if (m.has_previous) {
+        const Eigen::Vector3d c = m.mesh.boundingCenter().cast<double>();
+        motion = (m.estimate.camera_T_object * c - m.previous_camera_T_object * c).norm() / m.radius +
+                 rotationDistance(m.estimate.camera_T_object, m.previous_camera_T_object);
+      }
+      const double uncertainty = m.fresh_pose ? 1.0 : 1.0 - std::clamp(m.estimate.confidence, 0.0, 1.0);
+      priority[i] = s.base_priority + uncertainty + s.motion_weight * motion;
+      priority_sum += priority[i];
+    }
+    const double available = std::max(0.0, s.frame_budget_ms - fixed_ms);
+    for (size_t i = 0; i < models.size(); ++i) {
+      TrackedModel& m = *models[i];
+      if (!m.has_pose || m.ms_per_evaluation <= 0 || priority_sum <= 0) continue;
+      const double share_ms = available * priority[i] / priority_sum;
+      ParticleFilterConfig filter = m.filter.config();
+      const double evaluations = share_ms / m.ms_per_evaluation - evaluationsPerStep(filter, 0);
+      filter.particles = std::clamp(static_cast<int>(evaluations / filter.iterations), s.min_particles,
+                                    s.max_particles);
+      m.filter.setConfig(filter);
+    }
+  }
 
   Impl(const Camera& cam, const TrackerConfig& cfg)
       : camera(cam), config(cfg), undistorter(cam) {
@@ -122,19 +165,19 @@ struct Tracker::Impl {
 
   /// Constant-velocity prediction: the last inter-frame motion (rotation about the object's
   /// centre and motion of the centre, camera frame), damped; identity for the static model.
-  Isometry3d predictMotion(const TrackedModel& m) const {
-    if (config.filter.motion_model != "constant-velocity" || !m.has_previous ||
-        m.estimate.state == TrackState::Lost)
-      return Isometry3d::Identity();
-    const double alpha = config.filter.velocity_damping;
-    const Eigen::Vector3d centre_object = m.mesh.boundingCenter().cast<double>();
-    const Eigen::Vector3d c1 = m.estimate.camera_T_object * centre_object;
-    const Eigen::Vector3d c0 = m.previous_camera_T_object * centre_object;
-    const Eigen::Matrix3d R = m.estimate.camera_T_object.linear() *
-                              m.previous_camera_T_object.linear().transpose();
-    Isometry3d delta = Isometry3d::Identity();
-    delta.linear() = so3Exp(alpha * so3Log(R));
-    delta.translation() = c1 - delta.linear() * c1 + alpha * (c1 - c0);
+  Isometry3d predictMotion(TrackedModel& m) const {
+    MotionHistory history;
+    history.object = m.estimate.id;
+    history.frame = frame_index;
+    history.camera_T_object = m.estimate.camera_T_object;
+    history.previous_camera_T_object = m.previous_camera_T_object;
+    history.has_previous = m.has_previous;
+    history.lost = m.estimate.state == TrackState::Lost;
+    history.object_centre = m.mesh.boundingCenter().cast<double>();
+    const Isometry3d delta = m.motion->predict(history);
+    if (!isValidTransform(delta))
+      throw Error("motion model '" + m.motion->name() + "' returned an invalid transform for object " +
+                  std::to_string(m.estimate.id));
     return delta;
   }
 
@@ -188,6 +231,7 @@ int Tracker::addModel(const Mesh& mesh) {
   bool any_textured = false;
   for (bool t : m->mesh.face_textured) any_textured = any_textured || t;
   if (!any_textured) buildCaptureAtlas(m->mesh, impl_->config.edge_source.capture_atlas_size);
+  m->motion = makeMotionModel(impl_->config.filter.motion_model, impl_->config.filter.velocity_damping);
   m->renderer = std::make_unique<gl::MeshRenderer>(*impl_->context, m->mesh);
   m->likelihood_id = impl_->likelihood->addObject(*m->renderer);
   m->estimate.id = static_cast<int>(impl_->models.size());
@@ -230,6 +274,7 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
   d.times = {};
   d.times.undistort = msSince(t_start);
 
+  if (d.config.schedule.frame_budget_ms > 0) d.scheduleParticles();
   gl::ScopedCurrent current(*d.context);
   auto t = Clock::now();
   const cv::Mat grey = toGreyFloat(d.last_frame);
@@ -254,16 +299,31 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     Likelihood& likelihood = *d.likelihood;
     const FilterStep step = m.filter.step(
         [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores, double coarseness) {
+          const auto t_eval = Clock::now();
           likelihood.setCoarseness(coarseness);
           likelihood.evaluate(id, poses, scores);
+          d.times.evaluate += msSince(t_eval);
         },
         prediction);
-    d.times.particles += msSince(t);
+    const double step_ms = msSince(t);
+    d.times.particles += step_ms;
+    const ParticleFilterConfig& used = m.filter.config();
+    const double cost = step_ms / evaluationsPerStep(used, used.particles);
+    m.ms_per_evaluation = m.ms_per_evaluation > 0 ? 0.8 * m.ms_per_evaluation + 0.2 * cost : cost;
+    m.estimate.particles = used.particles;
     d.updateState(m, step);
     out.push_back(m.estimate);
   }
   d.times.total = msSince(t_start);
+  const double fixed = d.times.total - d.times.particles;
+  d.fixed_ms = d.frame_index > 0 ? 0.8 * d.fixed_ms + 0.2 * fixed : fixed;
+  ++d.frame_index;
   return out;
+}
+
+void Tracker::setMotionModel(int id, std::shared_ptr<MotionModel> motion_model) {
+  if (!motion_model) throw Error("object " + std::to_string(id) + ": motion model must not be null");
+  impl_->model(id).motion = std::move(motion_model);
 }
 
 int Tracker::captureTexture(int id) {

@@ -9,6 +9,7 @@
 #include "blort/core/mesh.h"
 #include "blort/core/se3.h"
 #include "blort/tracker/config.h"
+#include "blort/tracker/motion_model.h"
 
 namespace blort {
 
@@ -27,11 +28,19 @@ struct ObjectEstimate {
   double raw_confidence = 0;       ///< this frame's unsmoothed confidence
   Quality quality = Quality::Bad;
   TrackState state = TrackState::Lost;
+  int particles = 0;               ///< particles per iteration used for this frame
 };
 
-/// Time spent in each stage of the last track() call (milliseconds).
+/// Time spent in each stage of the last track() call (milliseconds), summed over objects.
 struct StageTimes {
-  double undistort = 0, camera_edges = 0, model_edges = 0, particles = 0, total = 0;
+  double undistort = 0;     ///< frame conversion + undistortion ("frame upload" on the CPU path)
+  double camera_edges = 0;  ///< camera image processing: grey, Gaussian, gradient, thinning, spreading
+  double model_edges = 0;   ///< edge-texture re-projection at the representative pose
+  double particles = 0;     ///< the whole particle filter step (includes `evaluate`)
+  double evaluate = 0;      ///< likelihood evaluation of all hypotheses (particle rendering or
+                            ///< projection, reduction, readback); particles - evaluate is the
+                            ///< filter's own work (resampling, perturbation, mean, refinement)
+  double total = 0;
 };
 
 /// Monocular edge-based 6-DoF tracker of known objects (BLORT §IV): owns an off-screen GL
@@ -49,6 +58,10 @@ class Tracker {
   int addModel(const Mesh& mesh);
   /// Sets (resets) an object's pose: all particles collapse onto it. Throws on NaN/invalid pose.
   void setPose(int id, const Isometry3d& camera_T_object);
+
+  /// Replaces an object's motion model (default: the config's filter_motion_model). External
+  /// predictors (push prediction, physics) plug in here; the tracker keeps a reference.
+  void setMotionModel(int id, std::shared_ptr<MotionModel> motion_model);
 
   /// Tracks all objects in one frame (BGR or grey, camera size; distorted frames are
   /// undistorted here). Throws blort::Error on empty frames or wrong size.

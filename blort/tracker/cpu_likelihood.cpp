@@ -23,11 +23,11 @@ struct CpuLikelihood::Object {
   std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
   std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;   // edge orientation code in the representative view
-  // Geometry edges of this frame: the edges that can be visible near the representative pose
-  // and object-frame samples along their unoccluded parts (one per projected pixel, capped).
+  // Geometry edges of this frame: the edges that can be visible near the representative pose,
+  // with the part of each that the model does not hide there.
   std::vector<int> candidates;        // indices into `geometry`
-  std::vector<float> gx, gy, gz;      // sample positions
-  std::vector<int> gedge;             // per sample: index into `candidates`
+  std::vector<float> cand_t0, cand_t1;  // unoccluded span of each candidate (edge parameter)
+  float geometry_spacing = 1.0f;      // pixels per geometry sample (1, or more above the cap)
   // Per candidate: both face normals and their offsets n . midpoint, so that a particle's
   // facing test is two dot products with its eye position.
   std::vector<Eigen::Vector3f> cand_normal_left, cand_normal_right;
@@ -154,31 +154,20 @@ bool occludedInView(const cv::Mat& depth, float u, float v, float z) {
 void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T_object,
                                          const gl::RenderedView& view) const {
   obj.candidates.clear();
-  obj.gx.clear();
-  obj.gy.clear();
-  obj.gz.clear();
-  obj.gedge.clear();
   obj.cand_normal_left.clear();
   obj.cand_normal_right.clear();
   obj.cand_offset_left.clear();
   obj.cand_offset_right.clear();
   obj.cand_sharp.clear();
-  auto spacingFor = [&](double geometry_px) {
-    return std::max(1.0, geometry_px / std::max(1, max_model_points_));
-  };
+  obj.cand_t0.clear();
+  obj.cand_t1.clear();
+  obj.geometry_spacing = 1.0f;
   if (geometry_edge_weight_ <= 0) return;
   const Eigen::Isometry3f T = camera_T_object.cast<float>();
   const Eigen::Vector3f eye = camera_T_object.inverse().translation().cast<float>();
   // Candidates: edges visible at the representative pose or within ~15 degrees of becoming so
   // (the particles' spread), so that a particle turned a little still shows its new outline.
   const float near_grazing = static_cast<float>(std::sin(15.0 * M_PI / 180.0));
-  struct Span {
-    int candidate;
-    Eigen::Vector3f a, b;
-    float length_px;
-    bool visible_here;  // visible at the representative pose: its depth can be tested
-  };
-  std::vector<Span> spans;
   double total_px = 0;
   for (size_t i = 0; i < obj.geometry.size(); ++i) {
     const ModelEdge& e = obj.geometry[i];
@@ -188,43 +177,46 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
     const bool candidate = e.sharp ? std::max(l, r) > -near_grazing
                                    : (std::min(std::abs(l), std::abs(r)) < near_grazing || (l > 0) != (r > 0));
     if (!candidate) continue;
-    const bool visible_here = e.sharp ? std::max(l, r) > 0 : (l > 0) != (r > 0);
     const Eigen::Vector3f a = T * e.a, b = T * e.b;
     if (a.z() <= 1e-4f || b.z() <= 1e-4f) continue;
     const Eigen::Vector2d pa = camera_.project(a.cast<double>()), pb = camera_.project(b.cast<double>());
     const float length = static_cast<float>((pb - pa).norm());
-    if (length < 1.0f) continue;
-    spans.push_back({static_cast<int>(obj.candidates.size()), e.a, e.b, length, visible_here});
+    // Parts hidden by other parts of the model (non-convex meshes, scenes) never match: keep the
+    // span of the edge between its first and last unoccluded pixel. Only edges facing the
+    // camera here can be tested; one that faces away is behind its own faces at this pose but
+    // becomes outline for a particle turned to show it.
+    float t0 = 0.0f, t1 = 1.0f;
+    const bool visible_here = e.sharp ? std::max(l, r) > 0 : (l > 0) != (r > 0);
+    if (visible_here && length >= 1.0f) {
+      const int steps = static_cast<int>(length) + 1;
+      int first = -1, last = -1;
+      for (int k = 0; k < steps; ++k) {
+        const float t = (k + 0.5f) / steps;
+        const Eigen::Vector3f C = a + t * (b - a);
+        const Eigen::Vector2d uv = camera_.project(C.cast<double>());
+        if (occludedInView(view.depth, static_cast<float>(uv.x()) - view.roi.x,
+                           static_cast<float>(uv.y()) - view.roi.y, C.z()))
+          continue;
+        if (first < 0) first = k;
+        last = k;
+      }
+      if (first < 0) continue;  // hidden all along
+      t0 = static_cast<float>(first) / steps;
+      t1 = static_cast<float>(last + 1) / steps;
+    }
     obj.candidates.push_back(static_cast<int>(i));
     obj.cand_normal_left.push_back(e.normal_left);
     obj.cand_normal_right.push_back(e.normal_right);
     obj.cand_offset_left.push_back(e.normal_left.dot(mid));
     obj.cand_offset_right.push_back(e.normal_right.dot(mid));
     obj.cand_sharp.push_back(e.sharp);
-    total_px += length;
+    obj.cand_t0.push_back(t0);
+    obj.cand_t1.push_back(t1);
+    total_px += length * (t1 - t0);
   }
   // One sample per projected pixel, thinned uniformly when the outline is longer than
   // max_model_points pixels (complex models), like the texture samples.
-  const double spacing = spacingFor(total_px);
-  for (const Span& span : spans) {
-    const int samples = std::max(1, static_cast<int>(span.length_px / spacing));
-    for (int k = 0; k < samples; ++k) {
-      const float t = (k + 0.5f) / samples;
-      const Eigen::Vector3f X = span.a + t * (span.b - span.a);
-      const Eigen::Vector3f C = T * X;
-      const Eigen::Vector2d uv = camera_.project(C.cast<double>());
-      // Parts hidden by other parts of the model (non-convex meshes, scenes) never match. Only
-      // edges facing the camera here can be tested: one that faces away is behind its own
-      // faces at this pose but becomes outline for a particle turned to show it.
-      if (span.visible_here && occludedInView(view.depth, static_cast<float>(uv.x()) - view.roi.x,
-                         static_cast<float>(uv.y()) - view.roi.y, C.z()))
-        continue;
-      obj.gx.push_back(X.x());
-      obj.gy.push_back(X.y());
-      obj.gz.push_back(X.z());
-      obj.gedge.push_back(span.candidate);
-    }
-  }
+  obj.geometry_spacing = static_cast<float>(std::max(1.0, total_px / std::max(1, max_model_points_)));
 }
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,
@@ -235,10 +227,6 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   obj.z.clear();
   obj.orientation.clear();
   obj.candidates.clear();
-  obj.gx.clear();
-  obj.gy.clear();
-  obj.gz.clear();
-  obj.gedge.clear();
   const cv::Rect roi = gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_,
                                                          camera_T_object, 4);
   if (roi.width < 4 || roi.height < 4) return;
@@ -279,7 +267,7 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   const Object& obj = *objects_.at(object);
   scores.assign(camera_T_object.size(), EdgeScore{});
   const int count = static_cast<int>(obj.x.size());
-  if (camera_edges_.strength.empty() || (count == 0 && obj.gx.empty())) return;
+  if (camera_edges_.strength.empty() || (count == 0 && obj.candidates.empty())) return;
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
   const int width = camera_.width(), height = camera_.height();
@@ -327,7 +315,6 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
 EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                             const float (&P)[3][4]) const {
   EdgeScore score;
-  if (obj.gx.empty()) return score;
   const float* phi = edgeCorrelationTable();
   const cv::Rect roi = camera_edges_.roi;
   const uint8_t* distance = camera_edges_.distance.data;
@@ -335,11 +322,6 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
   const size_t stride = camera_edges_.distance.step;
   const float* lut = strength_of_distance_;
   const Eigen::Vector3f eye = (camera_T_object.inverse().translation()).cast<float>();
-  // Per candidate edge and particle: visible when a sharp edge has a front-facing side, or a
-  // smooth edge lies on the contour (exactly one side front-facing).
-  // The gradient orientation is normal to the edge's projected line in this particle's view
-  // (not the representative's): how the outline turns is what tells rotations apart. 0 marks
-  // an invisible edge, 256 + code a visible one.
   auto project = [&](const Eigen::Vector3f& X, float& u, float& v) {
     const float w = P[2][0] * X.x() + P[2][1] * X.y() + P[2][2] * X.z() + P[2][3];
     if (w <= 1e-4f) return false;
@@ -347,10 +329,10 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     v = (P[1][0] * X.x() + P[1][1] * X.y() + P[1][2] * X.z() + P[1][3]) / w;
     return true;
   };
-  thread_local std::vector<uint16_t> edge_code;
-  const size_t candidates = obj.candidates.size();
-  edge_code.assign(candidates, 0);
-  for (size_t c = 0; c < candidates; ++c) {
+  const float width = static_cast<float>(camera_.width()), height = static_cast<float>(camera_.height());
+  for (size_t c = 0; c < obj.candidates.size(); ++c) {
+    // Visible in this particle's view: a sharp edge with a front-facing side, or a smooth edge
+    // on the contour (exactly one side front-facing).
     const bool front_left = obj.cand_normal_left[c].dot(eye) > obj.cand_offset_left[c];
     const bool front_right = obj.cand_normal_right[c].dot(eye) > obj.cand_offset_right[c];
     const bool visible = obj.cand_sharp[c] ? (front_left || front_right) : (front_left != front_right);
@@ -358,21 +340,22 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     const ModelEdge& e = obj.geometry[obj.candidates[c]];
     float ua, va, ub, vb;
     if (!project(e.a, ua, va) || !project(e.b, ub, vb)) continue;
-    edge_code[c] = static_cast<uint16_t>(256 + orientationCode(-(vb - va), ub - ua));
-  }
-  const float width = static_cast<float>(camera_.width()), height = static_cast<float>(camera_.height());
-  for (size_t k = 0; k < obj.gx.size(); ++k) {
-    const uint16_t code = edge_code[obj.gedge[k]];
-    if (!code) continue;
-    const float X = obj.gx[k], Y = obj.gy[k], Z = obj.gz[k];
-    const float w = P[2][0] * X + P[2][1] * Y + P[2][2] * Z + P[2][3];
-    if (w <= 1e-4f) continue;
-    const float inv = 1.0f / w;
-    const float fu = (P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3]) * inv;
-    const float fv = (P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv;
-    if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
-    score.n += 1.0f;
-    score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, static_cast<uint8_t>(code - 256));
+    const float du = ub - ua, dv = vb - va;
+    const float length = std::sqrt(du * du + dv * dv);
+    if (length < 1.0f) continue;
+    // Sampled at this particle's scale (one sample per projected pixel of the unoccluded span),
+    // with the gradient orientation normal to the projected line: how the outline grows and
+    // turns is what tells poses apart.
+    const uint8_t code = orientationCode(-dv, du);
+    const float t0 = obj.cand_t0[c], span = obj.cand_t1[c] - t0;
+    const int samples = static_cast<int>(length * span / obj.geometry_spacing);
+    for (int k = 0; k < samples; ++k) {
+      const float t = t0 + span * (k + 0.5f) / samples;
+      const float fu = ua + t * du, fv = va + t * dv;
+      if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
+      score.n += 1.0f;
+      score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
+    }
   }
   return score;
 }

@@ -4,7 +4,9 @@ project(blort VERSION 0.1.0 LANGUAGES CXX C)
 # blort: headless render-and-compare 6-DoF object tracking (BLORT reimplementation).
 # Modules under blort/ are built in dependency order; a module links only the ones below it:
 #   core (geometry, camera, mesh) -> gl (contexts, renderer) -> imgproc (edges)
-#   -> tracker (likelihood, particle filter) -> cli
+#   -> tracker (likelihood, particle filter) -> synth -> recognizer (SIFT codebook learning,
+#   recognition, re-initialisation) | detector (basic shapes by perceptual grouping, lifted to
+#   3D on the ground plane) -> cli
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -43,10 +45,12 @@ add_subdirectory(blort/gl)
 add_subdirectory(blort/imgproc)
 add_subdirectory(blort/tracker)
 add_subdirectory(blort/synth)
+add_subdirectory(blort/recognizer)
+add_subdirectory(blort/detector)
 
 # The umbrella target users link: blort::blort.
 add_library(blort INTERFACE)
-target_link_libraries(blort INTERFACE blort_synth blort_tracker blort_imgproc blort_gl blort_core)
+target_link_libraries(blort INTERFACE blort_detector blort_recognizer blort_synth blort_tracker blort_imgproc blort_gl blort_core)
 add_library(blort::blort ALIAS blort)
 
 add_subdirectory(blort/cli)
@@ -60,7 +64,7 @@ if(BLORT_BUILD_TESTS)
 endif()
 
 # ---- install + package config (find_package(blort)) ----
-install(TARGETS blort blort_core blort_gl blort_imgproc blort_tracker blort_synth EXPORT blortTargets
+install(TARGETS blort blort_core blort_gl blort_imgproc blort_tracker blort_synth blort_recognizer blort_detector EXPORT blortTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

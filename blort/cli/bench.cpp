@@ -36,7 +36,7 @@ constexpr const char* kUsage =
     "                   [--backend auto|cpu|gl] [--gl-backend B]\n\n"
     "Reproduces the paper's Table II on this machine: each object is tracked through a generated\n"
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
-    "apparent size, about 110 px) at each particle budget\n"
+    "apparent size, about 110 px, the scene at 0.6 m) at each particle budget\n"
     "(R iterations x N particles). Prints fps per cell as Markdown, a per-stage breakdown and\n"
     "accuracy; frames are rendered in memory first (decoding excluded, image processing included).\n\n"
     "  --objects LIST        box,cylinder-low,cylinder-mid,cylinder-high,scene [all five]\n"
@@ -129,6 +129,9 @@ BenchObject makeBenchObject(const std::string& name, unsigned seed) {
     mesh = cylinder(384);
   else if (name == "scene")
     mesh = makeBlockScene(16, 0.16f, seed, synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), seed + 7));
+  // The scene's 256 blocks would be 5 px wide at the box's apparent size, too fine to track
+  // (its texture and most of its edges vanish): it is seen at 0.6 m, about 1.6x the box's size.
+  if (name == "scene") return {name, mesh, 0.6};
   if (!mesh.vertices.empty()) return {name, mesh, distanceForBoxSize(mesh)};
   throw Error("unknown bench object '" + name +
               "' (box, cylinder-low, cylinder-mid, cylinder-high, scene)");
@@ -298,8 +301,8 @@ void drawFig10(const std::string& path, const std::vector<Curve>& curves, const 
   cv::rectangle(img, cv::Point(left, top), cv::Point(W - right, H - bottom), black, 1);
   cv::putText(img, "particles per iteration", cv::Point(left + 200, H - 20), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1,
               cv::LINE_AA);
-  cv::putText(img, "fps", cv::Point(15, top + 10), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1, cv::LINE_AA);
-  cv::putText(img, title, cv::Point(left, 30), cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
+  cv::putText(img, "fps", cv::Point(left - 50, top - 12), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(img, title, cv::Point(left, 22), cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
   const cv::Scalar colours[] = {{200, 80, 0}, {0, 150, 0}, {0, 0, 200}, {150, 0, 150}, {0, 140, 200}, {90, 90, 90}};
   for (size_t i = 0; i < curves.size(); ++i) {
     const cv::Scalar colour = colours[i % 6];
@@ -345,7 +348,8 @@ void runMemory(const BenchObject& object, const BenchSequence& seq, const Tracke
   std::printf("\n### Memory (%s, %d frames)\n\n", object.name.c_str(), frames);
   std::printf("| measure | value |\n|---|---|\n");
   std::printf("| resident before the tracker | %.1f MiB |\n", rss_before);
-  std::printf("| tracker (GL context, backend) | %.1f MiB |\n", rss_tracker - rss_before);
+  std::printf("| one more tracker (GL context, backend; this process ran others before) | %.1f MiB |\n",
+              rss_tracker - rss_before);
   std::printf("| per tracked object (model, particles, first frame) | %.1f MiB |\n", rss_object - rss_tracker);
   if (gpu_before >= 0)
     std::printf("| GPU memory per tracker + object | %.1f MiB |\n", gpu_before - gpu_object);

@@ -19,8 +19,11 @@ void printUsage() {
       "usage: blort <command> [options]   (blort <command> --help for its options)\n\n"
       "commands:\n"
       "  track     track a model through a video from an initial pose; writes poses CSV\n"
+      "  detect    find cuboids/cylinders/cones on a known ground plane; writes shapes.json\n"
       "  demo      generate a bundled sequence and track it (the main job on defaults)\n"
       "  generate  render a synthetic test sequence with ground truth\n"
+      "  learn     learn an object (SIFT codebook on the mesh) from a video shown to the tracker\n"
+      "  recognize find learned objects in an image or video; writes camera_T_object per detection\n"
       "  bench     frame-rate benchmark of the tracker (box at 2x50, 3x100, 4x300)\n");
 }
 
@@ -50,9 +53,12 @@ int main(int argc, char** argv) {
   const std::string command = argv[1];
   try {
     if (command == "track") return blort::cli::runTrack(argc, argv);
+    if (command == "detect") return blort::cli::runDetect(argc, argv);
     if (command == "bench") return blort::cli::runBench(argc, argv);
     if (command == "demo") return blort::cli::runDemo(argc, argv);
     if (command == "generate") return blort::cli::runGenerate(argc, argv);
+    if (command == "learn") return blort::cli::runLearn(argc, argv);
+    if (command == "recognize") return blort::cli::runRecognize(argc, argv);
     std::fprintf(stderr, "blort: unknown command '%s' (see blort --help)\n", command.c_str());
     return 2;
   } catch (const blort::Error& e) {

@@ -22,7 +22,11 @@ namespace {
 const char* kTrackHelp =
     "usage: blort track --model M --camera C.yaml --video V\n"
     "                   (--init init.csv | --init-pose tx,ty,tz,qx,qy,qz,qw | --init-visp f.pos)\n"
-    "                   --out poses.csv [options]\n\n"
+    "                   --out poses.csv [options]\n"
+    "       blort track --objects OBJ... --camera C.yaml --video V --out poses.csv\n"
+    "                   (learned objects, no init pose: see blort track --objects x --help)\n"
+    "       blort track --detect --camera C.yaml --ground G.yaml --video V --out poses.csv\n"
+    "                   (detected basic shapes: see blort track --detect --help)\n\n"
     "  --model M              OBJ/PLY/glTF/GLB/ViSP .cao model (metres, see --scale)\n"
     "  --scale S              multiply model coordinates by S (e.g. 0.001 for mm) [1]\n"
     "  --camera C             OpenCV YAML/XML (image_width, image_height, camera_matrix,\n"
@@ -46,6 +50,10 @@ const char* kTrackHelp =
 }  // namespace
 
 int runTrack(int argc, char** argv) {
+  for (int i = 2; i < argc; ++i)  // learned objects: recognition replaces --model and the init pose
+    if (std::string(argv[i]) == "--objects") return runTrackObjects(argc, argv);
+  for (int i = 2; i < argc; ++i)  // detected shapes: the detector replaces --model and the init
+    if (std::string(argv[i]) == "--detect") return runTrackDetect(argc, argv);
   for (int i = 2; i < argc; ++i)
     if (std::string(argv[i]) == "--help") {
       std::printf("%s", kTrackHelp);

@@ -22,6 +22,18 @@ std::vector<std::string> splitCsv(const std::string& line) {
   return fields;
 }
 
+
+Isometry3d poseFromFields(const std::vector<std::string>& f, size_t first,
+                          const std::string& where) {
+  double v[7];
+  for (int i = 0; i < 7; ++i) v[i] = parseNumber(f[first + i], where);
+  const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
+  if (q.norm() < 1e-9) throw Error(where + ": zero quaternion");
+  return makeTransform({v[0], v[1], v[2]}, q);
+}
+
+}  // namespace
+
 double parseNumber(const std::string& text, const std::string& where) {
   size_t used = 0;
   double v = 0;
@@ -34,17 +46,6 @@ double parseNumber(const std::string& text, const std::string& where) {
   if (!std::isfinite(v)) throw Error(where + ": non-finite value '" + text + "'");
   return v;
 }
-
-Isometry3d poseFromFields(const std::vector<std::string>& f, size_t first,
-                          const std::string& where) {
-  double v[7];
-  for (int i = 0; i < 7; ++i) v[i] = parseNumber(f[first + i], where);
-  const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
-  if (q.norm() < 1e-9) throw Error(where + ": zero quaternion");
-  return makeTransform({v[0], v[1], v[2]}, q);
-}
-
-}  // namespace
 
 std::vector<PoseRow> readPoseCsv(const std::string& path) {
   std::ifstream in(path);

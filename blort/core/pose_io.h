@@ -20,6 +20,9 @@ std::vector<PoseRow> readPoseCsv(const std::string& path);
 Isometry3d parsePoseString(const std::string& text);
 /// Reads ViSP's .pos: six numbers tx ty tz thetaux thetauy thetauz.
 Isometry3d readVispPos(const std::string& path);
+/// Parses one finite number that fills the whole text; throws "<where>: '<text>' is not a
+/// number" (or "non-finite value") otherwise. Shared by the pose readers and the tools.
+double parseNumber(const std::string& text, const std::string& where);
 /// Formats "tx,ty,tz,qx,qy,qz,qw" with enough digits to round-trip.
 std::string formatPose(const Isometry3d& camera_T_object);
 

@@ -1,0 +1,300 @@
+// blort_detect_bench: the shape detector on generated "playground" scenes (cubes, boxes and
+// cylinders, textured and plain, on a textured cluttered ground, seen from a moving camera at
+// known height and tilt). Prints true/false positives and false negatives at processing
+// budgets in the form of Table 1 of the BLORT paper, the 3D lifting errors of the true
+// positives, and writes the detection-rate-over-time curve as a PNG plot and a CSV.
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "blort/core/error.h"
+#include "blort/detector/detector.h"
+#include "support/playground.h"
+
+namespace {
+
+using namespace blort;
+
+struct Match {
+  bool matched = false;
+  double pos_err = 0, size_err = 0;
+};
+
+/// Relative size error: cuboid extents compared as the sorted horizontal pair plus height.
+double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
+  if (g.shape == test::PlayShape::Cuboid) {
+    double a[2] = {d.dimensions.x(), d.dimensions.y()}, b[2] = {g.dimensions.x(), g.dimensions.y()};
+    std::sort(a, a + 2);
+    std::sort(b, b + 2);
+    return std::max({std::fabs(a[0] - b[0]) / b[0], std::fabs(a[1] - b[1]) / b[1],
+                     std::fabs(d.dimensions.z() - g.dimensions.z()) / g.dimensions.z()});
+  }
+  return std::max(std::fabs(d.dimensions.x() - g.dimensions.x()) / g.dimensions.x(),
+                  std::fabs(d.dimensions.y() - g.dimensions.y()) / g.dimensions.y());
+}
+
+/// Greedy one-to-one matching (detections are ranked): same type, centre within 40% of the
+/// object's smaller footprint size.
+void matchDetections(const std::vector<detector::DetectedShape>& dets,
+                     const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
+                     std::vector<Match>* gt_matches, std::array<long long, 3>* fp_kinds = nullptr) {
+  std::vector<bool> used(gt.size(), false);
+  tp = fp = 0;
+  for (const auto& d : dets) {
+    int best = -1;
+    double best_dist = 1e9;
+    for (size_t k = 0; k < gt.size(); ++k) {
+      if (used[k]) continue;
+      const bool same =
+          (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
+      if (!same) continue;
+      const double foot = gt[k].shape == test::PlayShape::Cuboid
+                              ? std::min(gt[k].dimensions.x(), gt[k].dimensions.y())
+                              : 2 * gt[k].dimensions.x();
+      const double dist =
+          (d.world_T_object.translation() - gt[k].world_T_object.translation()).head<2>().norm();
+      if (dist < 0.4 * foot && dist < best_dist) best = int(k), best_dist = dist;
+    }
+    if (best < 0) {
+      ++fp;
+      if (fp_kinds) {
+        // Why it is false: on an object of the other kind, on an already matched object of
+        // its kind (a duplicate), or on the background (ground texture, distractors).
+        int kind = 2;
+        for (size_t k = 0; k < gt.size(); ++k) {
+          const double r = gt[k].shape == test::PlayShape::Cuboid
+                               ? 0.5 * gt[k].dimensions.head<2>().norm()
+                               : gt[k].dimensions.x();
+          const double dist = (d.world_T_object.translation() - gt[k].world_T_object.translation())
+                                  .head<2>()
+                                  .norm();
+          if (dist > r + 0.01) continue;
+          const bool same =
+              (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
+          kind = std::min(kind, same ? 1 : 0);
+        }
+        ++(*fp_kinds)[kind];
+      }
+      continue;
+    }
+    used[size_t(best)] = true;
+    ++tp;
+    if (gt_matches) {
+      Match& m = (*gt_matches)[size_t(best)];
+      m.matched = true;
+      m.pos_err =
+          (d.world_T_object.translation() - gt[size_t(best)].world_T_object.translation()).norm();
+      m.size_err = sizeError(d, gt[size_t(best)]);
+    }
+  }
+  fn = int(gt.size()) - tp;
+}
+
+void usage() {
+  std::printf(
+      "usage: blort_detect_bench [--scenes N] [--frames F] [--objects K] [--seed S]\n"
+      "                          [--plot rate.png] [--csv rate.csv] [--overlays DIR]\n"
+      "  Generates N scenes x F camera poses (default 37 x 4 = 148 images, 3 objects each),\n"
+      "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int scenes = 37, frames = 4, objects = 3;
+  unsigned seed = 1;
+  std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "blort_detect_bench: %s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--scenes")
+      scenes = std::atoi(next().c_str());
+    else if (a == "--frames")
+      frames = std::atoi(next().c_str());
+    else if (a == "--objects")
+      objects = std::atoi(next().c_str());
+    else if (a == "--seed")
+      seed = unsigned(std::atoi(next().c_str()));
+    else if (a == "--plot")
+      plot = next();
+    else if (a == "--csv")
+      csv = next();
+    else if (a == "--overlays")
+      overlays = next();
+    else if (a == "--help" || a == "-h")
+      return usage(), 0;
+    else {
+      std::fprintf(stderr, "blort_detect_bench: unknown option %s\n", a.c_str());
+      return 2;
+    }
+  }
+  if (scenes < 1 || frames < 1 || objects < 1) {
+    std::fprintf(stderr, "blort_detect_bench: counts must be positive\n");
+    return 2;
+  }
+  try {
+    if (!overlays.empty()) std::filesystem::create_directories(overlays);
+    auto context = gl::Context::create();
+    std::vector<double> checkpoints;
+    for (double t = 50; t <= 600.5; t += 50) checkpoints.push_back(t);
+    const size_t C = checkpoints.size();
+    std::vector<long long> TP(C, 0), FP(C, 0), FN(C, 0);
+    long long total_gt = 0, images = 0, cubes = 0, boxes = 0, cylinders = 0;
+    std::vector<double> pos_err, size_err;
+    // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
+    long long type_views[3][2] = {}, type_tp[3][2] = {};
+    std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
+    auto typeOf = [](const test::PlayObject& o) {
+      if (o.shape == test::PlayShape::Cylinder) return 2;
+      return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
+    };
+    for (int sc = 0; sc < scenes; ++sc) {
+      test::PlaygroundSpec spec;
+      spec.seed = seed * 1000 + unsigned(sc);
+      spec.frames = frames;
+      spec.objects = objects;
+      const test::PlaygroundScene scene = test::makePlayground(spec);
+      const detector::Detector det(scene.camera);
+      for (const auto& o : scene.objects) {
+        if (o.shape == test::PlayShape::Cylinder)
+          ++cylinders;
+        else if (o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z())
+          ++cubes;
+        else
+          ++boxes;
+      }
+      for (int f = 0; f < frames; ++f) {
+        const cv::Mat image = test::renderPlayground(*context, scene, f, spec.seed);
+        detector::DetectionSession session = det.start(image, scene.world_T_camera[size_t(f)]);
+        for (size_t c = 0; c < C; ++c) {
+          session.runUntil(checkpoints[c]);
+          const detector::DetectionResult r = session.result();
+          int tp, fp, fn;
+          std::vector<Match> m(scene.objects.size());
+          matchDetections(r.shapes, scene.objects, tp, fp, fn, &m,
+                          checkpoints[c] == 400 ? &fp_kinds : nullptr);
+          TP[c] += tp, FP[c] += fp, FN[c] += fn;
+          if (std::getenv("BLORT_DETECT_VERBOSE") && c + 1 == C)
+            std::fprintf(stderr,
+                         "scene %d frame %d: %.0f ms, %lld steps, %zu lines, %zu arcs, %zu "
+                         "junctions, %zu quads, %zu ellipses, %zu hypotheses, %zu shapes, tp %d\n",
+                         sc, f, r.elapsed_ms, r.search_steps, r.lines, r.arcs, r.junctions, r.quads,
+                         r.ellipses, r.hypotheses, r.shapes.size(), tp);
+          if (checkpoints[c] == 400) {
+            for (const auto& mm : m)
+              if (mm.matched) pos_err.push_back(mm.pos_err), size_err.push_back(mm.size_err);
+            for (size_t k = 0; k < m.size(); ++k) {
+              const int t = typeOf(scene.objects[k]), tex = scene.objects[k].textured ? 1 : 0;
+              ++type_views[t][tex];
+              type_tp[t][tex] += m[k].matched;
+            }
+            if (!overlays.empty())
+              cv::imwrite(overlays + cv::format("/scene%03d_%d.png", sc, f),
+                          detector::drawDetections(image, scene.camera, r, &session.primitives()));
+            if (!overlays.empty() && std::getenv("BLORT_DETECT_EDGES"))
+              cv::imwrite(overlays + cv::format("/scene%03d_%d_edges.png", sc, f),
+                          session.primitives().edges);
+          }
+        }
+        total_gt += long(scene.objects.size());
+        ++images;
+      }
+      std::fprintf(stderr, "\rscene %d/%d", sc + 1, scenes);
+    }
+    std::fprintf(stderr, "\n");
+    std::printf(
+        "playground: %lld images, %lld object views (distinct objects: %lld cubes, %lld boxes, "
+        "%lld cylinders)\n",
+        images, total_gt, cubes, boxes, cylinders);
+    std::printf("%-10s %6s %6s %6s %8s %9s\n", "budget ms", "TP", "FP", "FN", "TP rate",
+                "precision");
+    for (size_t c = 0; c < C; ++c) {
+      const double t = checkpoints[c];
+      if (t != 150 && t != 200 && t != 300 && t != 400 && t != 600) continue;
+      std::printf("%-10.0f %6lld %6lld %6lld %7.1f%% %8.1f%%\n", t, TP[c], FP[c], FN[c],
+                  100.0 * TP[c] / total_gt, 100.0 * TP[c] / std::max(1LL, TP[c] + FP[c]));
+    }
+    std::printf("detected at 400 ms by type (TP / views):\n");
+    const char* type_names[3] = {"cube", "box", "cylinder"};
+    for (int t = 0; t < 3; ++t)
+      for (int tex = 0; tex < 2; ++tex)
+        std::printf("  %-8s %-8s %4lld / %4lld  %5.1f%%\n", type_names[t],
+                    tex ? "textured" : "plain", type_tp[t][tex], type_views[t][tex],
+                    100.0 * type_tp[t][tex] / std::max(1LL, type_views[t][tex]));
+    std::printf(
+        "false positives at 400 ms: %lld on an object of the other kind, %lld duplicates "
+        "or wrong-size copies of an object, %lld on the background\n",
+        fp_kinds[0], fp_kinds[1], fp_kinds[2]);
+    auto stats = [](std::vector<double> v, const char* name, double scale, const char* unit) {
+      if (v.empty()) return;
+      std::sort(v.begin(), v.end());
+      std::printf("%s of true positives at 400 ms: median %.2f %s, 90%% %.2f %s, max %.2f %s\n",
+                  name, scale * v[v.size() / 2], unit, scale * v[v.size() * 9 / 10], unit,
+                  scale * v.back(), unit);
+    };
+    stats(pos_err, "3D position error", 1000, "mm");
+    stats(size_err, "relative size error", 100, "%");
+    long long within = 0;
+    for (size_t k = 0; k < pos_err.size(); ++k) within += pos_err[k] < 0.01 && size_err[k] < 0.10;
+    if (!pos_err.empty())
+      std::printf("within 1 cm and 10%% size: %lld of %zu true positives\n", within,
+                  pos_err.size());
+
+    std::ofstream out(csv);
+    out << "budget_ms,tp,fp,fn,tp_rate\n";
+    for (size_t c = 0; c < C; ++c)
+      out << checkpoints[c] << ',' << TP[c] << ',' << FP[c] << ',' << FN[c] << ','
+          << double(TP[c]) / total_gt << '\n';
+    // Plot: detection rate (TP / objects) and false positives per image over the budget.
+    const int W = 640, H = 400, L = 60, R = 20, T = 30, B = 50;
+    cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+    auto px = [&](double t, double v) {
+      return cv::Point(cvRound(L + (W - L - R) * t / 600.0), cvRound(H - B - (H - T - B) * v));
+    };
+    cv::line(img, px(0, 0), px(600, 0), cv::Scalar(0, 0, 0), 1);
+    cv::line(img, px(0, 0), px(0, 1), cv::Scalar(0, 0, 0), 1);
+    for (int k = 0; k <= 10; ++k) {
+      cv::line(img, px(0, k / 10.0), px(600, k / 10.0), cv::Scalar(225, 225, 225), 1);
+      cv::putText(img, cv::format("%d%%", k * 10), px(0, k / 10.0) + cv::Point(-45, 4),
+                  cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    }
+    for (int t = 0; t <= 600; t += 100)
+      cv::putText(img, std::to_string(t), px(t, 0) + cv::Point(-10, 18), cv::FONT_HERSHEY_SIMPLEX,
+                  0.4, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    for (size_t c = 0; c + 1 < C; ++c) {
+      cv::line(img, px(checkpoints[c], double(TP[c]) / total_gt),
+               px(checkpoints[c + 1], double(TP[c + 1]) / total_gt), cv::Scalar(0, 150, 0), 2,
+               cv::LINE_AA);
+      cv::line(img, px(checkpoints[c], double(FP[c]) / total_gt),
+               px(checkpoints[c + 1], double(FP[c + 1]) / total_gt), cv::Scalar(0, 0, 220), 2,
+               cv::LINE_AA);
+    }
+    cv::putText(img, "processing budget (ms)", {W / 2 - 80, H - 12}, cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::putText(img,
+                cv::format("true positives / objects (green), false positives / objects (red); "
+                           "%lld images, %lld objects",
+                           images, total_gt),
+                {10, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::imwrite(plot, img);
+    std::printf("wrote %s and %s\n", plot.c_str(), csv.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "blort_detect_bench: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The GPU run, in one go, on an NVIDIA machine (e.g. one lent through the `device` tool):
+# builds blort (Release, tests on), checks that EGL gives the NVIDIA device platform, runs the
+# GPU-relevant tests (GL contexts, renderer, GL likelihood against the reference, GL-backend
+# tracking) and `blort bench` through the GL path with the compute-shader reduction, and writes
+# everything to OUT_DIR (default gpu-out/): gpu.md (the tables for the README), bench.csv,
+# fig10.png, tests.log.
+#
+#   benchmarks/gpu.sh [OUT_DIR]
+#
+# Needs the Debian packages of scripts/deps.sh (installed when apt-get works) and NVIDIA's EGL
+# vendor library (libEGL_nvidia, found through glvnd). Where glvnd does not find it, set
+# __EGL_VENDOR_LIBRARY_FILENAMES to NVIDIA's 10_nvidia.json (this script tries the usual places).
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+out="$(mkdir -p "${1:-$root/gpu-out}" && cd "${1:-$root/gpu-out}" && pwd)"
+build="$root/build-gpu"
+
+if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then "$root/scripts/deps.sh" || true; fi
+if [ -z "${__EGL_VENDOR_LIBRARY_FILENAMES:-}" ]; then
+  for f in /usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json \
+           /usr/share/glvnd/egl_vendor.d/10_nvidia.json; do
+    if [ -f "$f" ]; then export __EGL_VENDOR_LIBRARY_FILENAMES="$f"; break; fi
+  done
+fi
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader > "$out/gpu.txt" 2>&1 || true
+
+cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLORT_BUILD_TESTS=ON >/dev/null
+cmake --build "$build" -j"$(nproc)" --target blort_cli blort_test_gl_context blort_test_renderer \
+  blort_test_likelihood blort_test_tracking
+blort="$build/blort/cli/blort"
+
+# The device platform must be what the run uses; fail loudly rather than benchmark llvmpipe.
+export BLORT_GL=egl-device
+{
+  echo "# blort GPU run ($(date -u +%F))"
+  echo
+  echo "GPU: $(cat "$out/gpu.txt")"
+  echo
+  (cd "$build" && ctest -R 'GlContext|Renderer|Likelihood|GlBackend' --output-on-failure) \
+    > "$out/tests.log" 2>&1 && echo "GPU tests: passed (tests.log)" || echo "GPU tests: FAILED (see tests.log)"
+  echo
+  echo "## blort bench --backend gl --gl-backend egl-device"
+  echo
+  "$blort" bench --backend gl --gl-backend egl-device --frames 150 --csv "$out/bench.csv" \
+    --plot "$out/fig10.png" --plot-particles 50,100,200,400,800,1600 --memory-frames 10000 --schedule 10
+  echo
+  echo "## blort bench (default backend choice on this machine)"
+  echo
+  "$blort" bench --objects box --frames 150
+} 2>"$out/progress.log" | tee "$out/gpu.md"
+echo "gpu.sh: results in $out" >&2

@@ -1,0 +1,101 @@
+#include "recognition_io.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "blort/core/error.h"
+#include "blort/core/pose_io.h"
+
+namespace blort::cli {
+
+cv::VideoCapture openVideoInput(const std::string& path) {
+  const bool is_pattern = path.find('%') != std::string::npos;
+  if (!is_pattern && !std::filesystem::exists(path)) throw Error(path + ": video file not found");
+  cv::VideoCapture capture;
+  try {
+    capture.open(path, is_pattern ? cv::CAP_IMAGES : cv::CAP_ANY);
+  } catch (const cv::Exception&) {
+  }
+  if (!capture.isOpened())
+    throw Error(path + ": cannot open video (not a video or image sequence)");
+  return capture;
+}
+
+Camera loadCameraFor(const std::string& path, const cv::Size& frame_size) {
+  if (!std::filesystem::exists(path)) throw Error(path + ": camera file not found");
+  std::ifstream in(path);
+  std::string head(512, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  const Camera camera = head.find("<conf>") != std::string::npos
+                            ? Camera::fromVispXml(path, frame_size.width, frame_size.height)
+                            : Camera::fromFile(path);
+  if (frame_size.width != camera.width() || frame_size.height != camera.height())
+    throw Error("frames are " + std::to_string(frame_size.width) + "x" +
+                std::to_string(frame_size.height) + " but " + path + " says " +
+                std::to_string(camera.width()) + "x" + std::to_string(camera.height()));
+  return camera;
+}
+
+std::vector<std::string> joinMultiValue(int argc, char** argv, const std::string& key) {
+  std::vector<std::string> out;
+  const std::string option = "--" + key;
+  for (int i = 0; i < argc; ++i) {
+    out.push_back(argv[i]);
+    if (out.back() != option) continue;
+    std::string joined;
+    while (i + 1 < argc && std::string(argv[i + 1]).rfind("--", 0) != 0)
+      joined += (joined.empty() ? "" : ",") + std::string(argv[++i]);
+    if (!joined.empty()) out.push_back(joined);
+  }
+  return out;
+}
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::vector<ObjectModel> loadObjects(const std::vector<std::string>& paths) {
+  if (paths.empty()) throw Error("--objects: no object given");
+  std::vector<ObjectModel> objects;
+  for (const std::string& p : paths) objects.push_back(loadObjectModel(p));
+  return objects;
+}
+
+void writeDetections(const std::string& path, bool json, const std::vector<DetectionRow>& rows,
+                     int frames, double ms_per_frame) {
+  std::ofstream out(path);
+  if (!out) throw Error(path + ": cannot write output");
+  out.precision(9);
+  if (!json) {
+    out << "frame,object,tx,ty,tz,qx,qy,qz,qw,confidence\n";
+    for (const auto& r : rows)
+      out << r.frame << ',' << r.detection.name << ',' << formatPose(r.detection.camera_T_object)
+          << ',' << r.detection.confidence << '\n';
+  } else {
+    out << "{\n  \"frames\": " << frames << ",\n  \"ms_per_frame\": " << ms_per_frame
+        << ",\n  \"detections\": [";
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const Detection& d = rows[i].detection;
+      const Eigen::Vector3d t = d.camera_T_object.translation();
+      const Eigen::Quaterniond q(d.camera_T_object.linear());
+      std::string name;
+      for (char c : d.name)
+        name += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
+      out << (i ? "," : "") << "\n    {\"frame\": " << rows[i].frame << ", \"object\": \"" << name
+          << "\", \"t\": [" << t.x() << ", " << t.y() << ", " << t.z() << "], \"q\": [" << q.x()
+          << ", " << q.y() << ", " << q.z() << ", " << q.w()
+          << "], \"confidence\": " << d.confidence << ", \"inliers\": " << d.inliers
+          << ", \"detected\": " << d.detected << "}";
+    }
+    out << "\n  ]\n}\n";
+  }
+  if (!out) throw Error(path + ": write error");
+}
+
+}  // namespace blort::cli

@@ -1,0 +1,387 @@
+#include "blort/detector/detector.h"
+
+#include <Eigen/Dense>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "blort/core/error.h"
+
+namespace blort::detector {
+
+using Clock = std::chrono::steady_clock;
+
+// ---- configuration -------------------------------------------------------------------------
+
+void DetectorConfig::validate() const {
+  auto bad = [](const std::string& what) { throw Error("detector config: " + what); };
+  if (!(budget_ms > 0) || !std::isfinite(budget_ms)) bad("budget_ms must be positive");
+  if (target_shapes < 0) bad("target_shapes must be >= 0");
+  if (!(max_reprojection_px > 0)) bad("max_reprojection_px must be positive");
+  if (!(min_outline_support >= 0 && min_outline_support <= 1))
+    bad("min_outline_support must be in [0, 1]");
+  if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
+    bad("flap_reprojection_factor must be in (0, 1]");
+  if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
+  if (mesh_segments < 3) bad("mesh_segments must be >= 3");
+  if (!(primitives.high_quantile > 0 && primitives.high_quantile < 1))
+    bad("high_quantile must be in (0, 1)");
+  if (!(primitives.low_ratio > 0 && primitives.low_ratio <= 1)) bad("low_ratio must be in (0, 1]");
+  if (!(primitives.line_tolerance > 0)) bad("line_tolerance must be positive");
+}
+
+DetectorConfig DetectorConfig::load(const std::string& path) {
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception&) {
+  }
+  if (!fs.isOpened()) throw Error(path + ": cannot read detector config");
+  DetectorConfig c;
+  auto num = [&](const char* key, double& v) {
+    const cv::FileNode n = fs[key];
+    if (n.empty()) return;
+    if (!n.isReal() && !n.isInt()) throw Error(path + ": " + key + " must be a number");
+    v = double(n);
+  };
+  auto integer = [&](const char* key, int& v) {
+    double d = v;
+    num(key, d);
+    v = int(d);
+  };
+  num("budget_ms", c.budget_ms);
+  integer("target_shapes", c.target_shapes);
+  num("max_reprojection_px", c.max_reprojection_px);
+  num("min_outline_support", c.min_outline_support);
+  num("flap_reprojection_factor", c.flap_reprojection_factor);
+  num("min_size_m", c.min_size_m);
+  num("max_size_m", c.max_size_m);
+  integer("mesh_segments", c.mesh_segments);
+  num("blur_sigma", c.primitives.blur_sigma);
+  num("high_quantile", c.primitives.high_quantile);
+  num("low_ratio", c.primitives.low_ratio);
+  num("line_tolerance", c.primitives.line_tolerance);
+  num("min_line_length", c.primitives.min_line_length);
+  num("parallel_deg", c.grouping.parallel_deg);
+  num("collinear_angle_deg", c.grouping.collinear_angle_deg);
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    throw Error(path + ": " + e.what());
+  }
+  return c;
+}
+
+// ---- ground pose -----------------------------------------------------------------------------
+
+Isometry3d loadWorldTCamera(const std::string& path) {
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception&) {
+  }
+  if (!fs.isOpened()) throw Error(path + ": cannot read ground pose file");
+  cv::Mat m;
+  try {
+    fs["world_T_camera"] >> m;
+  } catch (const cv::Exception&) {
+    throw Error(path + ": world_T_camera is not an opencv-matrix");
+  }
+  if (m.empty()) throw Error(path + ": missing world_T_camera (4x4 opencv-matrix)");
+  if (m.rows != 4 || m.cols != 4 || m.channels() != 1)
+    throw Error(path + ": world_T_camera must be 4x4");
+  m.convertTo(m, CV_64F);
+  Eigen::Matrix4d M;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) M(r, c) = m.at<double>(r, c);
+  if (!M.allFinite()) throw Error(path + ": world_T_camera has non-finite values");
+  const Eigen::Matrix3d R = M.topLeftCorner<3, 3>();
+  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 || R.determinant() < 0 ||
+      (M.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9)
+    throw Error(path + ": world_T_camera is not a rigid transform");
+  Isometry3d T = Isometry3d::Identity();
+  // Re-orthonormalise so small rounding in the file does not skew the geometry.
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  T.linear() = svd.matrixU() * svd.matrixV().transpose();
+  T.translation() = M.block<3, 1>(0, 3);
+  if (T.translation().z() <= 0)
+    throw Error(path + ": the camera is not above the ground (world_T_camera z <= 0)");
+  return T;
+}
+
+void saveWorldTCamera(const std::string& path, const Isometry3d& world_T_camera) {
+  cv::FileStorage fs(path, cv::FileStorage::WRITE);
+  if (!fs.isOpened()) throw Error(path + ": cannot write ground pose file");
+  cv::Mat m(4, 4, CV_64F);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m.at<double>(r, c) = world_T_camera.matrix()(r, c);
+  fs << "world_T_camera" << m;
+}
+
+// ---- sessions --------------------------------------------------------------------------------
+
+struct DetectionSession::State {
+  const Detector* detector;
+  Isometry3d world_T_camera;
+  Primitives primitives;
+  std::vector<LiftedShape> lifted;
+  std::unique_ptr<Grouper> grouper;
+  Clock::time_point start;
+  double preprocess_ms = 0;
+
+  cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
+
+  /// Share of the lifted box's projected outline (edges between a front- and a back-facing
+  /// face, projected longer than 10 px) that has an edgel within 3 px (0..1). A box whose
+  /// outline runs where the image has no edges (a quad that closed over a neighbouring object
+  /// or a ground pattern, a flap whose top overshoots) scores low.
+  double outlineSupport(const LiftedShape& l) const {
+    const Camera& cam = detector->camera();
+    const Eigen::Vector3d half = l.dimensions / 2;
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
+    // Face k: normal axis k/2, sign +-; front-facing when the camera is on its outer side.
+    bool front[6];
+    for (int k = 0; k < 6; ++k) {
+      const int axis = k / 2;
+      const double sign = k % 2 ? 1 : -1;
+      front[k] = sign * eye[axis] > half[axis];
+    }
+    int all_hits = 0, all_samples = 0;
+    for (int axis = 0; axis < 3; ++axis)
+      for (int e = 0; e < 4; ++e) {
+        // The edge runs along `axis`; the other two coordinates are at +-half.
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
+        const bool f1 = front[2 * a1 + (s1 > 0)], f2 = front[2 * a2 + (s2 > 0)];
+        if (f1 == f2) continue;  // hidden (both back) or inner (both front): not the outline
+        Eigen::Vector3d p0, p1;
+        p0[axis] = -half[axis], p1[axis] = half[axis];
+        p0[a1] = p1[a1] = s1 * half[a1];
+        p0[a2] = p1[a2] = s2 * half[a2];
+        const Eigen::Vector3d c0 = l.camera_T_object * p0, c1 = l.camera_T_object * p1;
+        if (c0.z() < 1e-3 || c1.z() < 1e-3) return 0;
+        const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
+        const double len = (u1 - u0).norm();
+        if (len < 10) continue;  // too short to judge
+        int hits = 0, samples = 0;
+        for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
+          const Eigen::Vector2d u = u0 + t * (u1 - u0);
+          const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+          ++samples;
+          if (x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows)
+            hits += edge_distance.at<float>(y, x) <= 3.0f;
+        }
+        all_hits += hits, all_samples += samples;
+      }
+    return all_samples ? double(all_hits) / all_samples : 1.0;
+  }
+
+  /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
+  bool accept(Shape2D& s) {
+    const Camera& cam = detector->camera();
+    const DetectorConfig& cfg = detector->config();
+    LiftedShape l;
+    bool ok = false;
+    switch (s.type) {
+      case ShapeType::Cuboid:
+        ok = liftCuboid(s, cam, world_T_camera, l);
+        break;
+      case ShapeType::Cylinder:
+        ok = liftCylinder(s, grouper->ellipses(), primitives, cam, world_T_camera, l);
+        break;
+      case ShapeType::Cone:
+        ok = liftCone(s, grouper->ellipses(), primitives, cam, world_T_camera, l);
+        break;
+    }
+    if (!ok || !(l.reprojection_rms_px <= cfg.max_reprojection_px)) return false;
+    // A flap has fewer redundant vertices than a full cuboid, so a fit that is merely
+    // acceptable for seven vertices is suspicious for six.
+    if (s.type == ShapeType::Cuboid && s.face_count < 3 &&
+        !(l.reprojection_rms_px <= cfg.flap_reprojection_factor * cfg.max_reprojection_px))
+      return false;
+    if (s.type == ShapeType::Cuboid) {
+      const double support = outlineSupport(l);
+      if (support < cfg.min_outline_support) return false;
+      s.significance *= support;  // of two explanations of one box, the better-fitting wins
+    }
+    const Eigen::Vector3d size =
+        s.type == ShapeType::Cuboid
+            ? l.dimensions
+            : Eigen::Vector3d(2 * l.dimensions.x(), l.dimensions.y(), 2 * l.dimensions.x());
+    if (!(size.minCoeff() >= cfg.min_size_m) || !(size.maxCoeff() <= cfg.max_size_m)) return false;
+    s.user_index = int(lifted.size());
+    lifted.push_back(l);
+    return true;
+  }
+};
+
+namespace {
+
+/// The ground area a shape covers, in millimetres of world x, y (a cylinder's as its bounding
+/// square).
+cv::RotatedRect footprint(ShapeType type, const Isometry3d& world_T_object,
+                          const Eigen::Vector3d& dimensions) {
+  const Eigen::Vector3d c = world_T_object.translation() * 1000;
+  const Eigen::Vector3d x = world_T_object.linear().col(0);
+  const float angle = float(std::atan2(x.y(), x.x()) * 180 / M_PI);
+  const cv::Size2f size =
+      type == ShapeType::Cuboid
+          ? cv::Size2f(float(1000 * dimensions.x()), float(1000 * dimensions.y()))
+          : cv::Size2f(float(2000 * dimensions.x()), float(2000 * dimensions.x()));
+  return cv::RotatedRect(cv::Point2f(float(c.x()), float(c.y())), size, angle);
+}
+
+}  // namespace
+
+DetectionSession::DetectionSession(const Detector& detector, const cv::Mat& image,
+                                   const Isometry3d& world_T_camera)
+    : state_(std::make_unique<State>()) {
+  State& st = *state_;
+  st.detector = &detector;
+  st.world_T_camera = world_T_camera;
+  st.start = Clock::now();
+  const Camera& cam = detector.camera();
+  if (image.empty()) throw Error("detector: empty image");
+  if (image.cols != cam.width() || image.rows != cam.height())
+    throw Error(cv::format("detector: image is %dx%d but the camera is %dx%d", image.cols,
+                           image.rows, cam.width(), cam.height()));
+  if (!world_T_camera.matrix().allFinite()) throw Error("detector: world_T_camera is not finite");
+  cv::Mat gray;
+  if (image.type() == CV_8UC3)
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  else if (image.type() == CV_8UC4)
+    cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
+  else if (image.type() == CV_8UC1)
+    gray = image;
+  else
+    throw Error("detector: image must be 8-bit grey, BGR or BGRA");
+  st.primitives = extractPrimitives(gray, detector.config().primitives);
+  cv::distanceTransform(255 - st.primitives.edges, st.edge_distance, cv::DIST_L2, 3);
+  State* raw = state_.get();
+  st.grouper = std::make_unique<Grouper>(st.primitives, cam.width(), cam.height(),
+                                         detector.config().grouping,
+                                         [raw](Shape2D& s) { return raw->accept(s); });
+  st.preprocess_ms = std::chrono::duration<double, std::milli>(Clock::now() - st.start).count();
+  st.grouper->setTimeOffsetMs(st.preprocess_ms);
+}
+
+DetectionSession::DetectionSession(DetectionSession&&) noexcept = default;
+DetectionSession& DetectionSession::operator=(DetectionSession&&) noexcept = default;
+DetectionSession::~DetectionSession() = default;
+
+const Grouper& DetectionSession::grouper() const { return *state_->grouper; }
+const Primitives& DetectionSession::primitives() const { return state_->primitives; }
+
+double DetectionSession::elapsedMs() const {
+  return std::chrono::duration<double, std::milli>(Clock::now() - state_->start).count();
+}
+
+bool DetectionSession::runUntil(double total_ms) {
+  const auto deadline =
+      state_->start + std::chrono::microseconds(static_cast<long long>(total_ms * 1000));
+  return state_->grouper->run(deadline, state_->detector->config().target_shapes);
+}
+
+DetectionResult DetectionSession::result() const {
+  const State& st = *state_;
+  DetectionResult r;
+  r.elapsed_ms = elapsedMs();
+  r.search_steps = st.grouper->steps();
+  r.lines = st.primitives.lines.size();
+  r.arcs = st.primitives.arcs.size();
+  r.junctions = st.grouper->junctions().size();
+  r.quads = st.grouper->quads().size();
+  r.ellipses = st.grouper->ellipses().size();
+  r.hypotheses = st.lifted.size();
+  for (const Shape2D& s : st.grouper->rankedShapes()) {
+    if (s.masked || s.user_index < 0) continue;
+    const LiftedShape& l = st.lifted[size_t(s.user_index)];
+    // Masking works on shared image features; two hypotheses built from disjoint features of
+    // one object (e.g. its silhouette and a printed frame on it, or a two-face box reaching
+    // over a neighbour) are caught in 3D instead: solid objects cannot share ground.
+    bool duplicate = false;
+    const cv::RotatedRect foot = footprint(l.type, l.world_T_object, l.dimensions);
+    for (const DetectedShape& k : r.shapes) {
+      const cv::RotatedRect other = footprint(k.type, k.world_T_object, k.dimensions);
+      std::vector<cv::Point2f> overlap;
+      if (cv::rotatedRectangleIntersection(foot, other, overlap) == cv::INTERSECT_NONE ||
+          overlap.size() < 3)
+        continue;
+      const double smaller = std::min(foot.size.area(), other.size.area());
+      duplicate |= cv::contourArea(overlap) > 0.1 * smaller;
+    }
+    if (duplicate) continue;
+    DetectedShape d;
+    d.type = s.type;
+    d.camera_T_object = l.camera_T_object;
+    d.world_T_object = l.world_T_object;
+    d.dimensions = l.dimensions;
+    d.score = s.significance;
+    d.found_ms = s.found_ms;
+    d.reprojection_px = l.reprojection_rms_px;
+    d.mesh = shapeMesh(l, st.detector->config().mesh_segments);
+    d.image_shape = s;
+    r.shapes.push_back(std::move(d));
+  }
+  return r;
+}
+
+// ---- detector --------------------------------------------------------------------------------
+
+Detector::Detector(const Camera& camera, const DetectorConfig& config)
+    : camera_(camera), config_(config) {
+  config_.validate();
+}
+
+DetectionSession Detector::start(const cv::Mat& image, const Isometry3d& world_T_camera) const {
+  return DetectionSession(*this, image, world_T_camera);
+}
+
+DetectionResult Detector::detect(const cv::Mat& image, const Isometry3d& world_T_camera) const {
+  DetectionSession s = start(image, world_T_camera);
+  s.runUntil(config_.budget_ms);
+  return s.result();
+}
+
+// ---- overlay ---------------------------------------------------------------------------------
+
+cv::Mat drawDetections(const cv::Mat& image, const Camera& camera, const DetectionResult& result,
+                       const Primitives* primitives) {
+  cv::Mat out;
+  if (image.channels() == 1)
+    cv::cvtColor(image, out, cv::COLOR_GRAY2BGR);
+  else
+    out = image.clone();
+  if (primitives)
+    for (const auto& l : primitives->lines)
+      cv::line(out, cv::Point2d(l.a.x(), l.a.y()), cv::Point2d(l.b.x(), l.b.y()),
+               cv::Scalar(0, 0, 255), 1, cv::LINE_AA);
+  const cv::Scalar colours[3] = {cv::Scalar(0, 255, 0), cv::Scalar(255, 160, 0),
+                                 cv::Scalar(0, 200, 255)};
+  int index = 0;
+  for (const DetectedShape& s : result.shapes) {
+    const cv::Scalar col = colours[int(s.type)];
+    for (const GeometryEdge& e : creaseEdges(s.mesh, 20 * M_PI / 180)) {
+      const Eigen::Vector3d a = s.camera_T_object * e.a.cast<double>();
+      const Eigen::Vector3d b = s.camera_T_object * e.b.cast<double>();
+      if (a.z() <= 1e-3 || b.z() <= 1e-3) continue;
+      const Eigen::Vector2d pa = camera.project(a), pb = camera.project(b);
+      cv::line(out, cv::Point2d(pa.x(), pa.y()), cv::Point2d(pb.x(), pb.y()), col, 2, cv::LINE_AA);
+    }
+    const Eigen::Vector2d c = camera.project(s.camera_T_object.translation());
+    const std::string label =
+        s.type == ShapeType::Cuboid
+            ? cv::format("#%d cuboid %.0fx%.0fx%.0f mm", index, 1000 * s.dimensions.x(),
+                         1000 * s.dimensions.y(), 1000 * s.dimensions.z())
+            : cv::format("#%d %s r%.0f h%.0f mm", index, toString(s.type), 1000 * s.dimensions.x(),
+                         1000 * s.dimensions.y());
+    cv::putText(out, label, cv::Point2d(c.x() - 60, c.y()), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+    cv::putText(out, label, cv::Point2d(c.x() - 60, c.y()), cv::FONT_HERSHEY_SIMPLEX, 0.45, col, 1,
+                cv::LINE_AA);
+    ++index;
+  }
+  return out;
+}
+
+}  // namespace blort::detector

@@ -1,0 +1,127 @@
+#pragma once
+// Public API of the basic-shape detector: finds cuboids, cylinders and cones standing on a known
+// ground plane in one image, by anytime incremental perceptual grouping, and returns each as a
+// closed 3D mesh with camera_T_object ready for the tracker.
+//
+//   blort::detector::Detector det(camera);
+//   auto result = det.detect(image, world_T_camera);          // runs config.budget_ms
+//   // or, anytime:
+//   auto session = det.start(image, world_T_camera);
+//   session.runUntil(150); auto early = session.result();
+//   session.runUntil(400); auto later = session.result();
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "blort/core/camera.h"
+#include "blort/core/mesh.h"
+#include "blort/core/se3.h"
+#include "blort/detector/grouping.h"
+#include "blort/detector/lifting.h"
+#include "blort/detector/primitives.h"
+
+namespace blort::detector {
+
+/// Detector parameters. load() reads the same names from an OpenCV FileStorage YAML; every
+/// field is optional there.
+struct DetectorConfig {
+  PrimitiveOptions primitives;
+  GroupingOptions grouping;
+  double budget_ms = 300;  ///< budget_ms: processing time per image incl. edge detection
+  int target_shapes = 0;   ///< target_shapes: stop early once this many shapes are found (0: off)
+  /// max_reprojection_px: a hypothesis is kept only when its 3D model on the ground plane
+  /// reprojects onto its image evidence with at most this RMS error (pixels).
+  double max_reprojection_px = 2.5;
+  /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
+  /// this share of its projected outline; its significance is scaled by that share.
+  double min_outline_support = 0.7;
+  /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
+  /// of max_reprojection_px.
+  double flap_reprojection_factor = 0.5;
+  double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
+  double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
+  int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes
+  /// Throws blort::Error naming the file/field on unreadable files or out-of-range values.
+  static DetectorConfig load(const std::string& path);
+  void validate() const;
+};
+
+/// One detected object.
+struct DetectedShape {
+  ShapeType type = ShapeType::Cuboid;
+  Isometry3d camera_T_object = Isometry3d::Identity();  ///< object origin at the shape centre
+  Isometry3d world_T_object = Isometry3d::Identity();
+  Eigen::Vector3d dimensions = Eigen::Vector3d::Zero();  ///< see LiftedShape
+  double score = 0;                                      ///< significance of the 2D hypothesis
+  double found_ms = 0;         ///< processing time at which it was first hypothesised
+  double reprojection_px = 0;  ///< RMS of the 3D fit
+  Mesh mesh;                   ///< closed triangle mesh in the object frame
+  Shape2D image_shape;         ///< the 2D hypothesis (for overlays)
+};
+
+/// What one detection run produced (at the moment result() was taken).
+struct DetectionResult {
+  std::vector<DetectedShape> shapes;  ///< unmasked, ranked by decreasing score
+  double elapsed_ms = 0;              ///< processing time so far
+  long long search_steps = 0;         ///< search-line pixels drawn
+  size_t lines = 0, arcs = 0, junctions = 0, quads = 0, ellipses = 0;
+  size_t hypotheses = 0;  ///< shapes formed (masked ones included) that lifted to 3D
+};
+
+class Detector;
+
+/// An anytime detection on one image: grows the grouping on demand, results at any moment.
+class DetectionSession {
+ public:
+  /// Continues processing until `total_ms` since the session started (edge detection
+  /// included) or until the configured target count is reached. Returns false when all search
+  /// lines have left the image (nothing more can be found).
+  bool runUntil(double total_ms);
+  /// Ranked, masked, 3D-lifted shapes found so far.
+  DetectionResult result() const;
+  double elapsedMs() const;
+  const Grouper& grouper() const;
+  const Primitives& primitives() const;
+
+  DetectionSession(DetectionSession&&) noexcept;
+  DetectionSession& operator=(DetectionSession&&) noexcept;
+  ~DetectionSession();
+
+ private:
+  friend class Detector;
+  struct State;  // heap-allocated so the grouper's callbacks survive moves of the session
+  DetectionSession(const Detector& detector, const cv::Mat& image,
+                   const Isometry3d& world_T_camera);
+  std::unique_ptr<State> state_;
+};
+
+/// Basic-shape detector for one camera.
+class Detector {
+ public:
+  explicit Detector(const Camera& camera, const DetectorConfig& config = {});
+  /// Starts an anytime session: edge detection and segmentation happen here. The image is BGR or
+  /// grey, of the camera's size, already undistorted. world_T_camera: camera pose over the
+  /// ground (world z = 0 is the ground, z up). Throws blort::Error on bad input.
+  DetectionSession start(const cv::Mat& image, const Isometry3d& world_T_camera) const;
+  /// start() + runUntil(config.budget_ms) + result().
+  DetectionResult detect(const cv::Mat& image, const Isometry3d& world_T_camera) const;
+
+  const Camera& camera() const { return camera_; }
+  const DetectorConfig& config() const { return config_; }
+
+ private:
+  Camera camera_;
+  DetectorConfig config_;
+};
+
+/// Reads world_T_camera (4x4 opencv-matrix, rigid) from an OpenCV FileStorage YAML file; throws
+/// blort::Error naming the file and the problem.
+Isometry3d loadWorldTCamera(const std::string& path);
+/// Writes `world_T_camera` in the same format.
+void saveWorldTCamera(const std::string& path, const Isometry3d& world_T_camera);
+
+/// Draws the detected shapes (projected 3D wire frames, labels) over the image (BGR copy).
+cv::Mat drawDetections(const cv::Mat& image, const Camera& camera, const DetectionResult& result,
+                       const Primitives* primitives = nullptr);
+
+}  // namespace blort::detector

@@ -1,0 +1,816 @@
+#include "blort/detector/grouping.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <tuple>
+#include <unordered_map>
+
+namespace blort::detector {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+double deg(double d) { return d * kPi / 180; }
+double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
+/// Acute angle between two undirected lines (radians, [0, pi/2]).
+double lineAngle(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return std::acos(std::min(1.0, std::fabs(a.normalized().dot(b.normalized()))));
+}
+/// Intersection of the infinite lines p + s*u and q + t*v; false when (nearly) parallel.
+bool intersect(const Eigen::Vector2d& p, const Eigen::Vector2d& u, const Eigen::Vector2d& q,
+               const Eigen::Vector2d& v, Eigen::Vector2d& out) {
+  const double den = cross(u, v);
+  if (std::fabs(den) < 1e-9) return false;
+  out = p + u * (cross(q - p, v) / den);
+  return true;
+}
+
+/// Weighted total-least-squares line through a side's segments: point + unit direction.
+void fitSide(const std::vector<LineSegment>& segs, Eigen::Vector2d& point, Eigen::Vector2d& dir) {
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  double wsum = 0;
+  for (const auto& s : segs) {
+    mean += s.length() * (s.a + s.b) / 2;
+    wsum += s.length();
+  }
+  mean /= wsum;
+  // Second moment of each segment as a uniform mass along it.
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& s : segs) {
+    const Eigen::Vector2d m = (s.a + s.b) / 2 - mean, d = s.b - s.a;
+    cov += s.length() * (m * m.transpose() + d * d.transpose() / 12.0);
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  point = mean;
+  dir = es.eigenvectors().col(1);
+}
+
+long long pairKey(long long a, long long b) {
+  if (a > b) std::swap(a, b);
+  return a * 4000000LL + b;
+}
+
+}  // namespace
+
+const char* toString(ShapeType type) {
+  switch (type) {
+    case ShapeType::Cuboid:
+      return "cuboid";
+    case ShapeType::Cylinder:
+      return "cylinder";
+    case ShapeType::Cone:
+      return "cone";
+  }
+  return "?";
+}
+
+Grouper::Grouper(const Primitives& primitives, int width, int height,
+                 const GroupingOptions& options, Acceptor accept)
+    : prim_(primitives), width_(width), height_(height), opt_(options), accept_(std::move(accept)) {
+  head_.assign(size_t(width_) * height_, -1);
+  const int nl = int(prim_.lines.size());
+  line_junctions_.resize(2 * nl);
+  line_ellipse_junctions_.resize(2 * nl);
+  arc_links_.resize(prim_.arcs.size());
+  run_start_ = std::chrono::steady_clock::now();
+  // Bodies first, so that search lines find them (T junctions, ellipse junctions).
+  for (int l = 0; l < nl; ++l) drawBody(l);
+  for (int l = 0; l < nl; ++l) {
+    const LineSegment& s = prim_.lines[l];
+    const Eigen::Vector2d d = s.direction(), n(-d.y(), d.x());
+    for (int e = 0; e < 2; ++e) {
+      addSearchLine(SlKind::Tangent, l, e, s.end(e), s.outward(e), s.length());
+      addSearchLine(SlKind::NormalLeft, l, e, s.end(e), n, s.length());
+      addSearchLine(SlKind::NormalRight, l, e, s.end(e), -n, s.length());
+    }
+  }
+  for (int a = 0; a < int(prim_.arcs.size()); ++a) {
+    const Arc& arc = prim_.arcs[a];
+    double len = 0;
+    for (size_t k = 1; k < arc.points.size(); ++k)
+      len += (arc.points[k] - arc.points[k - 1]).norm();
+    for (int e = 0; e < 2; ++e)
+      addSearchLine(SlKind::ArcTangent, a, e, arc.end(e), arc.outward(e), len);
+    if (arc.turning_rad > deg(150)) tryEllipse({a});
+  }
+}
+
+void Grouper::addSearchLine(SlKind kind, int owner, int end, const Eigen::Vector2d& from,
+                            const Eigen::Vector2d& dir, double weight) {
+  SearchLine s;
+  s.kind = kind;
+  s.owner = owner;
+  s.end = end;
+  s.x = int(std::lround(from.x()));
+  s.y = int(std::lround(from.y()));
+  const double far = 2.0 * (width_ + height_);
+  s.x1 = int(std::lround(from.x() + far * dir.x()));
+  s.y1 = int(std::lround(from.y() + far * dir.y()));
+  s.dx = std::abs(s.x1 - s.x);
+  s.dy = -std::abs(s.y1 - s.y);
+  s.sx = s.x < s.x1 ? 1 : -1;
+  s.sy = s.y < s.y1 ? 1 : -1;
+  s.err = s.dx + s.dy;
+  s.weight = std::max(4.0, weight);
+  s.done = s.x < 0 || s.y < 0 || s.x >= width_ || s.y >= height_;
+  sls_.push_back(s);
+  if (!sls_.back().done) heap_.push({0.0, int(sls_.size()) - 1});
+}
+
+void Grouper::drawBody(int line) {
+  const LineSegment& s = prim_.lines[line];
+  SearchLine b;
+  b.kind = SlKind::Body;
+  b.owner = line;
+  b.end = -1;
+  b.weight = s.length();
+  b.done = true;
+  sls_.push_back(b);
+  const int id = int(sls_.size()) - 1;
+  const int n = std::max(1, int(std::ceil(s.length() * 2)));
+  int px = INT32_MIN, py = INT32_MIN;
+  for (int k = 0; k <= n; ++k) {  // dense sampling: a 4-connected pixel path along the body
+    const Eigen::Vector2d p = s.a + (s.b - s.a) * (double(k) / n);
+    const int x = int(std::lround(p.x())), y = int(std::lround(p.y()));
+    if (x == px && y == py) continue;
+    if (px != INT32_MIN && x != px && y != py) visit(id, x, py);
+    visit(id, x, y);
+    px = x, py = y;
+  }
+}
+
+void Grouper::grow(int id) {
+  SearchLine& s = sls_[id];
+  if (s.steps == 0) {
+    ++s.steps;
+    visit(id, s.x, s.y);
+    return;
+  }
+  const int e2 = 2 * s.err;
+  const bool mx = e2 >= s.dy, my = e2 <= s.dx;
+  if (mx && my)
+    visit(id, s.x + s.sx, s.y);  // keep the path 4-connected: lines cannot cross
+                                 // without sharing a bin
+  SearchLine& t = sls_[id];      // visit() may have grown sls_ (new ellipses add search lines)
+  if (mx) t.err += t.dy, t.x += t.sx;
+  if (my) t.err += t.dx, t.y += t.sy;
+  ++t.steps;
+  if (t.x < 0 || t.y < 0 || t.x >= width_ || t.y >= height_) {
+    t.done = true;
+    return;
+  }
+  visit(id, t.x, t.y);
+}
+
+void Grouper::visit(int sl, int x, int y) {
+  if (x < 0 || y < 0 || x >= width_ || y >= height_) return;
+  const size_t bin = size_t(y) * width_ + x;
+  for (int e = head_[bin]; e >= 0; e = entries_[e].next) meet(entries_[e].line, sl, x, y);
+  entries_.push_back({sl, head_[bin]});
+  head_[bin] = int(entries_.size()) - 1;
+}
+
+void Grouper::meet(int s_old, int s_new, int x, int y) {
+  const SearchLine A = sls_[s_old], B = sls_[s_new];  // copies: junction handlers may grow sls_
+  auto isLine = [](SlKind k) { return k <= SlKind::Body; };
+  auto elementClass = [&](SlKind k) { return isLine(k) ? 0 : k == SlKind::ArcTangent ? 1 : 2; };
+  if (A.owner == B.owner && elementClass(A.kind) == elementClass(B.kind)) return;
+  const Eigen::Vector2d p(x, y);
+  if (isLine(A.kind) && isLine(B.kind)) {
+    if (A.kind == SlKind::Body && B.kind == SlKind::Body) return;
+    if (A.kind == SlKind::Body || B.kind == SlKind::Body) {
+      const SearchLine& body = A.kind == SlKind::Body ? A : B;
+      const SearchLine& tan = A.kind == SlKind::Body ? B : A;
+      if (tan.kind != SlKind::Tangent) return;
+      const long long key = pairKey(4LL * (2 * tan.owner + tan.end), 4LL * (2 * body.owner) + 1);
+      if (!pair_seen_.insert(key).second) return;
+      junctions_.push_back({JunctionType::T, tan.owner, tan.end, body.owner, -1, p,
+                            (p - prim_.lines[tan.owner].end(tan.end)).norm()});
+      return;
+    }
+    if (A.kind != SlKind::Tangent && B.kind != SlKind::Tangent) return;
+    const LineSegment &la = prim_.lines[A.owner], &lb = prim_.lines[B.owner];
+    const long long key = pairKey(4LL * (2 * A.owner + A.end), 4LL * (2 * B.owner + B.end));
+    if (pair_seen_.count(key)) return;
+    const Eigen::Vector2d pa = la.end(A.end), pb = lb.end(B.end);
+    const Eigen::Vector2d oa = la.outward(A.end), ob = lb.outward(B.end);
+    const double ang = lineAngle(oa, ob);
+    const Eigen::Vector2d g = pb - pa;
+    if (ang < deg(opt_.collinear_angle_deg)) {
+      // Collinear: each end lies ahead of the other and the lateral offset is small.
+      if (oa.dot(ob) >= 0 || g.dot(oa) <= 0 || (-g).dot(ob) <= 0) return;
+      if (std::fabs(cross(oa, g)) > std::max(3.0, 0.2 * g.norm())) return;
+      pair_seen_.insert(key);
+      addLineJunction(JunctionType::Collinear, A.owner, A.end, B.owner, B.end, (pa + pb) / 2);
+    } else if (ang >= deg(opt_.min_corner_angle_deg)) {
+      Eigen::Vector2d c;
+      if (!intersect(pa, oa, pb, ob, c)) return;
+      // The corner must lie beyond (or at) both ends, otherwise these ends do not form an L.
+      const double tol = 2.0;
+      if ((c - pa).dot(oa) < -tol || (c - pb).dot(ob) < -tol) return;
+      if ((c - pa).norm() > 1.5 * (width_ + height_)) return;
+      pair_seen_.insert(key);
+      addLineJunction(JunctionType::L, A.owner, A.end, B.owner, B.end, c);
+    }
+    return;
+  }
+  if (A.kind == SlKind::ArcTangent && B.kind == SlKind::ArcTangent) {
+    if (A.owner == B.owner) return;
+    const long long key = pairKey(4LL * (2 * A.owner + A.end) + 2, 4LL * (2 * B.owner + B.end) + 2);
+    if (!pair_seen_.insert(key).second) return;
+    junctions_.push_back({JunctionType::ArcArc, A.owner, A.end, B.owner, B.end, p, 0});
+    onArcJunction(A.owner, B.owner);
+    return;
+  }
+  const bool a_ell = A.kind == SlKind::EllipseAxis, b_ell = B.kind == SlKind::EllipseAxis;
+  if (a_ell == b_ell) return;
+  const SearchLine& E = a_ell ? A : B;
+  const SearchLine& L = a_ell ? B : A;
+  if (!isLine(L.kind)) return;
+  const Ellipse& el = ellipses_[E.owner];
+  const LineSegment& seg = prim_.lines[L.owner];
+  const Eigen::Vector2d v = el.vertices[E.end];
+  const int end = (seg.a - v).norm() <= (seg.b - v).norm() ? 0 : 1;
+  const Eigen::Vector2d minor_dir(-el.major_dir.y(), el.major_dir.x());
+  if (lineAngle(seg.direction(), minor_dir) > deg(35)) return;
+  const long long key = pairKey(4LL * (2 * E.owner + E.end) + 3, 4LL * (2 * L.owner + end));
+  if (!pair_seen_.insert(key).second) return;
+  junctions_.push_back(
+      {JunctionType::Ellipse, E.owner, E.end, L.owner, end, p, (seg.end(end) - v).norm()});
+  const int j = int(junctions_.size()) - 1;
+  ellipse_junctions_[2 * E.owner + E.end].push_back(j);
+  line_ellipse_junctions_[2 * L.owner + end].push_back(j);
+  onEllipseJunction(E.owner, E.end, L.owner, end);
+}
+
+void Grouper::addLineJunction(JunctionType type, int a, int ea, int b, int eb,
+                              const Eigen::Vector2d& p) {
+  const LineSegment &la = prim_.lines[a], &lb = prim_.lines[b];
+  const double gap = type == JunctionType::L ? (p - la.end(ea)).norm() + (p - lb.end(eb)).norm()
+                                             : (la.end(ea) - lb.end(eb)).norm();
+  junctions_.push_back({type, a, ea, b, eb, p, gap});
+  const int j = int(junctions_.size()) - 1;
+  line_junctions_[2 * a + ea].push_back(j);
+  line_junctions_[2 * b + eb].push_back(j);
+  onLineJunction(j);
+}
+
+// ---- closures: shortest path back to the start through the new junction -------------------
+
+void Grouper::onLineJunction(int jid) {
+  const Junction J = junctions_[jid];
+  // The closure runs ... -> a (exits at ea) -> J -> b (enters at eb, exits at 1-eb) -> ... -> a
+  // (entering at 1-ea). States: at line x, leaving at end e, with the turn sense fixed so far
+  // and the number of corners used.
+  struct Node {
+    int line, exit_end, sign, corners, depth, parent, junction;
+    double cost;
+  };
+  auto turnSign = [&](int x, int ex, int y, int fy) {
+    const Eigen::Vector2d din = prim_.lines[x].outward(ex), dout = -prim_.lines[y].outward(fy);
+    return cross(din, dout) > 0 ? 1 : -1;
+  };
+  std::vector<Node> nodes;
+  std::unordered_map<long long, double> best;
+  using QE = std::pair<double, int>;
+  std::priority_queue<QE, std::vector<QE>, std::greater<>> pq;
+  const int s0 = J.type == JunctionType::L ? turnSign(J.a, J.ea, J.b, J.eb) : 0;
+  nodes.push_back({J.b, 1 - J.eb, s0, J.type == JunctionType::L ? 1 : 0, 1, -1, jid, 0.0});
+  pq.push({0.0, 0});
+  int expansions = 0;
+  while (!pq.empty() && expansions < 200) {
+    const auto [cost, ni] = pq.top();
+    pq.pop();
+    const Node n = nodes[ni];
+    ++expansions;
+    for (int jj : line_junctions_[2 * n.line + n.exit_end]) {
+      if (jj == jid) continue;
+      const Junction& K = junctions_[jj];
+      const bool from_a = K.a == n.line && K.ea == n.exit_end;
+      const int y = from_a ? K.b : K.a, fy = from_a ? K.eb : K.ea;
+      int sign = n.sign, corners = n.corners;
+      if (K.type == JunctionType::L) {
+        const int s = turnSign(n.line, n.exit_end, y, fy);
+        if (sign && s != sign) continue;
+        sign = s;
+        if (++corners > 4) continue;
+      }
+      const double c = cost + K.gap + 1.0;
+      if (y == J.a) {
+        if (fy != 1 - J.ea) continue;
+        // Closed: collect (line, entry end, junction entering it) from a around to the end.
+        std::vector<std::pair<int, int>> closure;
+        std::vector<int> into;
+        for (int q = ni; q >= 0; q = nodes[q].parent) {
+          closure.push_back({nodes[q].line, 1 - nodes[q].exit_end});
+          into.push_back(nodes[q].junction);
+        }
+        closure.push_back({J.a, 1 - J.ea});
+        into.push_back(jj);
+        std::reverse(closure.begin(), closure.end());
+        std::reverse(into.begin(), into.end());
+        // Count corners: must be exactly four L junctions for a quad.
+        int nl = 0;
+        for (int q : into) nl += junctions_[q].type == JunctionType::L;
+        if (nl != 4) continue;  // not a quad: keep searching for a longer closure
+        std::vector<std::pair<int, int>> with_types;
+        for (size_t q = 0; q < closure.size(); ++q)
+          with_types.push_back({closure[q].first, junctions_[into[q]].type == JunctionType::L});
+        tryQuad(with_types);
+        return;  // shortest closure through this junction found
+      }
+      if (n.depth + 1 > opt_.max_closure_lines) continue;
+      bool repeated = false;
+      for (int q = ni; q >= 0 && !repeated; q = nodes[q].parent) repeated = nodes[q].line == y;
+      if (repeated) continue;
+      const long long key = ((long long)(2 * y + 1 - fy) * 3 + (sign + 1)) * 8 + corners;
+      auto it = best.find(key);
+      if (it != best.end() && it->second <= c) continue;
+      best[key] = c;
+      nodes.push_back({y, 1 - fy, sign, corners, n.depth + 1, ni, jj, c});
+      pq.push({c, int(nodes.size()) - 1});
+    }
+  }
+}
+
+void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
+  // closure[q] = (line, 1 if the junction entering it is a corner). Sides start at corners.
+  std::vector<int> key;
+  for (const auto& c : closure) key.push_back(c.first);
+  std::sort(key.begin(), key.end());
+  if (!quad_keys_.insert(key).second) return;
+  const size_t n = closure.size();
+  size_t start = 0;
+  while (!closure[start].second) ++start;
+  std::vector<std::vector<LineSegment>> sides;
+  for (size_t k = 0; k < n; ++k) {
+    const auto& c = closure[(start + k) % n];
+    if (c.second) sides.emplace_back();
+    sides.back().push_back(prim_.lines[c.first]);
+  }
+  if (sides.size() != 4) return;
+  std::array<Eigen::Vector2d, 4> pt, dir;
+  double edge_len = 0;
+  for (int s = 0; s < 4; ++s) {
+    fitSide(sides[s], pt[s], dir[s]);
+    for (const auto& seg : sides[s]) edge_len += seg.length();
+  }
+  Quad q;
+  // Corner k is where side k-1 meets side k (side k starts at corner k).
+  for (int k = 0; k < 4; ++k)
+    if (!intersect(pt[(k + 3) % 4], dir[(k + 3) % 4], pt[k], dir[k], q.corners[k])) return;
+  double perimeter = 0;
+  int sign = 0;
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector2d e0 = q.corners[(k + 1) % 4] - q.corners[k];
+    const Eigen::Vector2d e1 = q.corners[(k + 2) % 4] - q.corners[(k + 1) % 4];
+    if (e0.norm() < opt_.min_side_px) return;
+    perimeter += e0.norm();
+    const double c = cross(e0, e1);
+    const int s = c > 0 ? 1 : -1;
+    if (sign && s != sign) return;  // not convex
+    sign = s;
+    if (std::asin(std::min(1.0, std::fabs(c) / (e0.norm() * e1.norm()))) <
+        deg(opt_.min_corner_angle_deg))
+      return;
+  }
+  for (const auto& c : q.corners)
+    if (c.x() < -2 || c.y() < -2 || c.x() > width_ + 1 || c.y() > height_ + 1) return;
+  const double dev0 = lineAngle(q.corners[1] - q.corners[0], q.corners[2] - q.corners[3]);
+  const double dev1 = lineAngle(q.corners[2] - q.corners[1], q.corners[3] - q.corners[0]);
+  if (dev0 > deg(opt_.parallel_deg) || dev1 > deg(opt_.parallel_deg)) return;
+  const double closeness = std::min(1.0, edge_len / perimeter);
+  const double parallelism = 1 - (dev0 + dev1) / (4 * deg(opt_.parallel_deg));
+  q.significance = closeness * closeness * parallelism;
+  for (const auto& c : closure) q.lines.push_back(c.first);
+  quads_.push_back(q);
+  quad_neighbours_.emplace_back();
+  tryCuboids(int(quads_.size()) - 1);
+  tryTopAndEdge(int(quads_.size()) - 1);
+}
+
+// ---- cuboids: three quads pairwise sharing a side, meeting at one inner vertex ---------------
+
+namespace {
+
+/// Index of the side of p (corners k, k+1) that coincides with a side of q, or -1.
+bool sharedSide(const Quad& p, const Quad& q, int& side_p, int& side_q) {
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      const Eigen::Vector2d &a0 = p.corners[i], &a1 = p.corners[(i + 1) % 4];
+      const Eigen::Vector2d &b0 = q.corners[j], &b1 = q.corners[(j + 1) % 4];
+      const double tol = std::max(4.0, 0.25 * std::min((a1 - a0).norm(), (b1 - b0).norm()));
+      const bool same = ((a0 - b0).norm() < tol && (a1 - b1).norm() < tol) ||
+                        ((a0 - b1).norm() < tol && (a1 - b0).norm() < tol);
+      if (!same) continue;
+      // The faces lie on opposite sides of the shared side (they are adjacent, not overlapping).
+      Eigen::Vector2d cp = Eigen::Vector2d::Zero(), cq = Eigen::Vector2d::Zero();
+      for (int k = 0; k < 4; ++k) cp += p.corners[k] / 4, cq += q.corners[k] / 4;
+      const Eigen::Vector2d d = a1 - a0;
+      if (cross(d, cp - a0) * cross(d, cq - a0) >= 0) continue;
+      side_p = i, side_q = j;
+      return true;
+    }
+  return false;
+}
+
+}  // namespace
+
+void Grouper::tryCuboids(int qi) {
+  const Quad& q = quads_[qi];
+  for (int i = 0; i < qi; ++i) {
+    int sp, sq;
+    if (sharedSide(q, quads_[i], sp, sq)) {
+      quad_neighbours_[qi].push_back(i);
+      quad_neighbours_[i].push_back(qi);
+      tryFlap(qi, sp, i, sq);
+    }
+  }
+  const auto& nb = quad_neighbours_[qi];
+  for (size_t x = 0; x < nb.size(); ++x)
+    for (size_t y = x + 1; y < nb.size(); ++y) {
+      const int i = nb[x], j = nb[y];
+      const auto& ni = quad_neighbours_[i];
+      if (std::find(ni.begin(), ni.end(), j) == ni.end()) continue;
+      // A vertex common to all three faces: the inner vertex of the cuboid's Y.
+      const Quad* f[3] = {&q, &quads_[i], &quads_[j]};
+      int best_k[3] = {-1, -1, -1};
+      double best = 1e18;
+      for (int a = 0; a < 4; ++a)
+        for (int b = 0; b < 4; ++b)
+          for (int c = 0; c < 4; ++c) {
+            const double d = (f[0]->corners[a] - f[1]->corners[b]).norm() +
+                             (f[0]->corners[a] - f[2]->corners[c]).norm() +
+                             (f[1]->corners[b] - f[2]->corners[c]).norm();
+            if (d < best) best = d, best_k[0] = a, best_k[1] = b, best_k[2] = c;
+          }
+      double min_side = 1e18;
+      for (const Quad* face : f)
+        for (int k = 0; k < 4; ++k)
+          min_side = std::min(min_side, (face->corners[(k + 1) % 4] - face->corners[k]).norm());
+      if (best > std::max(8.0, 0.3 * min_side)) continue;
+      Shape2D s;
+      s.type = ShapeType::Cuboid;
+      double mismatch = best / std::max(8.0, 0.3 * min_side);
+      double sig = 0;
+      for (int k = 0; k < 3; ++k) {
+        Quad face = *f[k];
+        std::rotate(face.corners.begin(), face.corners.begin() + best_k[k], face.corners.end());
+        s.faces[k] = face;
+        sig += face.significance / 3;
+        s.lines.insert(s.lines.end(), face.lines.begin(), face.lines.end());
+      }
+      std::sort(s.lines.begin(), s.lines.end());
+      s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+      s.significance = sig * (1 - 0.3 * mismatch);
+      addShape(std::move(s));
+    }
+}
+
+void Grouper::tryFlap(int qa, int side_a, int qb, int side_b) {
+  // Two faces sharing a side: the top and one side of a box whose other side is not seen (or
+  // did not close). Lifting on the ground plane recovers all three extents from them.
+  const Quad &A = quads_[qa], &B = quads_[qb];
+  Shape2D s;
+  s.type = ShapeType::Cuboid;
+  s.face_count = 2;
+  Quad fa = A, fb = B;
+  for (int k = 0; k < 4; ++k) fa.corners[k] = A.corners[(side_a + k) % 4];
+  // B's shared side may run the other way: reverse its contour so corner 0 meets A's corner 0.
+  const bool same_dir = (B.corners[side_b] - fa.corners[0]).norm() <
+                        (B.corners[(side_b + 1) % 4] - fa.corners[0]).norm();
+  for (int k = 0; k < 4; ++k)
+    fb.corners[k] = same_dir ? B.corners[(side_b + k) % 4] : B.corners[(side_b + 5 - k) % 4];
+  s.faces[0] = fa;
+  s.faces[1] = fb;
+  s.lines = A.lines;
+  s.lines.insert(s.lines.end(), B.lines.begin(), B.lines.end());
+  std::sort(s.lines.begin(), s.lines.end());
+  s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+  // Below a closed three-face cuboid of the same quality: it explains less of the image.
+  s.significance = 0.7 * 0.5 * (A.significance + B.significance);
+  addShape(std::move(s));
+}
+
+void Grouper::tryTopAndEdge(int qi) {
+  // A quad with a line hanging from one of its corners away from it: the top of a box whose
+  // sides did not close (two sides of similar shade show no edge between them); the line is a
+  // vertical silhouette edge whose lower end stands on the ground.
+  const Quad& q = quads_[qi];
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (const auto& c : q.corners) centre += c / 4;
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector2d& corner = q.corners[k];
+    const double side = std::min((q.corners[(k + 1) % 4] - corner).norm(),
+                                 (q.corners[(k + 3) % 4] - corner).norm());
+    for (size_t li = 0; li < prim_.lines.size(); ++li) {
+      if (std::find(q.lines.begin(), q.lines.end(), int(li)) != q.lines.end()) continue;
+      const LineSegment& l = prim_.lines[li];
+      if (l.length() < std::max(opt_.min_side_px, 0.3 * side)) continue;
+      for (int e = 0; e < 2; ++e) {
+        if ((l.end(e) - corner).norm() > 6) continue;
+        const Eigen::Vector2d down = l.end(1 - e) - l.end(e);
+        // Pointing out of the quad, and not along one of its sides.
+        if (down.dot(corner - centre) <= 0) continue;
+        if (lineAngle(down, q.corners[(k + 1) % 4] - corner) < deg(opt_.min_corner_angle_deg) ||
+            lineAngle(down, q.corners[(k + 3) % 4] - corner) < deg(opt_.min_corner_angle_deg))
+          continue;
+        Shape2D s;
+        s.type = ShapeType::Cuboid;
+        s.face_count = 1;
+        for (int c = 0; c < 4; ++c) s.faces[0].corners[c] = q.corners[(k + c) % 4];
+        s.faces[0].lines = q.lines;
+        s.faces[0].significance = q.significance;
+        s.base = {l.end(1 - e), l.end(1 - e)};
+        s.lines = q.lines;
+        s.lines.push_back(int(li));
+        std::sort(s.lines.begin(), s.lines.end());
+        // Below flaps: one face and one edge explain the least of the image.
+        s.significance = 0.5 * q.significance;
+        addShape(std::move(s));
+      }
+    }
+  }
+}
+
+// ---- ellipses from convex groups of arcs --------------------------------------------------
+
+void Grouper::onArcJunction(int a, int b) {
+  arc_links_[a].push_back(b);
+  arc_links_[b].push_back(a);
+  tryEllipse({a, b});
+  // The connected group of arcs around a and b (small), as one candidate ellipse.
+  std::vector<int> group{a};
+  for (size_t k = 0; k < group.size() && int(group.size()) <= opt_.max_arcs_per_ellipse; ++k)
+    for (int n : arc_links_[group[k]])
+      if (std::find(group.begin(), group.end(), n) == group.end()) group.push_back(n);
+  if (group.size() > 2 && int(group.size()) <= opt_.max_arcs_per_ellipse) tryEllipse(group);
+}
+
+void Grouper::tryEllipse(std::vector<int> arcs) {
+  std::sort(arcs.begin(), arcs.end());
+  if (!ellipse_keys_.insert(arcs).second) return;
+  std::vector<cv::Point2f> pts;
+  for (int a : arcs)
+    for (const auto& p : prim_.arcs[a].points) pts.emplace_back(float(p.x()), float(p.y()));
+  if (pts.size() < 12) return;
+  const cv::RotatedRect r = cv::fitEllipse(pts);
+  double A = r.size.width / 2.0, B = r.size.height / 2.0;
+  double ang = r.angle * kPi / 180;
+  if (!(std::isfinite(A) && std::isfinite(B)) || std::min(A, B) < 4 ||
+      std::max(A, B) > 0.6 * std::hypot(width_, height_))
+    return;
+  const double c = std::cos(ang), s = std::sin(ang);
+  double sum = 0, worst = 0;
+  std::vector<bool> bins(72, false);
+  for (const auto& p : pts) {
+    const double dx = p.x - r.center.x, dy = p.y - r.center.y;
+    const double u = c * dx + s * dy, v = -s * dx + c * dy;
+    const double rr = std::hypot(u / A, v / B), q = std::hypot(u, v);
+    if (rr < 1e-9) return;
+    const double d = std::fabs(rr - 1) * q / rr;
+    sum += d;
+    worst = std::max(worst, d);
+    const double t = std::atan2(v / B, u / A);
+    bins[std::min(71, int((t + kPi) / (2 * kPi) * 72))] = true;
+  }
+  const double mean = sum / pts.size();
+  if (mean > opt_.ellipse_tolerance / 2 || worst > 2.5 * opt_.ellipse_tolerance) return;
+  const double coverage = std::count(bins.begin(), bins.end(), true) / 72.0;
+  if (coverage < opt_.min_ellipse_coverage) return;
+  // Every arc must bend around the ellipse centre (convex group).
+  for (int a : arcs) {
+    const Arc& arc = prim_.arcs[a];
+    const Eigen::Vector2d mid = arc.points[arc.points.size() / 2];
+    const Eigen::Vector2d chord_mid = (arc.points.front() + arc.points.back()) / 2;
+    const Eigen::Vector2d ctr(r.center.x, r.center.y);
+    if ((mid - chord_mid).dot(ctr - chord_mid) > 0 && (mid - chord_mid).norm() > 1.0) return;
+  }
+  Ellipse e;
+  e.centre = {r.center.x, r.center.y};
+  if (A >= B) {
+    e.major = A, e.minor = B, e.major_dir = {c, s};
+  } else {
+    e.major = B, e.minor = A, e.major_dir = {-s, c};
+  }
+  e.vertices = {e.centre + e.major * e.major_dir, e.centre - e.major * e.major_dir};
+  e.arcs = arcs;
+  e.coverage = coverage;
+  e.significance = coverage * (1 - mean / opt_.ellipse_tolerance);
+  // A near-identical ellipse from other arcs adds nothing but duplicate search lines.
+  for (const auto& o : ellipses_)
+    if ((o.centre - e.centre).norm() < 2 && std::fabs(o.major - e.major) < 0.05 * e.major &&
+        std::fabs(o.minor - e.minor) < 0.05 * e.major && o.coverage >= e.coverage)
+      return;
+  ellipses_.push_back(e);
+  const int id = int(ellipses_.size()) - 1;
+  ellipse_junctions_.resize(2 * ellipses_.size());
+  const Eigen::Vector2d minor_dir(-e.major_dir.y(), e.major_dir.x());
+  for (int v = 0; v < 2; ++v) {
+    addSearchLine(SlKind::EllipseAxis, id, v, e.vertices[v], minor_dir, 2 * e.major);
+    addSearchLine(SlKind::EllipseAxis, id, v, e.vertices[v], -minor_dir, 2 * e.major);
+  }
+}
+
+// ---- cylinders and cones: ellipses joined to lines at their major-axis vertices -----------
+
+void Grouper::onEllipseJunction(int e, int, int, int) { tryCylindersAndCones(e); }
+
+void Grouper::tryCylindersAndCones(int e) {
+  // From each vertex of e, follow the junctioned line (and up to two collinear continuations)
+  // to its far end; record the far ends and the ellipses met there.
+  struct Reach {
+    std::vector<int> lines;
+    int line, far_end;
+  };
+  std::array<std::vector<Reach>, 2> reach;
+  for (int v = 0; v < 2; ++v)
+    for (int jid : ellipse_junctions_[2 * e + v]) {
+      const Junction& J = junctions_[jid];
+      std::vector<Reach> frontier{{{J.b}, J.b, 1 - J.eb}};
+      for (int hop = 0; hop < 3 && !frontier.empty(); ++hop) {
+        std::vector<Reach> next;
+        for (const Reach& r : frontier) {
+          reach[v].push_back(r);
+          for (int kj : line_junctions_[2 * r.line + r.far_end]) {
+            const Junction& K = junctions_[kj];
+            if (K.type != JunctionType::Collinear) continue;
+            const bool from_a = K.a == r.line && K.ea == r.far_end;
+            const int y = from_a ? K.b : K.a, fy = from_a ? K.eb : K.ea;
+            if (std::find(r.lines.begin(), r.lines.end(), y) != r.lines.end()) continue;
+            Reach n2{r.lines, y, 1 - fy};
+            n2.lines.push_back(y);
+            next.push_back(n2);
+          }
+        }
+        frontier.swap(next);
+      }
+    }
+  const Ellipse& E = ellipses_[e];
+  auto sideCoverage = [&](const std::vector<int>& lines, const Eigen::Vector2d& p0,
+                          const Eigen::Vector2d& p1) {
+    double len = 0;
+    for (int l : lines) len += prim_.lines[l].length();
+    return std::min(1.0, len / std::max(1.0, (p1 - p0).norm()));
+  };
+  for (const Reach& r0 : reach[0])
+    for (const Reach& r1 : reach[1]) {
+      bool disjoint = true;
+      for (int l : r0.lines)
+        disjoint &= std::find(r1.lines.begin(), r1.lines.end(), l) == r1.lines.end();
+      if (!disjoint) continue;
+      // Cylinder: both far ends meet the two different vertices of one other ellipse.
+      for (int j0 : line_ellipse_junctions_[2 * r0.line + r0.far_end])
+        for (int j1 : line_ellipse_junctions_[2 * r1.line + r1.far_end]) {
+          const Junction &K0 = junctions_[j0], &K1 = junctions_[j1];
+          if (K0.a != K1.a || K0.a == e || K0.ea == K1.ea) continue;
+          const Ellipse& F = ellipses_[K0.a];
+          const Eigen::Vector2d s0 = F.vertices[K0.ea] - E.vertices[0];
+          const Eigen::Vector2d s1 = F.vertices[K1.ea] - E.vertices[1];
+          if (lineAngle(s0, s1) > deg(opt_.parallel_deg)) continue;
+          if (lineAngle(E.major_dir, F.major_dir) > deg(25)) continue;
+          const double ratio = E.major / F.major;
+          if (ratio < 0.6 || ratio > 1.0 / 0.6) continue;
+          if ((E.centre - F.centre).norm() < 0.5 * std::min(E.minor, F.minor) + 4) continue;
+          Shape2D s;
+          s.type = ShapeType::Cylinder;
+          s.ellipses = {e, K0.a};
+          s.lines = r0.lines;
+          s.lines.insert(s.lines.end(), r1.lines.begin(), r1.lines.end());
+          s.arcs = E.arcs;
+          s.arcs.insert(s.arcs.end(), F.arcs.begin(), F.arcs.end());
+          const double cov = 0.5 * (sideCoverage(r0.lines, E.vertices[0], F.vertices[K0.ea]) +
+                                    sideCoverage(r1.lines, E.vertices[1], F.vertices[K1.ea]));
+          s.significance = 0.5 * (E.significance + F.significance) * cov *
+                           (1 - lineAngle(s0, s1) / (2 * deg(opt_.parallel_deg)));
+          addShape(std::move(s));
+        }
+      // One-rim cylinder: the top rim and two parallel sides whose lower ends stop on the
+      // ground, where the bottom rim is too faint or too shadowed to form an ellipse.
+      {
+        const Eigen::Vector2d p0 = prim_.lines[r0.line].end(r0.far_end);
+        const Eigen::Vector2d p1 = prim_.lines[r1.line].end(r1.far_end);
+        const Eigen::Vector2d s0 = p0 - E.vertices[0], s1 = p1 - E.vertices[1];
+        const Eigen::Vector2d minor_dir(-E.major_dir.y(), E.major_dir.x());
+        const double l0 = s0.norm(), l1 = s1.norm();
+        if (s0.dot(s1) > 0 && l0 > std::max(opt_.min_side_px, E.minor) &&
+            l1 > std::max(opt_.min_side_px, E.minor) && l0 < 1.6 * l1 && l1 < 1.6 * l0 &&
+            lineAngle(s0, s1) < deg(opt_.parallel_deg) && lineAngle(s0, minor_dir) < deg(30) &&
+            lineAngle(s1, minor_dir) < deg(30)) {
+          Shape2D s;
+          s.type = ShapeType::Cylinder;
+          s.ellipses = {e, -1};
+          s.base = {p0, p1};
+          s.lines = r0.lines;
+          s.lines.insert(s.lines.end(), r1.lines.begin(), r1.lines.end());
+          s.arcs = E.arcs;
+          const double cov = 0.5 * (sideCoverage(r0.lines, E.vertices[0], p0) +
+                                    sideCoverage(r1.lines, E.vertices[1], p1));
+          // Below a two-rim cylinder: the bottom is inferred, not seen.
+          s.significance =
+              0.6 * E.significance * cov * (1 - lineAngle(s0, s1) / (2 * deg(opt_.parallel_deg)));
+          addShape(std::move(s));
+        }
+      }
+      // Cone: the far ends meet each other in an L junction (the apex).
+      for (int kj : line_junctions_[2 * r0.line + r0.far_end]) {
+        const Junction& K = junctions_[kj];
+        if (K.type != JunctionType::L) continue;
+        const bool hit =
+            (K.a == r1.line && K.ea == r1.far_end) || (K.b == r1.line && K.eb == r1.far_end);
+        if (!hit) continue;
+        const Eigen::Vector2d minor_dir(-E.major_dir.y(), E.major_dir.x());
+        const Eigen::Vector2d rel = K.point - E.centre;
+        if (std::fabs(rel.dot(E.major_dir)) > 0.3 * E.major) continue;  // apex over the axis
+        if (std::fabs(rel.dot(minor_dir)) < E.minor + 4) continue;      // outside the ellipse
+        Shape2D s;
+        s.type = ShapeType::Cone;
+        s.ellipses = {e, -1};
+        s.apex = K.point;
+        s.lines = r0.lines;
+        s.lines.insert(s.lines.end(), r1.lines.begin(), r1.lines.end());
+        s.arcs = E.arcs;
+        const double cov = 0.5 * (sideCoverage(r0.lines, E.vertices[0], K.point) +
+                                  sideCoverage(r1.lines, E.vertices[1], K.point));
+        s.significance = E.significance * cov;
+        addShape(std::move(s));
+      }
+    }
+}
+
+// ---- shapes, ranking, masking, anytime loop -------------------------------------------------
+
+void Grouper::addShape(Shape2D shape) {
+  std::vector<int> key{int(shape.type)};
+  std::vector<int> l = shape.lines, a = shape.arcs;
+  std::sort(l.begin(), l.end());
+  std::sort(a.begin(), a.end());
+  key.insert(key.end(), l.begin(), l.end());
+  key.push_back(-1);
+  key.insert(key.end(), a.begin(), a.end());
+  if (!shape_keys_.insert(key).second) return;
+  shape.found_ms = nowMs();
+  if (accept_ && !accept_(shape)) return;
+  shapes_.push_back(std::move(shape));
+}
+
+std::vector<Shape2D> Grouper::rankedShapes() const {
+  std::vector<Shape2D> out = shapes_;
+  std::stable_sort(out.begin(), out.end(), [](const Shape2D& a, const Shape2D& b) {
+    return a.significance > b.significance;
+  });
+  std::vector<bool> line_owned(prim_.lines.size(), false), arc_owned(prim_.arcs.size(), false);
+  for (Shape2D& s : out) {
+    bool masked = false;
+    for (int l : s.lines) masked |= line_owned[l];
+    for (int a : s.arcs) masked |= arc_owned[a];
+    s.masked = masked;
+    if (masked) continue;
+    for (int l : s.lines) line_owned[l] = true;
+    for (int a : s.arcs) arc_owned[a] = true;
+  }
+  return out;
+}
+
+int Grouper::unmaskedCount() const {
+  int n = 0;
+  for (const auto& s : rankedShapes()) n += !s.masked;
+  return n;
+}
+
+double Grouper::nowMs() const {
+  return time_offset_ms_ + grouping_ms_ +
+         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - run_start_)
+             .count();
+}
+
+bool Grouper::run(std::chrono::steady_clock::time_point deadline, int target_shapes) {
+  run_start_ = std::chrono::steady_clock::now();
+  size_t shapes_seen = shapes_.size();
+  long long local = 0;
+  while (!heap_.empty()) {
+    if ((++local & 255) == 0) {
+      if (std::chrono::steady_clock::now() >= deadline) break;
+      if (target_shapes > 0 && shapes_.size() != shapes_seen) {
+        shapes_seen = shapes_.size();
+        if (unmaskedCount() >= target_shapes) break;
+      }
+    }
+    const int id = heap_.top().second;
+    heap_.pop();
+    grow(id);
+    ++steps_;
+    SearchLine& s = sls_[id];
+    if (!s.done) heap_.push({s.steps / s.weight, id});
+  }
+  grouping_ms_ +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - run_start_)
+          .count();
+  run_start_ = std::chrono::steady_clock::now();
+  return !heap_.empty();
+}
+
+}  // namespace blort::detector

@@ -1,0 +1,190 @@
+#pragma once
+// Incremental perceptual grouping (Zillich-style indexing in the image): search lines grown
+// pixel by pixel from segment ends into an index image create junctions; junctions trigger
+// closures, rectangles, ellipses, and in turn cuboids, cylinders and cones. Anytime: run() can
+// stop at any moment and the ranked, masked shapes found so far are available.
+#include <Eigen/Core>
+#include <array>
+#include <chrono>
+#include <functional>
+#include <queue>
+#include <set>
+#include <unordered_set>
+#include <vector>
+
+#include "blort/detector/primitives.h"
+
+namespace blort::detector {
+
+/// Kinds of pairwise junctions between primitives.
+enum class JunctionType {
+  L,          ///< two line ends meeting at a corner
+  Collinear,  ///< two line ends continuing each other
+  T,          ///< a line end running into the body of another line
+  ArcArc,     ///< two arc ends meeting (candidates for one ellipse)
+  Ellipse,    ///< a line end meeting a major-axis vertex of an ellipse
+};
+
+/// A junction between element a (end ea) and element b (end eb). For Ellipse junctions a is the
+/// ellipse and ea its vertex (0/1), b the line and eb its end; for T junctions b is the line
+/// whose body was hit (eb = -1).
+struct Junction {
+  JunctionType type;
+  int a, ea, b, eb;
+  Eigen::Vector2d point;  ///< corner / meeting point (pixels)
+  double gap = 0;         ///< pixels the primitives had to be extended to meet
+};
+
+/// A closed convex contour of four sides (a perspective image of a rectangle).
+struct Quad {
+  std::array<Eigen::Vector2d, 4> corners{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(),
+                                         Eigen::Vector2d::Zero(),
+                                         Eigen::Vector2d::Zero()};  ///< in contour order
+  std::vector<int> lines;   ///< line segments of the closure
+  double significance = 0;  ///< in (0, 1]: closeness x parallelism
+};
+
+/// An ellipse grouped from convex arcs.
+struct Ellipse {
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double major = 0, minor = 0;                           ///< semi-axes (pixels)
+  Eigen::Vector2d major_dir = Eigen::Vector2d::UnitX();  ///< unit direction of the major axis
+  std::array<Eigen::Vector2d, 2> vertices{Eigen::Vector2d::Zero(),
+                                          Eigen::Vector2d::Zero()};  ///< ends of the major axis
+  std::vector<int> arcs;
+  double coverage = 0;      ///< share of the perimeter covered by edgels, [0, 1]
+  double significance = 0;  ///< coverage x fit quality
+};
+
+enum class ShapeType { Cuboid, Cylinder, Cone };
+const char* toString(ShapeType type);
+
+/// A basic-shape hypothesis in the image.
+struct Shape2D {
+  ShapeType type = ShapeType::Cuboid;
+  double significance = 0;
+  std::vector<int> lines, arcs;  ///< constituent low-level features (for masking)
+  /// Cuboid: the three visible faces; the first corner of each face is the shared (inner)
+  /// vertex. A two-face cuboid (face_count 2, a "flap": the top and one side seen, the other
+  /// side too foreshortened to close) uses faces 0 and 1, each ordered shared vertex A, shared
+  /// vertex B, private corner next to B, private corner next to A.
+  /// A one-face cuboid (face_count 1) is its top, faces[0], with corner 0 above the vertical
+  /// silhouette edge whose lower end is base[0].
+  std::array<Quad, 3> faces;
+  int face_count = 3;
+  /// Cylinder: ellipses 0 and 1 (or ellipse 0, the top rim, and `base`); cone: ellipse 0 and
+  /// the apex.
+  std::array<int, 2> ellipses{-1, -1};
+  Eigen::Vector2d apex = Eigen::Vector2d::Zero();
+  /// One-rim cylinder (ellipses[1] == -1): the lower ends of its two side lines, where the
+  /// hidden or faint bottom rim touches them (on the ground). One-face cuboid: base[0].
+  std::array<Eigen::Vector2d, 2> base{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+  double found_ms = 0;  ///< processing time at which the hypothesis was formed
+  bool masked = false;  ///< true when a more significant shape owns one of its features
+  int user_index = -1;  ///< free for the acceptor (the detector stores its 3D model index)
+};
+
+/// Grouping parameters (pixels / degrees). There are deliberately no search-line lengths: the
+/// time budget decides how far search lines grow.
+struct GroupingOptions {
+  double collinear_angle_deg = 15;   ///< max angle between collinear lines
+  double min_corner_angle_deg = 25;  ///< L junctions need at least this angle between the lines
+  double parallel_deg = 28;          ///< max deviation of opposite quad sides / cylinder sides
+  double min_side_px = 10;           ///< quads with a shorter side are ignored
+  int max_closure_lines = 12;
+  double ellipse_tolerance = 2.0;  ///< max edgel distance from a grouped ellipse
+  double min_ellipse_coverage = 0.35;
+  int max_arcs_per_ellipse = 6;
+};
+
+/// The incremental grouping engine over one image's primitives.
+class Grouper {
+ public:
+  /// A new shape is kept only when accept(shape) is true (e.g. it lifts to a valid 3D object).
+  using Acceptor = std::function<bool(Shape2D&)>;
+  Grouper(const Primitives& primitives, int width, int height, const GroupingOptions& options,
+          Acceptor accept = nullptr);
+
+  /// Grows search lines until `deadline`, until `target_shapes` unmasked shapes exist (0: no
+  /// target) or until every search line has left the image. Can be called repeatedly to
+  /// continue. `elapsed_offset_ms` is added to shape time stamps (time spent before grouping).
+  /// Returns false when nothing is left to grow.
+  bool run(std::chrono::steady_clock::time_point deadline, int target_shapes = 0);
+
+  /// All accepted shapes, ranked by decreasing significance, with masking applied.
+  std::vector<Shape2D> rankedShapes() const;
+  /// Number of shapes that rankedShapes() would report unmasked.
+  int unmaskedCount() const;
+
+  const Primitives& primitives() const { return prim_; }
+  const std::vector<Junction>& junctions() const { return junctions_; }
+  const std::vector<Quad>& quads() const { return quads_; }
+  const std::vector<Ellipse>& ellipses() const { return ellipses_; }
+  long long steps() const { return steps_; }
+  /// Milliseconds spent inside run() so far (the detector adds its edge-detection time).
+  double groupingMs() const { return grouping_ms_; }
+  void setTimeOffsetMs(double ms) { time_offset_ms_ = ms; }
+
+ private:
+  enum class SlKind : uint8_t { Tangent, NormalLeft, NormalRight, Body, ArcTangent, EllipseAxis };
+  struct SearchLine {
+    SlKind kind;
+    int owner;                              // line, arc or ellipse index
+    int end;                                // end (lines, arcs) or vertex (ellipses); -1 for bodies
+    int x, y, x1, y1, dx, dy, sx, sy, err;  // incremental Bresenham state towards (x1, y1)
+    int steps = 0;
+    double weight;  // grows proportionally to this (the owner's length)
+    bool done = false;
+  };
+  struct Entry {
+    int line;
+    int next;
+  };
+
+  void addSearchLine(SlKind kind, int owner, int end, const Eigen::Vector2d& from,
+                     const Eigen::Vector2d& dir, double weight);
+  void drawBody(int line);
+  /// Advances one search line by one pixel (4-connected: diagonal steps mark an extra pixel).
+  void grow(int sl);
+  void visit(int sl, int x, int y);
+  void meet(int s_old, int s_new, int x, int y);
+  void addLineJunction(JunctionType type, int a, int ea, int b, int eb, const Eigen::Vector2d& p);
+  void onLineJunction(int j);
+  void onArcJunction(int a, int b);
+  void onEllipseJunction(int e, int vertex, int line, int end);
+  void tryEllipse(std::vector<int> arcs);
+  void tryQuad(const std::vector<std::pair<int, int>>& closure);  // (line, entry end) in order
+  void tryCuboids(int quad);
+  void tryFlap(int quad, int side, int other, int other_side);
+  void tryTopAndEdge(int quad);
+  void tryCylindersAndCones(int ellipse);
+  void addShape(Shape2D shape);
+  double nowMs() const;
+
+  const Primitives& prim_;
+  int width_, height_;
+  GroupingOptions opt_;
+  Acceptor accept_;
+  std::vector<SearchLine> sls_;
+  std::vector<int> head_;  // per pixel: first index entry
+  std::vector<Entry> entries_;
+  std::vector<Junction> junctions_;
+  std::vector<std::vector<int>> line_junctions_;     // per (line*2+end): junction ids (L/collinear)
+  std::vector<std::vector<int>> ellipse_junctions_;  // per (ellipse*2+vertex): junction ids
+  std::vector<std::vector<int>> arc_links_;          // per arc: arcs met
+  std::unordered_set<long long> pair_seen_;          // element pairs that already met
+  std::vector<std::vector<int>> line_ellipse_junctions_;  // per (line*2+end): junction ids
+  std::vector<std::vector<int>> quad_neighbours_;         // quads sharing a side with each quad
+  std::vector<Quad> quads_;
+  std::set<std::vector<int>> quad_keys_, ellipse_keys_, shape_keys_;
+  std::vector<Ellipse> ellipses_;
+  std::vector<Shape2D> shapes_;
+  // Growth order: the search line with the smallest steps/weight grows next.
+  std::priority_queue<std::pair<double, int>, std::vector<std::pair<double, int>>, std::greater<>>
+      heap_;
+  long long steps_ = 0;
+  double grouping_ms_ = 0, time_offset_ms_ = 0;
+  std::chrono::steady_clock::time_point run_start_;
+};
+
+}  // namespace blort::detector

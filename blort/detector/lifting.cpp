@@ -1,0 +1,543 @@
+#include "blort/detector/lifting.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <functional>
+
+#include "blort/core/error.h"
+
+namespace blort::detector {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+using Residuals = std::function<bool(const Eigen::VectorXd&, Eigen::VectorXd&)>;
+
+/// Small dense Levenberg-Marquardt with forward-difference Jacobians; returns the final RMS or
+/// infinity when the residual function rejects the start.
+double levenbergMarquardt(Eigen::VectorXd& p, const Residuals& f, int iterations = 40) {
+  Eigen::VectorXd r;
+  if (!f(p, r)) return INFINITY;
+  double cost = r.squaredNorm(), lambda = 1e-3;
+  for (int it = 0; it < iterations; ++it) {
+    Eigen::MatrixXd J(r.size(), p.size());
+    for (int k = 0; k < p.size(); ++k) {
+      Eigen::VectorXd q = p, rk;
+      const double h = 1e-6 * std::max(1.0, std::fabs(p[k]));
+      q[k] += h;
+      if (!f(q, rk) || rk.size() != r.size()) return std::sqrt(cost / r.size());
+      J.col(k) = (rk - r) / h;
+    }
+    const Eigen::MatrixXd JtJ = J.transpose() * J;
+    const Eigen::VectorXd g = J.transpose() * r;
+    bool improved = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      Eigen::MatrixXd A = JtJ;
+      A.diagonal() += lambda * (JtJ.diagonal().array() + 1e-9).matrix();
+      const Eigen::VectorXd step = A.ldlt().solve(-g);
+      Eigen::VectorXd q = p + step, rq;
+      if (step.allFinite() && f(q, rq) && rq.squaredNorm() < cost) {
+        const double rel = (cost - rq.squaredNorm()) / std::max(cost, 1e-30);
+        p = q, r = rq, cost = rq.squaredNorm();
+        lambda = std::max(1e-9, lambda / 4);
+        improved = true;
+        if (rel < 1e-10) return std::sqrt(cost / r.size());
+      } else {
+        lambda *= 8;
+      }
+    }
+    if (!improved) break;
+  }
+  return std::sqrt(cost / r.size());
+}
+
+Isometry3d worldTObject(double x, double y, double z, double yaw) {
+  Isometry3d T = Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(x, y, z);
+  return T;
+}
+
+/// Projects a world point; false when it is not in front of the camera.
+bool projectWorld(const Camera& cam, const Isometry3d& camera_T_world, const Eigen::Vector3d& pw,
+                  Eigen::Vector2d& uv) {
+  const Eigen::Vector3d pc = camera_T_world * pw;
+  if (pc.z() < 1e-4) return false;
+  uv = cam.project(pc);
+  return true;
+}
+
+/// Closest point on the vertical world line through `base` to the view ray of `uv`: its z.
+double heightAlongVertical(const Camera& cam, const Isometry3d& world_T_camera,
+                           const Eigen::Vector3d& base, const Eigen::Vector2d& uv) {
+  const Eigen::Vector3d o = world_T_camera.translation();
+  const Eigen::Vector3d d =
+      world_T_camera.linear() *
+      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  const Eigen::Vector3d u = Eigen::Vector3d::UnitZ();
+  // Minimise |base + s u - (o + t d)|.
+  const Eigen::Vector3d w = base - o;
+  const double a = u.dot(u), b = u.dot(d), c = d.dot(d), dd = u.dot(w), e = d.dot(w);
+  const double den = a * c - b * b;
+  if (std::fabs(den) < 1e-12) return 0;
+  return (b * e - c * dd) / den + base.z();
+}
+
+/// Image conic (3x3, x^T C x = 0) of an ellipse.
+Eigen::Matrix3d ellipseConic(const Ellipse& e) {
+  const Eigen::Vector2d u = e.major_dir, v(-u.y(), u.x());
+  Eigen::Matrix2d M =
+      u * u.transpose() / (e.major * e.major) + v * v.transpose() / (e.minor * e.minor);
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  C.topLeftCorner<2, 2>() = M;
+  C.block<2, 1>(0, 2) = -M * e.centre;
+  C.block<1, 2>(2, 0) = (-M * e.centre).transpose();
+  C(2, 2) = e.centre.dot(M * e.centre) - 1;
+  return C;
+}
+
+/// Homography from the world plane z = z0 (coordinates X, Y, 1) to image pixels.
+Eigen::Matrix3d planeHomography(const Camera& cam, const Isometry3d& camera_T_world, double z0) {
+  const Eigen::Matrix3d R = camera_T_world.linear();
+  Eigen::Matrix3d H;
+  H.col(0) = R.col(0);
+  H.col(1) = R.col(1);
+  H.col(2) = R.col(2) * z0 + camera_T_world.translation();
+  return cam.K() * H;
+}
+
+/// Sampson distance (pixels, approx.) of point p to conic C.
+double sampson(const Eigen::Matrix3d& C, const Eigen::Vector2d& p) {
+  const Eigen::Vector3d x(p.x(), p.y(), 1.0);
+  const Eigen::Vector3d g = C * x;
+  const double n = 2 * std::hypot(g.x(), g.y());
+  return n > 1e-15 ? x.dot(g) / n : 1e3;
+}
+
+/// Image conic of the world circle (centre cx, cy, radius r) in plane z = z0.
+bool circleImageConic(const Camera& cam, const Isometry3d& camera_T_world, double cx, double cy,
+                      double r, double z0, Eigen::Matrix3d& C) {
+  const Eigen::Matrix3d H = planeHomography(cam, camera_T_world, z0);
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu(H);
+  if (!lu.isInvertible()) return false;
+  const Eigen::Matrix3d Hi = lu.inverse();
+  Eigen::Matrix3d Q;
+  Q << 1, 0, -cx, 0, 1, -cy, -cx, -cy, cx * cx + cy * cy - r * r;
+  C = Hi.transpose() * Q * Hi;
+  return C.allFinite();
+}
+
+/// Back-projects an image ellipse onto the plane z = z0 and reads it as a circle.
+bool backProjectCircle(const Camera& cam, const Isometry3d& camera_T_world, const Ellipse& e,
+                       double z0, Eigen::Vector2d& centre, double& radius) {
+  const Eigen::Matrix3d H = planeHomography(cam, camera_T_world, z0);
+  Eigen::Matrix3d G = H.transpose() * ellipseConic(e) * H;
+  G = (G + G.transpose()) / 2;
+  const Eigen::Matrix2d A = G.topLeftCorner<2, 2>();
+  const Eigen::Vector2d b = G.block<2, 1>(0, 2);
+  if (std::fabs(A.determinant()) < 1e-30) return false;
+  centre = -A.inverse() * b;
+  const double alpha = A.trace() / 2;
+  const double r2 = (centre.dot(A * centre) - G(2, 2)) / alpha;
+  if (!(r2 > 0) || !std::isfinite(r2)) return false;
+  radius = std::sqrt(r2);
+  return true;
+}
+
+std::vector<Eigen::Vector2d> arcPoints(const Ellipse& e, const Primitives& prim,
+                                       size_t max_points) {
+  std::vector<Eigen::Vector2d> all;
+  for (int a : e.arcs)
+    all.insert(all.end(), prim.arcs[a].points.begin(), prim.arcs[a].points.end());
+  if (all.size() <= max_points) return all;
+  std::vector<Eigen::Vector2d> out;
+  for (size_t k = 0; k < max_points; ++k) out.push_back(all[k * all.size() / max_points]);
+  return out;
+}
+
+}  // namespace
+
+bool intersectGround(const Camera& cam, const Isometry3d& world_T_camera, const Eigen::Vector2d& uv,
+                     double z_world, Eigen::Vector3d& point_world) {
+  const Eigen::Vector3d o = world_T_camera.translation();
+  const Eigen::Vector3d d =
+      world_T_camera.linear() *
+      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  if (std::fabs(d.z()) < 1e-12) return false;
+  const double t = (z_world - o.z()) / d.z();
+  if (!(t > 0)) return false;
+  point_world = o + t * d;
+  return true;
+}
+
+namespace {
+
+/// Two-face cuboid (top + one side): the side's bottom edge on the ground gives one horizontal
+/// extent and the yaw, its top edge the height, the top face's far edge (on the plane z = h)
+/// the other extent; refined on the six visible vertices. Tries both faces as the top.
+bool liftFlap(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
+              LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  const Eigen::Vector2d S0 = (s.faces[0].corners[0] + s.faces[1].corners[0]) / 2;
+  const Eigen::Vector2d S1 = (s.faces[0].corners[1] + s.faces[1].corners[1]) / 2;
+  double best_rms = INFINITY;
+  for (int t = 0; t < 2; ++t) {
+    const Quad &top = s.faces[t], &side = s.faces[1 - t];
+    const Eigen::Vector2d obs[6] = {
+        S0, S1, side.corners[3], side.corners[2], top.corners[3], top.corners[2]};
+    Eigen::Vector3d G0, G1;
+    if (!intersectGround(cam, world_T_camera, obs[2], 0, G0) ||
+        !intersectGround(cam, world_T_camera, obs[3], 0, G1))
+      continue;
+    const double w = (G1 - G0).norm();
+    if (w < 1e-4) continue;
+    Eigen::Vector3d xdir = (G1 - G0) / w;
+    const double h = 0.5 * (heightAlongVertical(cam, world_T_camera, G0, S0) +
+                            heightAlongVertical(cam, world_T_camera, G1, S1));
+    if (!(h > 1e-4)) continue;
+    Eigen::Vector3d T0;
+    if (!intersectGround(cam, world_T_camera, obs[4], h, T0)) continue;
+    Eigen::Vector3d v = G0 + Eigen::Vector3d(0, 0, h) - T0;
+    v -= v.dot(xdir) * xdir;
+    v.z() = 0;
+    const double d = v.norm();
+    if (d < 1e-4) continue;
+    const Eigen::Vector3d ydir = v / d;  // from the back towards the seen side: the object's +y
+    // A right-handed object frame: S0 sits at x = -w/2 when xdir x ydir points up, else +w/2.
+    double sx0 = -1;
+    if (xdir.cross(ydir).z() < 0) xdir = -xdir, sx0 = 1;
+    const double yaw = std::atan2(xdir.y(), xdir.x());
+    const Eigen::Vector3d c = (G0 + G1) / 2 - ydir * d / 2;
+    const double sx[6] = {sx0, -sx0, sx0, -sx0, sx0, -sx0}, sy[6] = {1, 1, 1, 1, -1, -1};
+    const double up[6] = {1, 1, 0, 0, 1, 1};
+    Eigen::VectorXd p(6);
+    p << c.x(), c.y(), yaw, w, d, h;
+    auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+      if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
+      const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
+      r.resize(12);
+      for (int k = 0; k < 6; ++k) {
+        Eigen::Vector2d uv;
+        if (!projectWorld(cam, T, Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, up[k] * q[5]),
+                          uv))
+          return false;
+        r.segment<2>(2 * k) = uv - obs[k];
+      }
+      return true;
+    };
+    const double rms = levenbergMarquardt(p, residuals);
+    if (rms < best_rms) {
+      best_rms = rms;
+      out.type = ShapeType::Cuboid;
+      out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+      out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+    }
+  }
+  if (!std::isfinite(best_rms)) return false;
+  out.reprojection_rms_px = best_rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+/// One-face cuboid: the hanging edge's lower end on the ground gives the height of the top
+/// corner above it; the top's corners on the plane z = h give the footprint; refined on the
+/// four top corners and the base point.
+bool liftTopAndEdge(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
+                    LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  const Quad& top = s.faces[0];
+  Eigen::Vector3d G;
+  if (!intersectGround(cam, world_T_camera, s.base[0], 0, G)) return false;
+  const double h = heightAlongVertical(cam, world_T_camera, G, top.corners[0]);
+  if (!(h > 1e-4)) return false;
+  Eigen::Vector3d P[4];
+  for (int k = 0; k < 4; ++k)
+    if (!intersectGround(cam, world_T_camera, top.corners[k], h, P[k])) return false;
+  const double w = 0.5 * ((P[1] - P[0]).norm() + (P[2] - P[3]).norm());
+  const double d = 0.5 * ((P[3] - P[0]).norm() + (P[2] - P[1]).norm());
+  if (w < 1e-4 || d < 1e-4) return false;
+  Eigen::Vector3d xdir = (P[1] - P[0]).normalized();
+  const Eigen::Vector3d ydir = (P[3] - P[0]).normalized();
+  // Corner 0 at (-w/2, -d/2) when (P1 - P0, P3 - P0) is right-handed, else mirrored in x.
+  double sx0 = -1;
+  if (xdir.cross(ydir).z() < 0) xdir = -xdir, sx0 = 1;
+  const double yaw = std::atan2(xdir.y(), xdir.x());
+  const Eigen::Vector3d c = (P[0] + P[1] + P[2] + P[3]) / 4;
+  const double sx[5] = {sx0, -sx0, -sx0, sx0, sx0}, sy[5] = {-1, -1, 1, 1, -1};
+  const double up[5] = {1, 1, 1, 1, 0};
+  const Eigen::Vector2d obs[5] = {top.corners[0], top.corners[1], top.corners[2], top.corners[3],
+                                  s.base[0]};
+  Eigen::VectorXd p(6);
+  p << c.x(), c.y(), yaw, w, d, h;
+  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+    if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
+    const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
+    r.resize(10);
+    for (int k = 0; k < 5; ++k) {
+      Eigen::Vector2d uv;
+      if (!projectWorld(cam, T, Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, up[k] * q[5]),
+                        uv))
+        return false;
+      r.segment<2>(2 * k) = uv - obs[k];
+    }
+    return true;
+  };
+  const double rms = levenbergMarquardt(p, residuals);
+  if (!std::isfinite(rms)) return false;
+  out.type = ShapeType::Cuboid;
+  out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+  out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+  out.reprojection_rms_px = rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+}  // namespace
+
+bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
+                LiftedShape& out) {
+  if (s.type != ShapeType::Cuboid) return false;
+  if (s.face_count == 2) return liftFlap(s, cam, world_T_camera, out);
+  if (s.face_count == 1) return liftTopAndEdge(s, cam, world_T_camera, out);
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  // Visible vertices: V (shared by all faces), H[a][b] shared by faces a and b, P[k] private.
+  Eigen::Vector2d V = Eigen::Vector2d::Zero();
+  for (const auto& f : s.faces) V += f.corners[0] / 3;
+  Eigen::Vector2d H[3][3], P[3];
+  for (int a = 0; a < 3; ++a) {
+    P[a] = s.faces[a].corners[2];
+    for (int b = a + 1; b < 3; ++b) {
+      double best = 1e18;
+      for (int i : {1, 3})
+        for (int j : {1, 3}) {
+          const double d = (s.faces[a].corners[i] - s.faces[b].corners[j]).norm();
+          if (d < best)
+            best = d, H[a][b] = H[b][a] = (s.faces[a].corners[i] + s.faces[b].corners[j]) / 2;
+        }
+    }
+  }
+  double best_rms = INFINITY;
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  for (const auto& pm : perms) {
+    const int t = pm[0], a = pm[1], b = pm[2];
+    // Labelling: box corners (+-w/2, +-d/2, 0 | h) in the box frame; side a is the +y face,
+    // side b the +x face, the top is z = h.
+    const Eigen::Vector2d obs[7] = {V, H[t][a], H[t][b], P[t], H[a][b], P[a], P[b]};
+    const double sx[7] = {1, -1, 1, -1, 1, -1, 1}, sy[7] = {1, 1, -1, -1, 1, 1, -1};
+    const double top[7] = {1, 1, 1, 1, 0, 0, 0};
+    Eigen::Vector3d G0, Ga, Gb;
+    if (!intersectGround(cam, world_T_camera, H[a][b], 0, G0) ||
+        !intersectGround(cam, world_T_camera, P[a], 0, Ga) ||
+        !intersectGround(cam, world_T_camera, P[b], 0, Gb))
+      continue;
+    const double w = (G0 - Ga).norm(), d = (G0 - Gb).norm();
+    if (w < 1e-4 || d < 1e-4) continue;
+    const Eigen::Vector3d xdir = (G0 - Ga) / w;
+    const double yaw = std::atan2(xdir.y(), xdir.x());
+    const Eigen::Vector3d c = (Ga + Gb) / 2;
+    const double h = heightAlongVertical(cam, world_T_camera, G0, V);
+    if (!(h > 1e-4)) continue;
+    Eigen::VectorXd p(6);
+    p << c.x(), c.y(), yaw, w, d, h;
+    auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+      if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
+      const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
+      r.resize(14);
+      for (int k = 0; k < 7; ++k) {
+        Eigen::Vector2d uv;
+        if (!projectWorld(cam, T,
+                          Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, top[k] * q[5]), uv))
+          return false;
+        r.segment<2>(2 * k) = uv - obs[k];
+      }
+      return true;
+    };
+    const double rms = levenbergMarquardt(p, residuals);
+    if (rms < best_rms) {
+      best_rms = rms;
+      out.type = ShapeType::Cuboid;
+      out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+      out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+    }
+  }
+  if (!std::isfinite(best_rms)) return false;
+  out.reprojection_rms_px = best_rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+namespace {
+
+/// One-rim cylinder: the ground intersections of the sides' lower ends give centre and radius,
+/// the top rim's centre the height; refined on the top rim's edgels and the two base points.
+bool liftOneRimCylinder(const Shape2D& s, const Ellipse& et, const Primitives& prim,
+                        const Camera& cam, const Isometry3d& world_T_camera, LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  Eigen::Vector3d G0, G1;
+  if (!intersectGround(cam, world_T_camera, s.base[0], 0, G0) ||
+      !intersectGround(cam, world_T_camera, s.base[1], 0, G1))
+    return false;
+  const Eigen::Vector3d c = (G0 + G1) / 2;
+  const double r = (G1 - G0).norm() / 2;
+  const double h = heightAlongVertical(cam, world_T_camera, c, et.centre);
+  if (!(r > 1e-4) || !(h > 1e-4)) return false;
+  const auto pt = arcPoints(et, prim, 80);
+  // The two base points stand for the whole unseen rim: weight them like a tenth of the arc.
+  const double w = std::sqrt(std::max(1.0, pt.size() / 20.0));
+  Eigen::VectorXd p(4);
+  p << c.x(), c.y(), r, h;
+  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& res) {
+    if (q[2] <= 0 || q[3] <= 0) return false;
+    Eigen::Matrix3d Cb, Ct;
+    if (!circleImageConic(cam, camera_T_world, q[0], q[1], q[2], 0, Cb) ||
+        !circleImageConic(cam, camera_T_world, q[0], q[1], q[2], q[3], Ct))
+      return false;
+    res.resize(Eigen::Index(pt.size() + 2));
+    for (size_t k = 0; k < pt.size(); ++k) res[Eigen::Index(k)] = sampson(Ct, pt[k]);
+    for (int k = 0; k < 2; ++k) res[Eigen::Index(pt.size() + k)] = w * sampson(Cb, s.base[k]);
+    return res.allFinite();
+  };
+  const double rms = levenbergMarquardt(p, residuals);
+  Eigen::Vector2d uv;
+  if (!std::isfinite(rms) ||
+      !projectWorld(cam, camera_T_world, Eigen::Vector3d(p[0], p[1], p[3]), uv))
+    return false;
+  out.type = ShapeType::Cylinder;
+  out.world_T_object = worldTObject(p[0], p[1], p[3] / 2, 0);
+  out.dimensions = Eigen::Vector3d(p[2], p[3], 0);
+  out.reprojection_rms_px = rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+}  // namespace
+
+bool liftCylinder(const Shape2D& s, const std::vector<Ellipse>& ellipses, const Primitives& prim,
+                  const Camera& cam, const Isometry3d& world_T_camera, LiftedShape& out) {
+  if (s.type != ShapeType::Cylinder || s.ellipses[0] < 0) return false;
+  if (s.ellipses[1] < 0)
+    return liftOneRimCylinder(s, ellipses[s.ellipses[0]], prim, cam, world_T_camera, out);
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  double best_rms = INFINITY;
+  for (int bottom = 0; bottom < 2; ++bottom) {
+    const Ellipse& eb = ellipses[s.ellipses[bottom]];
+    const Ellipse& et = ellipses[s.ellipses[1 - bottom]];
+    Eigen::Vector2d c;
+    double r;
+    if (!backProjectCircle(cam, camera_T_world, eb, 0, c, r)) continue;
+    const double h =
+        heightAlongVertical(cam, world_T_camera, Eigen::Vector3d(c.x(), c.y(), 0), et.centre);
+    if (!(h > 1e-4)) continue;
+    const auto pb = arcPoints(eb, prim, 80), pt = arcPoints(et, prim, 80);
+    Eigen::VectorXd p(4);
+    p << c.x(), c.y(), r, h;
+    auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& res) {
+      if (q[2] <= 0 || q[3] <= 0) return false;
+      Eigen::Matrix3d Cb, Ct;
+      if (!circleImageConic(cam, camera_T_world, q[0], q[1], q[2], 0, Cb) ||
+          !circleImageConic(cam, camera_T_world, q[0], q[1], q[2], q[3], Ct))
+        return false;
+      res.resize(Eigen::Index(pb.size() + pt.size()));
+      for (size_t k = 0; k < pb.size(); ++k) res[Eigen::Index(k)] = sampson(Cb, pb[k]);
+      for (size_t k = 0; k < pt.size(); ++k) res[Eigen::Index(pb.size() + k)] = sampson(Ct, pt[k]);
+      return res.allFinite();
+    };
+    const double rms = levenbergMarquardt(p, residuals);
+    // Both rims must lie in front of the camera.
+    Eigen::Vector2d uv;
+    if (!projectWorld(cam, camera_T_world, Eigen::Vector3d(p[0], p[1], 0), uv) ||
+        !projectWorld(cam, camera_T_world, Eigen::Vector3d(p[0], p[1], p[3]), uv))
+      continue;
+    if (rms < best_rms) {
+      best_rms = rms;
+      out.type = ShapeType::Cylinder;
+      out.world_T_object = worldTObject(p[0], p[1], p[3] / 2, 0);
+      out.dimensions = Eigen::Vector3d(p[2], p[3], 0);
+    }
+  }
+  if (!std::isfinite(best_rms)) return false;
+  out.reprojection_rms_px = best_rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+bool liftCone(const Shape2D& s, const std::vector<Ellipse>& ellipses, const Primitives& prim,
+              const Camera& cam, const Isometry3d& world_T_camera, LiftedShape& out) {
+  if (s.type != ShapeType::Cone || s.ellipses[0] < 0) return false;
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  const Ellipse& eb = ellipses[s.ellipses[0]];
+  Eigen::Vector2d c;
+  double r;
+  if (!backProjectCircle(cam, camera_T_world, eb, 0, c, r)) return false;
+  const double h =
+      heightAlongVertical(cam, world_T_camera, Eigen::Vector3d(c.x(), c.y(), 0), s.apex);
+  if (!(h > 1e-4)) return false;
+  const auto pb = arcPoints(eb, prim, 80);
+  Eigen::VectorXd p(4);
+  p << c.x(), c.y(), r, h;
+  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& res) {
+    if (q[2] <= 0 || q[3] <= 0) return false;
+    Eigen::Matrix3d Cb;
+    if (!circleImageConic(cam, camera_T_world, q[0], q[1], q[2], 0, Cb)) return false;
+    Eigen::Vector2d apex;
+    if (!projectWorld(cam, camera_T_world, Eigen::Vector3d(q[0], q[1], q[3]), apex)) return false;
+    res.resize(Eigen::Index(pb.size() + 2));
+    for (size_t k = 0; k < pb.size(); ++k) res[Eigen::Index(k)] = sampson(Cb, pb[k]);
+    res.tail<2>() = apex - s.apex;
+    return res.allFinite();
+  };
+  const double rms = levenbergMarquardt(p, residuals);
+  if (!std::isfinite(rms)) return false;
+  out.type = ShapeType::Cone;
+  out.world_T_object = worldTObject(p[0], p[1], p[3] / 2, 0);
+  out.dimensions = Eigen::Vector3d(p[2], p[3], 0);
+  out.reprojection_rms_px = rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  return true;
+}
+
+Mesh makeCone(float radius, float height, int segments) {
+  if (!(radius > 0) || !(height > 0) || !std::isfinite(radius) || !std::isfinite(height))
+    throw Error("makeCone: radius and height must be positive and finite");
+  if (segments < 3) throw Error("makeCone: needs at least 3 segments");
+  Mesh m;
+  m.name = "cone";
+  const uint32_t S = uint32_t(segments);
+  for (uint32_t k = 0; k < S; ++k) {
+    const double t = 2 * kPi * k / S;
+    m.vertices.emplace_back(float(radius * std::cos(t)), float(radius * std::sin(t)),
+                            -0.5f * height);
+  }
+  m.vertices.emplace_back(0.f, 0.f, 0.5f * height);   // apex: S
+  m.vertices.emplace_back(0.f, 0.f, -0.5f * height);  // base centre: S + 1
+  const std::array<Eigen::Vector2f, 3> no_uv{Eigen::Vector2f::Zero(), Eigen::Vector2f::Zero(),
+                                             Eigen::Vector2f::Zero()};
+  for (uint32_t k = 0; k < S; ++k) {  // counter-clockwise seen from outside
+    const uint32_t k1 = (k + 1) % S;
+    m.triangles.push_back({k, k1, S});
+    m.triangle_uvs.push_back(no_uv);
+    m.triangle_face.push_back(k);
+    m.face_textured.push_back(false);
+  }
+  for (uint32_t k = 0; k < S; ++k) {
+    m.triangles.push_back({S + 1, (k + 1) % S, k});
+    m.triangle_uvs.push_back(no_uv);
+    m.triangle_face.push_back(S);
+  }
+  m.face_textured.push_back(false);
+  return m;
+}
+
+Mesh shapeMesh(const LiftedShape& shape, int segments) {
+  switch (shape.type) {
+    case ShapeType::Cuboid:
+      return makeBox(shape.dimensions.cast<float>());
+    case ShapeType::Cylinder:
+      return makeCylinder(float(shape.dimensions.x()), float(shape.dimensions.y()), segments);
+    case ShapeType::Cone:
+      return makeCone(float(shape.dimensions.x()), float(shape.dimensions.y()), segments);
+  }
+  throw Error("shapeMesh: unknown shape type");
+}
+
+}  // namespace blort::detector

@@ -1,0 +1,55 @@
+#pragma once
+// From 2D shape hypotheses to 3D objects standing on the ground plane (world z = 0, z up):
+// view rays are intersected with the plane for position and unambiguous size, the unseen back
+// is filled in by symmetry, and the result is refined by minimising the reprojection error.
+#include <Eigen/Core>
+#include <string>
+
+#include "blort/core/camera.h"
+#include "blort/core/mesh.h"
+#include "blort/core/se3.h"
+#include "blort/detector/grouping.h"
+
+namespace blort::detector {
+
+/// A shape lifted to 3D. Object frame: origin at the shape's centre, z along the world's up
+/// axis; for cuboids x and y along the box edges.
+struct LiftedShape {
+  ShapeType type = ShapeType::Cuboid;
+  Isometry3d camera_T_object = Isometry3d::Identity();
+  Isometry3d world_T_object = Isometry3d::Identity();
+  /// Cuboid: x, y, z extents; cylinder and cone: radius, height, 0 (metres).
+  Eigen::Vector3d dimensions = Eigen::Vector3d::Zero();
+  double reprojection_rms_px = 0;  ///< of the fitted 3D model against the image evidence
+};
+
+/// Intersection of the view ray through pixel `uv` with the plane z = z_world; false when the
+/// ray is parallel to it or the point lies behind the camera.
+bool intersectGround(const Camera& camera, const Isometry3d& world_T_camera,
+                     const Eigen::Vector2d& uv, double z_world, Eigen::Vector3d& point_world);
+
+/// Lifts a cuboid from its three faces (the first corner of each is the shared inner vertex):
+/// tries each face as the top and both orders of the sides, initialises from the ground
+/// intersection of the three visible bottom corners and refines x, y, yaw, extents by
+/// Levenberg-Marquardt on the seven visible vertices. A two-face shape (face_count 2) is lifted
+/// as top + one side from its six vertices. False when no labelling gives a box.
+bool liftCuboid(const Shape2D& shape, const Camera& camera, const Isometry3d& world_T_camera,
+                LiftedShape& out);
+/// Lifts a cylinder from its two ellipses: the bottom one back-projected onto the ground gives
+/// centre and radius, the top one the height; refined on the arcs' edgels (Sampson distance to
+/// the projected rims). Tries both ellipses as the bottom.
+bool liftCylinder(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
+                  const Primitives& primitives, const Camera& camera,
+                  const Isometry3d& world_T_camera, LiftedShape& out);
+/// Lifts a cone from its base ellipse (on the ground) and apex.
+bool liftCone(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
+              const Primitives& primitives, const Camera& camera, const Isometry3d& world_T_camera,
+              LiftedShape& out);
+
+/// Closed cone mesh: base disc (one polygon) at z = -height/2, apex at +height/2, `segments`
+/// side faces; untextured.
+Mesh makeCone(float radius, float height, int segments);
+/// The closed mesh of a lifted shape in its object frame.
+Mesh shapeMesh(const LiftedShape& shape, int segments = 32);
+
+}  // namespace blort::detector

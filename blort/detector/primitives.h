@@ -1,0 +1,63 @@
+#pragma once
+// Lowest level of the shape detector: edges with self-adjusting hysteresis thresholds, edgel
+// chains, and their segmentation into straight line segments and convex arcs.
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+namespace blort::detector {
+
+/// A straight edge segment (pixels, sub-pixel end points from a total-least-squares fit).
+struct LineSegment {
+  Eigen::Vector2d a, b;  ///< end 0 and end 1
+  double length() const { return (b - a).norm(); }
+  /// Unit direction from end 0 to end 1.
+  Eigen::Vector2d direction() const { return (b - a).normalized(); }
+  /// End point 0 or 1.
+  const Eigen::Vector2d& end(int e) const { return e ? b : a; }
+  /// Unit direction pointing out of the segment at end e.
+  Eigen::Vector2d outward(int e) const { return e ? direction() : Eigen::Vector2d(-direction()); }
+};
+
+/// A convex piece of an edgel chain whose direction turns steadily one way (part of an ellipse).
+struct Arc {
+  std::vector<Eigen::Vector2d> points;  ///< edgels in chain order (pixels)
+  Eigen::Vector2d tangent0, tangent1;   ///< unit directions pointing out of the arc at each end
+  double turning_rad = 0;               ///< total absolute turning angle along the arc
+  int turn_sign = 0;                    ///< +1 / -1: sense of rotation in image coordinates
+  const Eigen::Vector2d& end(int e) const { return e ? points.back() : points.front(); }
+  const Eigen::Vector2d& outward(int e) const { return e ? tangent1 : tangent0; }
+};
+
+/// Edge detection and segmentation parameters (pixels unless stated).
+struct PrimitiveOptions {
+  double blur_sigma = 1.0;  ///< Gaussian pre-smoothing before the gradient
+  /// The high hysteresis threshold is this quantile of the gradient magnitudes of all pixels
+  /// (self-adjusting to contrast and texture); the low threshold is low_ratio times it.
+  double high_quantile = 0.88;
+  double low_ratio = 0.4;
+  double min_high_threshold = 20;   ///< floor for the high threshold (Sobel L2 units on 0..255)
+  int min_chain_length = 8;         ///< shorter edgel chains are dropped
+  double line_tolerance = 1.3;      ///< max edgel distance from a straight piece
+  double min_line_length = 8;       ///< shorter straight pieces are not kept as lines
+  double arc_tolerance = 1.5;       ///< max edgel distance from the ellipse fitted to an arc
+  double min_arc_turning_deg = 25;  ///< arcs must turn at least this much in total
+};
+
+/// Everything the grouping stage works on.
+struct Primitives {
+  cv::Mat edges;  ///< CV_8U 255 on edgels
+  std::vector<std::vector<cv::Point>> chains;
+  std::vector<LineSegment> lines;
+  std::vector<Arc> arcs;
+  double high_threshold = 0, low_threshold = 0;  ///< the thresholds chosen for this image
+};
+
+/// Canny edges (thresholds from the gradient statistics of `gray`), edgel chains, line
+/// segments and arcs. gray: CV_8U. Throws blort::Error on an empty or wrong-type image.
+Primitives extractPrimitives(const cv::Mat& gray, const PrimitiveOptions& options = {});
+
+/// Traces 8-connected edgel chains in a binary edge image, breaking them at branch points.
+std::vector<std::vector<cv::Point>> traceChains(const cv::Mat& edges, int min_length);
+
+}  // namespace blort::detector

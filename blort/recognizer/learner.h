@@ -1,0 +1,160 @@
+#pragma once
+// Learning by showing (BLORT §V): SIFT features of keyframes mapped onto the mesh at the
+// tracked pose, collected into the object's codebook; VideoLearner drives the tracker.
+#include <memory>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <set>
+#include <string>
+
+#include "blort/core/camera.h"
+#include "blort/core/mesh.h"
+#include "blort/recognizer/codebook.h"
+#include "blort/recognizer/features.h"
+#include "blort/recognizer/object_model.h"
+#include "blort/tracker/tracker.h"
+
+namespace blort {
+
+/// Parameters of learning.
+struct LearnConfig {
+  FeatureConfig features;
+  CodebookConfig codebook;
+  /// A feature is kept only on a face seen frontally enough: the angle between the face normal
+  /// and the direction from the surface point to the camera must be below this (the view ray
+  /// . normal < -cos(angle)). SIFT of strongly foreshortened texture does not repeat.
+  double max_view_angle_deg = 65.0;
+  /// Keypoints closer than this (pixels) to the projected silhouette boundary are dropped: their
+  /// descriptor window straddles background.
+  int silhouette_margin_px = 4;
+  /// Auto keyframes: the viewing direction (object centre -> camera, object frame) must differ
+  /// by more than this from every earlier keyframe (Lowe: SIFT repeats up to ~30 deg).
+  double keyframe_min_angle_deg = 25.0;
+  /// Auto keyframes: smoothed tracker confidence needed besides quality GOOD (0.45 by default):
+  /// features are mapped with the tracked pose, so a doubtful pose would poison the codebook.
+  double keyframe_min_confidence = 0.6;
+  /// Auto keyframes: the frame's Laplacian variance over the object must reach this fraction of
+  /// the median of the previous sharpness_window frames (rejects motion-blurred frames).
+  /// Before mapping a keyframe's features, verify and correct its (tracked) pose on the features
+  /// it shares with earlier keyframes: ratio-test matches against the codebook whose 3D point
+  /// reprojects within verify_search_px of the tracked pose, RANSAC PnP (3 px) and
+  /// Levenberg-Marquardt on the inliers. With >= verify_min_inliers inliers and agreement within
+  /// verify_max_m / verify_max_deg the corrected pose maps the features; a larger disagreement
+  /// skips the keyframe (doubtful track); fewer inliers (a new side) keep the tracked pose.
+  /// Tracking errors of several millimetres would otherwise be baked into the 3D points.
+  bool refine_keyframe_pose = true;
+  double verify_search_px = 40.0;
+  double verify_max_m = 0.015;
+  double verify_max_deg = 5.0;
+  int verify_min_inliers = 15;
+  /// Rounds of keyframe adjustment in finish(): each keyframe's pose is re-estimated from the 3D
+  /// points the other keyframes gave its features (same codebook entry), then all features are
+  /// cast onto the mesh again; pulls single keyframes with tracking errors onto the consensus.
+  int adjust_rounds = 3;
+  /// VideoLearner: re-initialise the tracker at a keyframe's corrected pose. Off by default:
+  /// the reset drops the tracker's motion model, which on fast turntable motion lost the track.
+  bool correct_tracker = false;
+  double sharpness_ratio = 0.7;
+  int sharpness_window = 9;
+  void validate() const;  ///< throws blort::Error naming the bad field
+};
+
+/// Collects keyframe features of one object into a codebook.
+class ObjectLearner {
+ public:
+  ObjectLearner(const Camera& camera, const Mesh& mesh, const LearnConfig& config = {});
+
+  /// Learns one view: detects SIFT in the frame (distorted frames are undistorted first), keeps
+  /// features inside the eroded silhouette on faces seen within max_view_angle_deg, casts each
+  /// keypoint's ray onto the mesh and adds the descriptors with their 3D points as one batch.
+  /// Returns the number of features learned. Throws blort::Error on a bad frame or pose.
+  /// A view whose shared features contradict the pose (see refine_keyframe_pose) is skipped
+  /// (returns 0) unless trust_pose, which keeps the given pose (e.g. an explicit keyframe list).
+  int addView(const cv::Mat& frame, const Isometry3d& camera_T_object, int frame_index,
+              bool trust_pose = false);
+
+  /// Smallest angle (degrees) between this pose's viewing direction and any keyframe's; 180
+  /// when there is none.
+  double angleToNearestKeyframe(const Isometry3d& camera_T_object) const;
+
+  size_t viewCount() const { return keyframes_.size(); }
+  const Codebook& codebook() const { return codebook_; }
+  const std::vector<Keyframe>& keyframes() const { return keyframes_; }
+
+  /// The learned object with the given (e.g. texture-captured) mesh, which must have the same
+  /// geometry as the one learned on.
+  ObjectModel finish(const std::string& name, const Mesh& mesh, const std::string& source) const;
+
+ private:
+  /// The keyframe pose verified on features shared with earlier keyframes: the recognised pose,
+  /// the input pose (nothing recognised), or nothing (recognition contradicts the track).
+  void adjustKeyframes(Codebook& book, std::vector<Keyframe>& keyframes) const;
+  std::optional<Isometry3d> verifyPose(const ImageFeatures& features,
+                                       const Isometry3d& camera_T_object) const;
+
+  Camera camera_;
+  Undistorter undistorter_;
+  Mesh mesh_;
+  LearnConfig config_;
+  Codebook codebook_;
+  std::vector<Keyframe> keyframes_;
+};
+
+/// What VideoLearner did with one frame.
+struct LearnFrameStatus {
+  int frame = 0;
+  ObjectEstimate estimate;
+  double sharpness = 0;   ///< Laplacian variance over the object's box
+  bool keyframe = false;  ///< features were learned from this frame
+  int features_added = 0;
+  bool texture_captured = false;
+};
+
+/// Learning from a video: tracks the object from an initial pose (texture capture included),
+/// picks keyframes (automatically or from a list) and learns their features.
+class VideoLearner {
+ public:
+  /// keyframes: frame numbers to learn at; empty = automatic (quality GOOD, state OK, new
+  /// viewpoint, sharp). Throws blort::Error on bad config / pose.
+  VideoLearner(const Camera& camera, const Mesh& mesh, const Isometry3d& initial_camera_T_object,
+               const TrackerConfig& tracker_config, const LearnConfig& config,
+               std::set<int> keyframes = {});
+  ~VideoLearner();
+
+  /// Tracks and (maybe) learns the next frame.
+  LearnFrameStatus process(const cv::Mat& frame);
+  const ObjectLearner& learner() const { return learner_; }
+  Tracker& tracker() { return *tracker_; }
+  /// The object with the tracker's texture-captured mesh.
+  ObjectModel finish(const std::string& name, const std::string& source) const;
+
+ private:
+  LearnConfig config_;
+  std::unique_ptr<Tracker> tracker_;
+  int id_ = 0;
+  ObjectLearner learner_;
+  std::set<int> keyframes_;
+  std::vector<double> sharpness_history_;
+  int frame_ = 0;
+};
+
+}  // namespace blort
+
+namespace blort {
+
+/// Camera poses of a turntable learning session (the paper's rule of thumb: views around the
+/// object plus top and bottom): `around` views at equal azimuth steps about the object's z axis
+/// for each elevation (degrees above the object's xy plane), then the top and bottom views when
+/// top_bottom. The object's bounding centre is on the optical axis at distance_m; the object's
+/// z axis points up in the image (-y) at elevation 0.
+std::vector<Isometry3d> turntablePoses(const Mesh& mesh, double distance_m, int around,
+                                       const std::vector<double>& elevations_deg, bool top_bottom);
+
+/// camera_T_object looking at the object's bounding centre from azimuth/elevation (degrees) at
+/// distance_m, rolled by roll_deg about the optical axis and with the centre at pixel offset
+/// (0,0) from the principal point shifted by centre_offset_m in the camera xy plane.
+Isometry3d viewPose(const Mesh& mesh, double azimuth_deg, double elevation_deg, double roll_deg,
+                    double distance_m,
+                    const Eigen::Vector2d& centre_offset_m = Eigen::Vector2d::Zero());
+
+}  // namespace blort

@@ -1,0 +1,79 @@
+#pragma once
+// Object recognition (BLORT §V): SIFT matched against each object's codebook, each match expanded
+// to its 3D candidates, camera_T_object from RANSAC over P3P with probabilistic termination.
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "blort/core/camera.h"
+#include "blort/core/se3.h"
+#include "blort/recognizer/features.h"
+#include "blort/recognizer/object_model.h"
+
+namespace blort {
+
+/// Parameters of recognition.
+struct RecognizerConfig {
+  FeatureConfig features;
+  std::string matcher = "flann";  ///< "flann" (randomised kd-trees) or "brute" (exact)
+  double ratio = 0.8;             ///< Lowe's ratio test: nearest / second-nearest entry distance
+  int flann_trees = 4;            ///< kd-trees of the FLANN index
+  int flann_checks = 64;          ///< leaves visited per FLANN query
+  int max_candidates = 8;       ///< 3D locations tried per match (entries with more keep the first)
+  double inlier_px = 4.0;       ///< reprojection error bound of a RANSAC inlier (pixels)
+  double eta0 = 0.01;           ///< RANSAC: accepted probability of missing the best pose
+  int max_iterations = 2000;    ///< RANSAC iteration cap (cost bound when nothing is there)
+  int min_inliers = 12;         ///< fewer inliers: no detection
+  double min_confidence = 0.1;  ///< p(o|m,f) = n_inlier / n_detected below this: no detection
+  int max_instances = 3;        ///< detections per object and image (found one after another)
+  unsigned seed = 1;            ///< RANSAC random seed (reproducible results)
+  void validate() const;        ///< throws blort::Error naming the bad field
+};
+
+/// One recognised object instance.
+struct Detection {
+  int object = -1;  ///< index as returned by Recognizer::addObject
+  std::string name;
+  Isometry3d camera_T_object = Isometry3d::Identity();
+  double confidence = 0;  ///< p(o|m,f) = inliers / detected
+  int inliers = 0;        ///< n_inlier: image features consistent with the pose
+  int detected = 0;       ///< n_detected: image features inside the projected silhouette
+  int matches = 0;        ///< image features that passed the ratio test
+  int iterations = 0;     ///< RANSAC iterations run
+};
+
+/// Time of the last recognize() call (milliseconds).
+struct RecognitionTimes {
+  double features_ms = 0;         ///< undistortion + SIFT (shared by all objects)
+  std::vector<double> object_ms;  ///< per object: matching + RANSAC + refinement
+};
+
+/// Recognises learned objects in frames of one camera. Not thread-safe; use one per thread.
+class Recognizer {
+ public:
+  explicit Recognizer(const Camera& camera, const RecognizerConfig& config = {});
+  ~Recognizer();
+  Recognizer(const Recognizer&) = delete;
+  Recognizer& operator=(const Recognizer&) = delete;
+
+  /// Adds an object (copies its mesh and codebook, builds the matcher index); returns its index.
+  int addObject(const ObjectModel& object);
+  size_t objectCount() const;
+  const std::string& objectName(int object) const;
+
+  /// SIFT of a frame (BGR or grey, camera size; undistorted here). Throws on a bad frame.
+  ImageFeatures detect(const cv::Mat& frame) const;
+  /// Detections of one object among already detected features (best first).
+  std::vector<Detection> recognize(const ImageFeatures& features, int object);
+  /// Detections of all (or the listed) objects in a frame, best first per object.
+  std::vector<Detection> recognize(const cv::Mat& frame, const std::vector<int>& objects = {});
+  const RecognitionTimes& lastTimes() const;
+  const Camera& camera() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace blort

@@ -1,0 +1,60 @@
+#pragma once
+// "Playground" scenes for the shape detector: cubes, boxes and cylinders (textured and plain)
+// standing on a textured, cluttered ground plane, lit and rendered from a camera moving on a
+// circle at known height and tilt. Used by tests/test_detector.cpp and benchmarks/
+// detect_playground.cpp (blort_detect_bench). Deterministic given the seed.
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "blort/core/camera.h"
+#include "blort/core/mesh.h"
+#include "blort/core/se3.h"
+#include "blort/gl/context.h"
+
+namespace blort::test {
+
+/// Kind of a playground object (same meaning as blort::detector::ShapeType).
+enum class PlayShape { Cuboid, Cylinder };
+
+/// One object standing on the ground (world z = 0, z up), origin at its centre.
+struct PlayObject {
+  PlayShape shape = PlayShape::Cuboid;
+  Eigen::Vector3d dimensions;  ///< cuboid: x, y, z extents; cylinder: radius, height, 0
+  Isometry3d world_T_object = Isometry3d::Identity();
+  bool textured = false;
+  Mesh mesh;
+};
+
+/// A scene and the camera poses it is seen from.
+struct PlaygroundScene {
+  Camera camera;
+  std::vector<PlayObject> objects;
+  std::vector<Isometry3d> world_T_camera;  ///< one per frame
+  cv::Mat ground_texture;                  ///< BGR, covers ground_extent_m x ground_extent_m
+  double ground_extent_m = 2.4;
+};
+
+/// Scene parameters.
+struct PlaygroundSpec {
+  int width = 640, height = 480;
+  double focal_px = 600;
+  int objects = 3;                ///< objects per scene
+  int frames = 4;                 ///< camera poses per scene
+  double camera_height_m = 0.55;  ///< mean height of the camera over the ground
+  double tilt_deg = 45;           ///< mean angle of the optical axis below the horizon
+  double orbit_deg = 12;          ///< azimuth swept by the camera over the frames
+  bool cylinders = true;          ///< include cylinders (else cuboids only)
+  unsigned seed = 1;
+};
+
+/// Random scene: objects do not overlap on the ground and all are inside every frame.
+PlaygroundScene makePlayground(const PlaygroundSpec& spec);
+/// Same objects, explicit object list (for tests that need one specific object).
+PlaygroundScene makePlaygroundWith(const PlaygroundSpec& spec, std::vector<PlayObject> objects);
+
+/// Renders frame `index` (BGR CV_8UC3): ground by exact plane homography, objects by the GL
+/// renderer (2x supersampled, Lambert-lit texture or flat grey faces), then blur and noise.
+cv::Mat renderPlayground(gl::Context& context, const PlaygroundScene& scene, int index,
+                         unsigned noise_seed = 0);
+
+}  // namespace blort::test

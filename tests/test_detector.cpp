@@ -1,0 +1,398 @@
+// Shape detector: primitives, lifting math (exact on synthetic projections), detection of
+// rendered cuboids and cylinders on the ground plane, the real ViSP cube, tracking started from a
+// detection (DetectAndTrack), bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "blort/core/error.h"
+#include "blort/core/pose_io.h"
+#include "blort/detector/detect_and_track.h"
+#include "blort/detector/detector.h"
+#include "blort/synth/sequence.h"
+#include "support/playground.h"
+#include "support/test_util.h"
+
+namespace {
+
+using namespace blort;
+using namespace blort::detector;
+
+Camera testCamera() {
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  K(0, 0) = K(1, 1) = 600;
+  K(0, 2) = 319.5;
+  K(1, 2) = 239.5;
+  return Camera(640, 480, K);
+}
+
+Isometry3d lookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target) {
+  const Eigen::Vector3d f = (target - position).normalized();
+  const Eigen::Vector3d x = f.cross(Eigen::Vector3d::UnitZ()).normalized();
+  Isometry3d T = Isometry3d::Identity();
+  T.linear().col(0) = x;
+  T.linear().col(1) = f.cross(x);
+  T.linear().col(2) = f;
+  T.translation() = position;
+  return T;
+}
+
+Eigen::Vector2d projectWorld(const Camera& cam, const Isometry3d& world_T_camera,
+                             const Eigen::Vector3d& p) {
+  return cam.project(world_T_camera.inverse() * p);
+}
+
+test::PlayObject makeObject(test::PlayShape shape, const Eigen::Vector3d& dims, double x, double y,
+                            double yaw, bool textured) {
+  test::PlayObject o;
+  o.shape = shape;
+  o.dimensions = dims;
+  o.textured = textured;
+  const double zc = shape == test::PlayShape::Cuboid ? dims.z() / 2 : dims.y() / 2;
+  o.world_T_object.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  o.world_T_object.translation() = Eigen::Vector3d(x, y, zc);
+  o.mesh = shape == test::PlayShape::Cuboid ? makeBox(dims.cast<float>())
+                                            : makeCylinder(float(dims.x()), float(dims.y()), 48);
+  return o;
+}
+
+/// Turns object 0 so that the camera of frame 0 sees two sides well (a generic view).
+void faceCamera(test::PlaygroundScene& scene, double offset_rad) {
+  const Eigen::Vector3d view = scene.world_T_camera[0].linear().col(2);
+  const double azimuth = std::atan2(view.y(), view.x());
+  scene.objects[0].world_T_object.linear() =
+      Eigen::AngleAxisd(azimuth + offset_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+/// Detector that stops at the first shape (deterministic); the budget is only a safety cap.
+DetectorConfig firstShapeConfig() {
+  DetectorConfig c;
+  c.target_shapes = 1;
+  c.budget_ms = 60000;
+  return c;
+}
+
+/// Detector that stops at the first `n` shapes (deterministic); the budget is only a safety cap.
+DetectorConfig firstShapesConfig(int n) {
+  DetectorConfig c = firstShapeConfig();
+  c.target_shapes = n;
+  return c;
+}
+
+}  // namespace
+
+TEST(Detector, GroundIntersectionIsExact) {
+  const Camera cam = testCamera();
+  const Isometry3d w_T_c = lookAt({-0.5, -0.3, 0.6}, {0.05, 0.02, 0});
+  for (const Eigen::Vector3d& p :
+       {Eigen::Vector3d(0.1, 0.05, 0), Eigen::Vector3d(-0.07, 0.2, 0.03)}) {
+    Eigen::Vector3d q;
+    ASSERT_TRUE(intersectGround(cam, w_T_c, projectWorld(cam, w_T_c, p), p.z(), q));
+    EXPECT_LT((q - p).norm(), 1e-9);
+  }
+  // A ray above the horizon never meets the ground.
+  Eigen::Vector3d q;
+  const Eigen::Vector2d up = projectWorld(cam, w_T_c, {5, 3, 2});
+  EXPECT_FALSE(intersectGround(cam, w_T_c, up, 0, q));
+}
+
+TEST(Detector, CuboidLiftingIsExactOnSyntheticProjection) {
+  const Camera cam = testCamera();
+  const Isometry3d w_T_c = lookAt({-0.45, -0.35, 0.5}, {0.0, 0.0, 0});
+  const Eigen::Vector3d ext(0.09, 0.06, 0.05);
+  Isometry3d w_T_o = Isometry3d::Identity();
+  w_T_o.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  w_T_o.translation() = Eigen::Vector3d(0.02, -0.01, ext.z() / 2);
+  auto corner = [&](double sx, double sy, double sz) {
+    return projectWorld(
+        cam, w_T_c, w_T_o * Eigen::Vector3d(sx * ext.x() / 2, sy * ext.y() / 2, sz * ext.z() / 2));
+  };
+  // The camera is at -x, -y: it sees the top, the -x and the -y faces; the shared vertex is
+  // the top corner (-,-,+). Faces in contour order starting at the shared vertex.
+  Shape2D s;
+  s.type = ShapeType::Cuboid;
+  s.faces[0].corners = {corner(-1, -1, 1), corner(1, -1, 1), corner(1, 1, 1), corner(-1, 1, 1)};
+  s.faces[1].corners = {corner(-1, -1, 1), corner(-1, 1, 1), corner(-1, 1, -1), corner(-1, -1, -1)};
+  s.faces[2].corners = {corner(-1, -1, 1), corner(-1, -1, -1), corner(1, -1, -1), corner(1, -1, 1)};
+  LiftedShape l;
+  ASSERT_TRUE(liftCuboid(s, cam, w_T_c, l));
+  EXPECT_LT(l.reprojection_rms_px, 1e-4);
+  EXPECT_LT((l.world_T_object.translation() - w_T_o.translation()).norm(), 1e-6);
+  double a[2] = {l.dimensions.x(), l.dimensions.y()};
+  std::sort(a, a + 2);
+  EXPECT_NEAR(a[0], 0.06, 1e-6);
+  EXPECT_NEAR(a[1], 0.09, 1e-6);
+  EXPECT_NEAR(l.dimensions.z(), 0.05, 1e-6);
+  // camera_T_object maps the object centre to where the true centre is in the camera frame.
+  EXPECT_LT((l.camera_T_object.translation() - (w_T_c.inverse() * w_T_o).translation()).norm(),
+            1e-6);
+}
+
+TEST(Detector, CylinderLiftingIsExactOnSyntheticProjection) {
+  const Camera cam = testCamera();
+  const Isometry3d w_T_c = lookAt({-0.4, 0.3, 0.45}, {0.0, 0.0, 0});
+  const double r = 0.035, h = 0.1, cx = 0.03, cy = 0.01;
+  Primitives prim;
+  std::vector<Ellipse> ellipses;
+  for (double z : {0.0, h}) {
+    Arc arc;
+    std::vector<cv::Point2f> pts;
+    for (int k = 0; k < 90; ++k) {
+      const double t = 2 * M_PI * k / 90;
+      const Eigen::Vector2d uv =
+          projectWorld(cam, w_T_c, {cx + r * std::cos(t), cy + r * std::sin(t), z});
+      arc.points.push_back(uv);
+      pts.emplace_back(float(uv.x()), float(uv.y()));
+    }
+    prim.arcs.push_back(arc);
+    const cv::RotatedRect e = cv::fitEllipse(pts);
+    Ellipse el;
+    el.centre = {e.center.x, e.center.y};
+    const double a = e.size.width / 2, b = e.size.height / 2, ang = e.angle * M_PI / 180;
+    el.major = std::max(a, b);
+    el.minor = std::min(a, b);
+    el.major_dir = a >= b ? Eigen::Vector2d(std::cos(ang), std::sin(ang))
+                          : Eigen::Vector2d(-std::sin(ang), std::cos(ang));
+    el.arcs = {int(prim.arcs.size()) - 1};
+    ellipses.push_back(el);
+  }
+  Shape2D s;
+  s.type = ShapeType::Cylinder;
+  s.ellipses = {1, 0};  // order must not matter
+  LiftedShape l;
+  ASSERT_TRUE(liftCylinder(s, ellipses, prim, cam, w_T_c, l));
+  EXPECT_LT((l.world_T_object.translation() - Eigen::Vector3d(cx, cy, h / 2)).norm(), 2e-4);
+  EXPECT_NEAR(l.dimensions.x(), r, 2e-4);
+  EXPECT_NEAR(l.dimensions.y(), h, 5e-4);
+  const Mesh m = shapeMesh(l);
+  EXPECT_NO_THROW(m.validate());
+}
+
+TEST(Detector, ConeMeshIsClosed) {
+  const Mesh m = makeCone(0.04f, 0.1f, 24);
+  EXPECT_NO_THROW(m.validate());
+  // Closed: every undirected edge is used by exactly two triangles.
+  std::map<std::pair<uint32_t, uint32_t>, int> edges;
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = t[k], b = t[(k + 1) % 3];
+      ++edges[{std::min(a, b), std::max(a, b)}];
+    }
+  for (const auto& e : edges) EXPECT_EQ(e.second, 2);
+  EXPECT_THROW(makeCone(-1, 0.1f, 24), Error);
+}
+
+TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
+  auto context = gl::Context::create();
+  for (bool textured : {false, true}) {
+    test::PlaygroundSpec spec;
+    spec.frames = 1;
+    spec.seed = textured ? 5 : 3;
+    const Eigen::Vector3d dims(0.07, 0.07, 0.07);
+    test::PlayObject cube = makeObject(test::PlayShape::Cuboid, dims, 0.0, 0.0, 0, false);
+    if (textured)
+      cube.mesh = makeBox(dims.cast<float>(), synth::makeBoxTexture(dims.cast<float>(), 4));
+    auto scene = test::makePlaygroundWith(spec, {cube});
+    faceCamera(scene, 0.6);
+    const cv::Mat image = test::renderPlayground(*context, scene, 0);
+    const Detector det(scene.camera, firstShapeConfig());
+    const DetectionResult r = det.detect(image, scene.world_T_camera[0]);
+    ASSERT_GE(r.shapes.size(), 1u) << "textured " << textured;
+    const DetectedShape& d = r.shapes[0];
+    EXPECT_EQ(d.type, ShapeType::Cuboid);
+    const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
+    EXPECT_LT((d.world_T_object.translation() - gt).norm(), 0.01) << "textured " << textured;
+    // Plain: within 10%. Textured: the printed frame inside each side makes smaller quads
+    // compete with the true faces, and the first hypothesis may take one of them (20%).
+    const double tol = textured ? 0.014 : 0.007;
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(d.dimensions[k], 0.07, tol) << "textured " << textured;
+    // camera_T_object and world_T_object agree with the ground pose.
+    const Isometry3d c_T_o = scene.world_T_camera[0].inverse() * d.world_T_object;
+    EXPECT_LT((c_T_o.matrix() - d.camera_T_object.matrix()).norm(), 1e-9);
+    EXPECT_NO_THROW(d.mesh.validate());
+  }
+}
+
+TEST(Detector, AnytimeSessionOnlyGrows) {
+  auto context = gl::Context::create();
+  test::PlaygroundSpec spec;
+  spec.seed = 11;
+  spec.frames = 1;
+  const auto scene = test::makePlayground(spec);
+  const cv::Mat image = test::renderPlayground(*context, scene, 0);
+  DetectorConfig cfg;
+  const Detector det(scene.camera, cfg);
+  auto session = det.start(image, scene.world_T_camera[0]);
+  size_t junctions = 0, hypotheses = 0;
+  long long steps = 0;
+  for (double t : {30.0, 60.0, 120.0}) {
+    session.runUntil(t);
+    const DetectionResult r = session.result();
+    EXPECT_GE(r.search_steps, steps);
+    EXPECT_GE(r.junctions, junctions);
+    EXPECT_GE(r.hypotheses, hypotheses);
+    for (const auto& s : r.shapes) EXPECT_FALSE(s.image_shape.masked);
+    steps = r.search_steps, junctions = r.junctions, hypotheses = r.hypotheses;
+  }
+}
+
+TEST(Detector, RealVispCubeIsDetectedAsAn84mmCuboid) {
+  const auto root = test::vispImagesDir();
+  if (root.empty()) GTEST_SKIP() << "visp-images-data not installed";
+  const cv::Mat image =
+      cv::imread((root / "mbt/cube/image0000.pgm").string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(image.empty());
+  const Camera cam = Camera::fromVispXml((root / "mbt/cube.xml").string(), image.cols, image.rows);
+  // The table is the plane z = 0 of the cube's frame (the cube spans x in [-84, 0] mm,
+  // y and z in [0, 84] mm), so world_T_camera is the inverse of the initial pose.
+  const Isometry3d c_T_cube = readVispPos((root / "mbt/cube.0.pos").string());
+  const Isometry3d w_T_c = c_T_cube.inverse();
+  // The more significant of the first two shapes: the first one formed can be a two-face
+  // box among the printed squares on the cube's sides (it ranks below the cube).
+  const Detector det(cam, firstShapesConfig(2));
+  const DetectionResult r = det.detect(image, w_T_c);
+  ASSERT_GE(r.shapes.size(), 1u);
+  const DetectedShape& d = r.shapes[0];
+  EXPECT_EQ(d.type, ShapeType::Cuboid);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(d.dimensions[k], 0.084, 0.084 * 0.08);  // 8%
+  // Centre within 1 cm of the true centre (-42, 42, 42) mm.
+  EXPECT_LT((d.world_T_object.translation() - Eigen::Vector3d(-0.042, 0.042, 0.042)).norm(), 0.01);
+}
+
+/// Smallest rotation angle between R and Q * Rz(k pi/2) over k: the detector cannot tell a
+/// cube's sides apart, so its object frame may be any quarter turn of the true one about z.
+double cubeRotationError(const Eigen::Matrix3d& R, const Eigen::Matrix3d& Q) {
+  double best = 1e9;
+  for (int k = 0; k < 4; ++k)
+    best = std::min(
+        best,
+        rotationDistance(
+            Eigen::Quaterniond(R),
+            Eigen::Quaterniond(
+                Q * Eigen::AngleAxisd(k * M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix())));
+  return best;
+}
+
+TEST(DetectAndTrack, TracksTheDetectedCubeFromAMovingCamera) {
+  auto context = gl::Context::create();
+  test::PlaygroundSpec spec;
+  spec.frames = 20;
+  spec.orbit_deg = 16;         // ~0.8 deg of orbit (about 6 mm of camera travel) per frame
+  spec.camera_height_m = 0.4;  // the cube is about 0.57 m away, 75 px wide
+  spec.seed = 5;
+  const Eigen::Vector3d dims(0.07, 0.07, 0.07);
+  test::PlayObject cube = makeObject(test::PlayShape::Cuboid, dims, 0.0, 0.0, 0, true);
+  cube.mesh = makeBox(dims.cast<float>(), synth::makeBoxTexture(dims.cast<float>(), 4));
+  auto scene = test::makePlaygroundWith(spec, {cube});
+  faceCamera(scene, 0.6);
+  const Isometry3d& w_T_o = scene.objects[0].world_T_object;
+
+  DetectAndTrackConfig cfg;
+  cfg.detector = firstShapeConfig();
+  // Re-detect every 10 frames on the ground pose derived from the track: the cube is found
+  // again and must not become a second object.
+  cfg.detect_every = 10;
+  cfg.redetect_budget_ms = 60000;
+  cfg.camera_moves = true;
+  DetectAndTrack dt(scene.camera, scene.world_T_camera[0], cfg);
+  // Errors split into the component along the viewing ray (depth, which an edge tracker
+  // observes only through the object's image scale) and the one across it (lateral).
+  double max_lateral = 0, max_depth = 0, sum_t = 0, max_r = 0;
+  int detections = 0;
+  for (int f = 0; f < spec.frames; ++f) {
+    const cv::Mat frame = test::renderPlayground(*context, scene, f, 7);
+    const DetectAndTrackFrame r = dt.process(frame);
+    detections += r.detected;
+    ASSERT_EQ(r.estimates.size(), 1u) << "frame " << f;
+    if (f == 0) {
+      ASSERT_EQ(r.new_ids.size(), 1u);
+      EXPECT_EQ(dt.objects()[0].detection.type, ShapeType::Cuboid);
+    }
+    if (f == 10) {  // the cube is detected again and recognised as the tracked one
+      EXPECT_TRUE(r.detected);
+      EXPECT_GE(r.detections, 1u);
+      EXPECT_TRUE(r.new_ids.empty());
+    }
+    const Isometry3d truth = scene.world_T_camera[size_t(f)].inverse() * w_T_o;
+    const ObjectEstimate& e = r.estimates[0];
+    const Eigen::Vector3d err = e.camera_T_object.translation() - truth.translation();
+    const Eigen::Vector3d ray = truth.translation().normalized();
+    const double depth = std::fabs(err.dot(ray));
+    const double lateral = (err - err.dot(ray) * ray).norm();
+    const double dr = cubeRotationError(e.camera_T_object.linear(), truth.linear());
+    max_lateral = std::max(max_lateral, lateral), max_depth = std::max(max_depth, depth);
+    max_r = std::max(max_r, dr), sum_t += err.norm();
+    EXPECT_NE(e.state, TrackState::Lost) << "frame " << f;
+  }
+  EXPECT_EQ(detections, 2);
+  EXPECT_EQ(dt.objects().size(), 1u) << "re-detection duplicated the tracked cube";
+  // Measured (Release, this seed): lateral max 2.4 mm, depth max 14.9 mm, mean 7.1 mm,
+  // rotation max 3.2 deg. The depth jitter is mostly the tracker's own: initialised at the true
+  // pose with the true textured mesh it reaches 12 mm on the same frames.
+  EXPECT_LT(max_lateral, 0.005);
+  EXPECT_LT(sum_t / spec.frames, 0.01);
+  EXPECT_LT(max_depth, 0.025);
+  EXPECT_LT(max_r * 180 / M_PI, 5.0);
+  std::printf(
+      "tracked from detection: lateral max %.1f mm, depth max %.1f mm, mean %.1f mm, "
+      "rotation max %.2f deg\n",
+      1000 * max_lateral, 1000 * max_depth, 1000 * sum_t / spec.frames, max_r * 180 / M_PI);
+}
+
+TEST(DetectAndTrack, BadConfigIsReported) {
+  const Camera cam = testCamera();
+  const Isometry3d w_T_c = lookAt({-0.4, 0, 0.5}, {0, 0, 0});
+  DetectAndTrackConfig bad;
+  bad.detect_every = -1;
+  EXPECT_THROW(DetectAndTrack(cam, w_T_c, bad), Error);
+  bad = {};
+  bad.duplicate_fraction = 0;
+  EXPECT_THROW(DetectAndTrack(cam, w_T_c, bad), Error);
+  Isometry3d nan = w_T_c;
+  nan.translation().y() = NAN;
+  EXPECT_THROW(DetectAndTrack(cam, nan), Error);
+  DetectAndTrack ok(cam, w_T_c);
+  EXPECT_THROW(ok.process(cv::Mat()), Error);
+  EXPECT_THROW(ok.process(cv::Mat(100, 100, CV_8UC3, cv::Scalar(0, 0, 0))), Error);
+}
+
+TEST(Detector, BadInputIsReported) {
+  const Camera cam = testCamera();
+  const Detector det(cam);
+  const Isometry3d w_T_c = lookAt({-0.4, 0, 0.5}, {0, 0, 0});
+  EXPECT_THROW(det.detect(cv::Mat(), w_T_c), Error);
+  EXPECT_THROW(det.detect(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), w_T_c), Error);
+  EXPECT_THROW(det.detect(cv::Mat(480, 640, CV_32F, cv::Scalar(0)), w_T_c), Error);
+  Isometry3d nan = w_T_c;
+  nan.translation().x() = NAN;
+  EXPECT_THROW(det.detect(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), nan), Error);
+  DetectorConfig bad;
+  bad.budget_ms = -1;
+  EXPECT_THROW(Detector(cam, bad), Error);
+
+  const auto dir = test::freshTempDir("detector_bad_input");
+  EXPECT_THROW(loadWorldTCamera((dir / "missing.yaml").string()), Error);
+  { std::ofstream((dir / "nokey.yaml").string()) << "%YAML:1.0\n---\nfoo: 1\n"; }
+  EXPECT_THROW(loadWorldTCamera((dir / "nokey.yaml").string()), Error);
+  { std::ofstream((dir / "garbage.yaml").string()) << "\x01\x02 not yaml {{{"; }
+  EXPECT_THROW(loadWorldTCamera((dir / "garbage.yaml").string()), Error);
+  Isometry3d skew = w_T_c;
+  skew.matrix()(0, 1) += 0.3;
+  saveWorldTCamera((dir / "skew.yaml").string(), skew);
+  EXPECT_THROW(loadWorldTCamera((dir / "skew.yaml").string()), Error);
+  Isometry3d below = w_T_c;
+  below.translation().z() = -0.3;
+  saveWorldTCamera((dir / "below.yaml").string(), below);
+  EXPECT_THROW(loadWorldTCamera((dir / "below.yaml").string()), Error);
+  saveWorldTCamera((dir / "ok.yaml").string(), w_T_c);
+  EXPECT_LT((loadWorldTCamera((dir / "ok.yaml").string()).matrix() - w_T_c.matrix()).norm(), 1e-9);
+  try {
+    loadWorldTCamera((dir / "nokey.yaml").string());
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nokey.yaml"), std::string::npos);
+  }
+}

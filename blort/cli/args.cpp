@@ -2,6 +2,8 @@
 
 #include <climits>
 #include <cmath>
+#include <filesystem>
+#include <sstream>
 
 namespace blort::cli {
 
@@ -9,7 +11,8 @@ Args::Args(int argc, char** argv, int first, const std::set<std::string>& value_
            const std::set<std::string>& flags) {
   for (int i = first; i < argc; ++i) {
     std::string key = argv[i];
-    if (key.rfind("--", 0) != 0) throw Error("unexpected argument '" + key + "' (options start with --)");
+    if (key.rfind("--", 0) != 0)
+      throw Error("unexpected argument '" + key + "' (options start with --)");
     key = key.substr(2);
     const auto eq = key.find('=');
     if (eq != std::string::npos) {
@@ -56,6 +59,43 @@ int Args::integer(const std::string& key, int fallback) const {
   if (!(v >= INT_MIN && v <= INT_MAX) || v != std::trunc(v))
     throw Error("option --" + key + " must be an integer");
   return static_cast<int>(v);
+}
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::set<int> parseFrameList(const std::string& spec, const std::string& option) {
+  std::set<int> frames;
+  for (const std::string& item : splitList(spec)) {
+    try {
+      size_t used = 0;
+      const int f = std::stoi(item, &used);
+      if (used != item.size() || f < 0) throw std::invalid_argument("");
+      frames.insert(f);
+    } catch (const std::exception&) {
+      throw Error(option + ": '" + item + "' is not a frame number (or use 'auto')");
+    }
+  }
+  return frames;
+}
+
+cv::VideoCapture openVideoInput(const std::string& path) {
+  const bool is_pattern = path.find('%') != std::string::npos;
+  if (!is_pattern && !std::filesystem::exists(path)) throw Error(path + ": video file not found");
+  cv::VideoCapture capture;
+  try {
+    capture.open(path, is_pattern ? cv::CAP_IMAGES : cv::CAP_ANY);
+  } catch (const cv::Exception&) {
+    // reported below: a file OpenCV cannot open is "not a video"
+  }
+  if (!capture.isOpened())
+    throw Error(path + ": cannot open video (not a video or image sequence)");
+  return capture;
 }
 
 }  // namespace blort::cli

@@ -1,6 +1,8 @@
 #pragma once
-// Minimal `--key value` / `--flag` command-line parsing for the blort subcommands.
+// Minimal `--key value` / `--flag` command-line parsing for the blort subcommands, and the
+// input helpers they share (videos, lists).
 #include <map>
+#include <opencv2/videoio.hpp>
 #include <set>
 #include <string>
 #include <vector>
@@ -25,5 +27,14 @@ class Args {
   std::map<std::string, std::string> values_;
   std::set<std::string> flags_;
 };
+
+/// Splits a comma-separated list, dropping empty items.
+std::vector<std::string> splitList(const std::string& text);
+/// Parses "0,40,80" into frame numbers; throws "<option>: '<item>' is not a frame number (or
+/// use 'auto')" for anything else.
+std::set<int> parseFrameList(const std::string& spec, const std::string& option);
+/// Opens a video file or an image pattern (%04d) with cv::VideoCapture; throws blort::Error
+/// naming the path when it is missing or not a video.
+cv::VideoCapture openVideoInput(const std::string& path);
 
 }  // namespace blort::cli

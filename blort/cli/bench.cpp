@@ -14,9 +14,9 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <memory>
 #include <sstream>
 
 #include "args.h"
@@ -38,7 +38,8 @@ constexpr const char* kUsage =
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
     "apparent size, about 110 px, the scene at 0.6 m) at each particle budget\n"
     "(R iterations x N particles). Prints fps per cell as Markdown, a per-stage breakdown and\n"
-    "accuracy; frames are rendered in memory first (decoding excluded, image processing included).\n\n"
+    "accuracy; frames are rendered in memory first (decoding excluded, image processing "
+    "included).\n\n"
     "  --objects LIST        box,cylinder-low,cylinder-mid,cylinder-high,scene [all five]\n"
     "                        (6, 24, 96, 384 and 1536 faces)\n"
     "  --budgets LIST        particle budgets [2x50,3x100,4x300,default]; 'default' = the\n"
@@ -77,7 +78,8 @@ double residentMiB() {
   std::ifstream in("/proc/self/statm");
   long pages_total = 0, pages_resident = 0;
   in >> pages_total >> pages_resident;
-  return static_cast<double>(pages_resident) * static_cast<double>(sysconf(_SC_PAGESIZE)) / (1024.0 * 1024.0);
+  return static_cast<double>(pages_resident) * static_cast<double>(sysconf(_SC_PAGESIZE)) /
+         (1024.0 * 1024.0);
 }
 
 /// Free GPU memory (MiB) through GL_NVX_gpu_memory_info; negative where the driver lacks it
@@ -88,7 +90,8 @@ double freeGpuMiB(gl::Context& context) {
   GLint count = 0;
   gl.GetIntegerv(GL_NUM_EXTENSIONS, &count);
   for (GLint i = 0; i < count; ++i) {
-    const char* name = reinterpret_cast<const char*>(gl.GetStringi(GL_EXTENSIONS, static_cast<GLuint>(i)));
+    const char* name =
+        reinterpret_cast<const char*>(gl.GetStringi(GL_EXTENSIONS, static_cast<GLuint>(i)));
     if (name && std::string(name) == "GL_NVX_gpu_memory_info") {
       GLint kib = 0;
       gl.GetIntegerv(0x9049 /* GPU_MEMORY_INFO_CURRENT_AVAILABLE_VIDMEM_NVX */, &kib);
@@ -128,7 +131,8 @@ BenchObject makeBenchObject(const std::string& name, unsigned seed) {
   else if (name == "cylinder-high")
     mesh = cylinder(384);
   else if (name == "scene")
-    mesh = makeBlockScene(16, 0.16f, seed, synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), seed + 7));
+    mesh = makeBlockScene(16, 0.16f, seed,
+                          synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), seed + 7));
   // The scene's 256 blocks would be 5 px wide at the box's apparent size, too fine to track
   // (its texture and most of its edges vanish): it is seen at 0.6 m, about 1.6x the box's size.
   if (name == "scene") return {name, mesh, 0.6};
@@ -151,7 +155,8 @@ BenchSequence renderSequence(const BenchObject& object, int frames, const std::s
   BenchSequence seq{synth::makeTrajectory(spec, object.mesh), {}};
   auto context = gl::Context::create(gl::parseBackend(gl_backend));
   synth::SequenceRenderer renderer(*context, object.mesh, spec);
-  for (int i = 0; i < frames; ++i) seq.frames.push_back(renderer.renderFrame(i, seq.truth.camera_T_object[i]));
+  for (int i = 0; i < frames; ++i)
+    seq.frames.push_back(renderer.renderFrame(i, seq.truth.camera_T_object[i]));
   return seq;
 }
 
@@ -179,7 +184,8 @@ Cell runCell(const BenchObject& object, const BenchSequence& seq, const TrackerC
   for (size_t i = 0; i < seq.frames.size(); ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const ObjectEstimate e = tracker.track(seq.frames[i]).at(id);
-    total_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    total_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const StageTimes& s = tracker.lastStageTimes();
     cell.stages.undistort += s.undistort;
     cell.stages.camera_edges += s.camera_edges;
@@ -197,11 +203,9 @@ Cell runCell(const BenchObject& object, const BenchSequence& seq, const TrackerC
   return cell;
 }
 
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> out;
-  std::stringstream ss(text);
-  for (std::string item; std::getline(ss, item, ',');)
-    if (!item.empty()) out.push_back(item);
+/// A comma-separated option value that must not be empty.
+std::vector<std::string> nonEmptyList(const std::string& text) {
+  std::vector<std::string> out = splitList(text);
   if (out.empty()) throw Error("empty list '" + text + "'");
   return out;
 }
@@ -236,20 +240,26 @@ void printTableII(const std::vector<Cell>& cells, const std::vector<std::string>
 
 void printBreakdown(const std::vector<Cell>& cells) {
   std::printf("\n### Per-stage breakdown (ms/frame) and accuracy (within 5 cm / 5 deg)\n\n");
-  std::printf("| object | particles | total | frame upload | image processing | edge-texture re-projection |"
-              " particle evaluation | filter (resample, perturb, mean, refine) | success | median mm | median deg |\n");
+  std::printf(
+      "| object | particles | total | frame upload | image processing | edge-texture re-projection "
+      "|"
+      " particle evaluation | filter (resample, perturb, mean, refine) | success | median mm | "
+      "median deg |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Cell& c : cells)
-    std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f%% | %.2f | %.2f |\n", c.object.c_str(),
-                c.budget.c_str(), c.ms, c.stages.undistort, c.stages.camera_edges, c.stages.model_edges,
-                c.stages.evaluate, c.stages.particles - c.stages.evaluate, 100 * c.accuracy.success_rate,
-                1000 * c.accuracy.median_translation_m, c.accuracy.median_rotation_rad * 180 / M_PI);
+    std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f%% | %.2f | %.2f |\n",
+                c.object.c_str(), c.budget.c_str(), c.ms, c.stages.undistort, c.stages.camera_edges,
+                c.stages.model_edges, c.stages.evaluate, c.stages.particles - c.stages.evaluate,
+                100 * c.accuracy.success_rate, 1000 * c.accuracy.median_translation_m,
+                c.accuracy.median_rotation_rad * 180 / M_PI);
 }
 
-void writeCsv(const std::string& path, const std::vector<Cell>& cells, const std::string& renderer) {
+void writeCsv(const std::string& path, const std::vector<Cell>& cells,
+              const std::string& renderer) {
   std::ofstream csv(path);
   if (!csv) throw Error(path + ": cannot write benchmark CSV");
-  csv << "object,faces,budget,ms_per_frame,fps,upload_ms,camera_edges_ms,model_edges_ms,evaluate_ms,"
+  csv << "object,faces,budget,ms_per_frame,fps,upload_ms,camera_edges_ms,model_edges_ms,evaluate_"
+         "ms,"
          "filter_ms,success_rate,median_translation_m,median_rotation_deg,renderer,cpu,build\n";
   for (const Cell& c : cells)
     csv << c.object << ',' << c.faces << ',' << c.budget << ',' << c.ms << ',' << 1000 / c.ms << ','
@@ -269,7 +279,8 @@ struct Curve {
 
 /// Draws fps against particles per iteration with OpenCV; the red bands mark too low a frame
 /// rate (< 30 fps, bottom) and too few particles (< 50, left), as in the paper's Fig. 10.
-void drawFig10(const std::string& path, const std::vector<Curve>& curves, const std::string& title) {
+void drawFig10(const std::string& path, const std::vector<Curve>& curves,
+               const std::string& title) {
   const int W = 900, H = 600, left = 80, right = 220, top = 50, bottom = 70;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   int max_n = 1;
@@ -281,10 +292,14 @@ void drawFig10(const std::string& path, const std::vector<Curve>& curves, const 
     }
   const double y_max = std::ceil(max_fps * 1.1 / 50.0) * 50.0;
   auto px = [&](double n) { return left + static_cast<int>((W - left - right) * n / max_n); };
-  auto py = [&](double fps) { return H - bottom - static_cast<int>((H - top - bottom) * fps / y_max); };
+  auto py = [&](double fps) {
+    return H - bottom - static_cast<int>((H - top - bottom) * fps / y_max);
+  };
   cv::Mat band = img.clone();
-  cv::rectangle(band, cv::Point(left, py(30)), cv::Point(W - right, H - bottom), cv::Scalar(200, 200, 255), cv::FILLED);
-  cv::rectangle(band, cv::Point(left, top), cv::Point(px(50), H - bottom), cv::Scalar(200, 200, 255), cv::FILLED);
+  cv::rectangle(band, cv::Point(left, py(30)), cv::Point(W - right, H - bottom),
+                cv::Scalar(200, 200, 255), cv::FILLED);
+  cv::rectangle(band, cv::Point(left, top), cv::Point(px(50), H - bottom),
+                cv::Scalar(200, 200, 255), cv::FILLED);
   cv::addWeighted(band, 0.6, img, 0.4, 0, img);
   const cv::Scalar black(0, 0, 0), grey(180, 180, 180);
   for (int k = 0; k <= 5; ++k) {
@@ -295,34 +310,41 @@ void drawFig10(const std::string& path, const std::vector<Curve>& curves, const 
   }
   for (int k = 0; k <= 6; ++k) {
     const int n = max_n * k / 6;
-    cv::putText(img, std::to_string(n), cv::Point(px(n) - 12, H - bottom + 22), cv::FONT_HERSHEY_SIMPLEX, 0.5,
-                black, 1, cv::LINE_AA);
+    cv::putText(img, std::to_string(n), cv::Point(px(n) - 12, H - bottom + 22),
+                cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
   }
   cv::rectangle(img, cv::Point(left, top), cv::Point(W - right, H - bottom), black, 1);
-  cv::putText(img, "particles per iteration", cv::Point(left + 200, H - 20), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1,
+  cv::putText(img, "particles per iteration", cv::Point(left + 200, H - 20),
+              cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(img, "fps", cv::Point(left - 50, top - 12), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1,
               cv::LINE_AA);
-  cv::putText(img, "fps", cv::Point(left - 50, top - 12), cv::FONT_HERSHEY_SIMPLEX, 0.6, black, 1, cv::LINE_AA);
-  cv::putText(img, title, cv::Point(left, 22), cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv::LINE_AA);
-  const cv::Scalar colours[] = {{200, 80, 0}, {0, 150, 0}, {0, 0, 200}, {150, 0, 150}, {0, 140, 200}, {90, 90, 90}};
+  cv::putText(img, title, cv::Point(left, 22), cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1,
+              cv::LINE_AA);
+  const cv::Scalar colours[] = {{200, 80, 0},  {0, 150, 0},   {0, 0, 200},
+                                {150, 0, 150}, {0, 140, 200}, {90, 90, 90}};
   for (size_t i = 0; i < curves.size(); ++i) {
     const cv::Scalar colour = colours[i % 6];
     const auto& pts = curves[i].points;
     for (size_t k = 0; k < pts.size(); ++k) {
       const cv::Point p(px(pts[k].first), py(pts[k].second));
       cv::circle(img, p, 4, colour, cv::FILLED, cv::LINE_AA);
-      if (k) cv::line(img, cv::Point(px(pts[k - 1].first), py(pts[k - 1].second)), p, colour, 2, cv::LINE_AA);
+      if (k)
+        cv::line(img, cv::Point(px(pts[k - 1].first), py(pts[k - 1].second)), p, colour, 2,
+                 cv::LINE_AA);
     }
     const int ly = top + 20 + 25 * static_cast<int>(i);
-    cv::line(img, cv::Point(W - right + 15, ly), cv::Point(W - right + 45, ly), colour, 2, cv::LINE_AA);
-    cv::putText(img, curves[i].label, cv::Point(W - right + 52, ly + 5), cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1,
-                cv::LINE_AA);
+    cv::line(img, cv::Point(W - right + 15, ly), cv::Point(W - right + 45, ly), colour, 2,
+             cv::LINE_AA);
+    cv::putText(img, curves[i].label, cv::Point(W - right + 52, ly + 5), cv::FONT_HERSHEY_SIMPLEX,
+                0.5, black, 1, cv::LINE_AA);
   }
   if (!cv::imwrite(path, img)) throw Error(path + ": cannot write plot");
 }
 
 /// Resident memory per object and its drift over a long run (back and forth along the
 /// sequence, so the motion stays continuous).
-void runMemory(const BenchObject& object, const BenchSequence& seq, const TrackerConfig& config, int frames) {
+void runMemory(const BenchObject& object, const BenchSequence& seq, const TrackerConfig& config,
+               int frames) {
   auto probe = gl::Context::create(gl::parseBackend(config.gl_backend));
   const double gpu_before = freeGpuMiB(*probe);
   const double rss_before = residentMiB();
@@ -342,21 +364,25 @@ void runMemory(const BenchObject& object, const BenchSequence& seq, const Tracke
     tracker.track(seq.frames[k < n ? k : period - k]);
     if (i == warm_frame) rss_warm = residentMiB();
     if (i >= warm_frame) rss_peak = std::max(rss_peak, residentMiB());
-    if (i % 1000 == 0) std::fprintf(stderr, "  memory run: frame %d / %d, %.1f MiB resident\n", i, frames, residentMiB());
+    if (i % 1000 == 0)
+      std::fprintf(stderr, "  memory run: frame %d / %d, %.1f MiB resident\n", i, frames,
+                   residentMiB());
   }
   const double rss_end = residentMiB();
   std::printf("\n### Memory (%s, %d frames)\n\n", object.name.c_str(), frames);
   std::printf("| measure | value |\n|---|---|\n");
   std::printf("| resident before the tracker | %.1f MiB |\n", rss_before);
-  std::printf("| one more tracker (GL context, backend; this process ran others before) | %.1f MiB |\n",
-              rss_tracker - rss_before);
-  std::printf("| per tracked object (model, particles, first frame) | %.1f MiB |\n", rss_object - rss_tracker);
+  std::printf(
+      "| one more tracker (GL context, backend; this process ran others before) | %.1f MiB |\n",
+      rss_tracker - rss_before);
+  std::printf("| per tracked object (model, particles, first frame) | %.1f MiB |\n",
+              rss_object - rss_tracker);
   if (gpu_before >= 0)
     std::printf("| GPU memory per tracker + object | %.1f MiB |\n", gpu_before - gpu_object);
   else
     std::printf("| GPU memory | n/a (renderer has no GL_NVX_gpu_memory_info) |\n");
-  std::printf("| resident at frame %d / at the end / peak after it | %.1f / %.1f / %.1f MiB |\n", warm_frame,
-              rss_warm, rss_end, rss_peak);
+  std::printf("| resident at frame %d / at the end / peak after it | %.1f / %.1f / %.1f MiB |\n",
+              warm_frame, rss_warm, rss_end, rss_peak);
   std::printf("| drift after warm-up | %+.2f%% |\n", 100 * (rss_end - rss_warm) / rss_warm);
 }
 
@@ -385,7 +411,8 @@ void runSchedule(const TrackerConfig& base, double budget_ms, int frames) {
         angle += 2.5 * M_PI / 180;
         phase_time += 1;
       }
-      const Eigen::Quaterniond tilt(Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 0.4, 0).normalized()));
+      const Eigen::Quaterniond tilt(
+          Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 0.4, 0).normalized()));
       const Eigen::Quaterniond spin(Eigen::AngleAxisd(angle, axis));
       const Eigen::Vector3d position(0.12 * (k - 1), 0.025 * std::sin(phase_time / 10.0), 0.6);
       truth[k].push_back(makeTransform(position, spin * tilt));
@@ -396,7 +423,8 @@ void runSchedule(const TrackerConfig& base, double budget_ms, int frames) {
   {
     auto context = gl::Context::create(gl::parseBackend(base.gl_backend));
     std::vector<std::unique_ptr<synth::SequenceRenderer>> renderers;
-    for (const Mesh& m : meshes) renderers.push_back(std::make_unique<synth::SequenceRenderer>(*context, m, spec));
+    for (const Mesh& m : meshes)
+      renderers.push_back(std::make_unique<synth::SequenceRenderer>(*context, m, spec));
     for (int i = 0; i < frames; ++i) {
       // Same spec and frame index: identical backgrounds, so alpha compositing is exact.
       cv::Mat frame;
@@ -426,7 +454,8 @@ void runSchedule(const TrackerConfig& base, double budget_ms, int frames) {
   for (int i = 0; i < frames; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<ObjectEstimate> estimates = tracker.track(video[i]);
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (i < warm_up) continue;
     Phase& p = phases[std::min(3, 4 * i / frames)];
     p.ms += ms;
@@ -440,17 +469,21 @@ void runSchedule(const TrackerConfig& base, double budget_ms, int frames) {
   }
   std::printf("\n### Particle scheduling: frame budget %.1f ms, 3 boxes (R = %d)\n\n", budget_ms,
               config.filter.iterations);
-  std::printf("| phase | moving | mean ms/frame | vs budget | frames within 10%% | particles box 0 / 1 / 2 |"
-              " success box 0 / 1 / 2 |\n|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| phase | moving | mean ms/frame | vs budget | frames within 10%% | particles box 0 / 1 / 2 "
+      "|"
+      " success box 0 / 1 / 2 |\n|---|---|---|---|---|---|---|\n");
   const char* movers[4] = {"none", "box 0", "boxes 1, 2", "none"};
   for (int q = 0; q < 4; ++q) {
     const Phase& p = phases[q];
     if (!p.frames) continue;
     const double mean = p.ms / p.frames;
-    std::printf("| %d | %s | %.2f | %+.1f%% | %.0f%% | %.0f / %.0f / %.0f | %.0f%% / %.0f%% / %.0f%% |\n", q,
-                movers[q], mean, 100 * (mean - budget_ms) / budget_ms, 100.0 * p.within / p.frames,
-                p.particles[0] / p.frames, p.particles[1] / p.frames, p.particles[2] / p.frames,
-                100.0 * p.success[0] / p.frames, 100.0 * p.success[1] / p.frames, 100.0 * p.success[2] / p.frames);
+    std::printf(
+        "| %d | %s | %.2f | %+.1f%% | %.0f%% | %.0f / %.0f / %.0f | %.0f%% / %.0f%% / %.0f%% |\n",
+        q, movers[q], mean, 100 * (mean - budget_ms) / budget_ms, 100.0 * p.within / p.frames,
+        p.particles[0] / p.frames, p.particles[1] / p.frames, p.particles[2] / p.frames,
+        100.0 * p.success[0] / p.frames, 100.0 * p.success[1] / p.frames,
+        100.0 * p.success[2] / p.frames);
   }
 }
 
@@ -463,8 +496,8 @@ int runBench(int argc, char** argv) {
       return 0;
     }
   const Args args(argc, argv, 2,
-                  {"objects", "budgets", "frames", "csv", "plot", "plot-particles", "memory-frames", "schedule",
-                   "backend", "gl-backend"},
+                  {"objects", "budgets", "frames", "csv", "plot", "plot-particles", "memory-frames",
+                   "schedule", "backend", "gl-backend"},
                   {});
   const int frames = args.integer("frames", 100);
   if (frames < 2) throw Error("--frames must be at least 2");
@@ -476,14 +509,15 @@ int runBench(int argc, char** argv) {
   base.validate();
 
   std::vector<std::string> budgets;
-  for (const std::string& b : splitList(args.get("budgets", "2x50,3x100,4x300,default"))) {
+  for (const std::string& b : nonEmptyList(args.get("budgets", "2x50,3x100,4x300,default"))) {
     const std::string budget = b == "default" ? defaultBudget() : b;
     ParticleFilterConfig check;
     parseParticleBudget(budget, check);  // rejects bad budgets before any work
-    if (std::find(budgets.begin(), budgets.end(), budget) == budgets.end()) budgets.push_back(budget);
+    if (std::find(budgets.begin(), budgets.end(), budget) == budgets.end())
+      budgets.push_back(budget);
   }
   const std::vector<std::string> object_names =
-      splitList(args.get("objects", "box,cylinder-low,cylinder-mid,cylinder-high,scene"));
+      nonEmptyList(args.get("objects", "box,cylinder-low,cylinder-mid,cylinder-high,scene"));
   std::vector<BenchObject> objects;
   for (const std::string& name : object_names) objects.push_back(makeBenchObject(name, 1));
 
@@ -497,19 +531,20 @@ int runBench(int argc, char** argv) {
       TrackerConfig config = base;
       parseParticleBudget(budget, config.filter);
       cells.push_back(runCell(object, seq, config, budget, renderer_name));
-      std::fprintf(stderr, "  %s %s: %.2f ms/frame (%.1f fps)\n", object.name.c_str(), budget.c_str(),
-                   cells.back().ms, 1000 / cells.back().ms);
+      std::fprintf(stderr, "  %s %s: %.2f ms/frame (%.1f fps)\n", object.name.c_str(),
+                   budget.c_str(), cells.back().ms, 1000 / cells.back().ms);
     }
   }
-  std::printf("renderer: %s\ncpu: %s (%s build)\n640x480, %d frames per object\n\n", renderer_name.c_str(),
-              cpuModel().c_str(), buildType(), frames);
+  std::printf("renderer: %s\ncpu: %s (%s build)\n640x480, %d frames per object\n\n",
+              renderer_name.c_str(), cpuModel().c_str(), buildType(), frames);
   printTableII(cells, object_names, budgets);
   printBreakdown(cells);
   if (args.has("csv")) writeCsv(args.get("csv"), cells, renderer_name);
 
   if (args.has("plot")) {
     std::vector<int> counts;
-    for (const std::string& s : splitList(args.get("plot-particles", "25,50,100,200,300,400,600"))) {
+    for (const std::string& s :
+         nonEmptyList(args.get("plot-particles", "25,50,100,200,300,400,600"))) {
       ParticleFilterConfig check;
       parseParticleBudget("1x" + s, check);
       counts.push_back(check.particles);
@@ -525,7 +560,8 @@ int runBench(int argc, char** argv) {
           TrackerConfig config = base;
           config.filter.iterations = r;
           config.filter.particles = n;
-          const Cell c = runCell(object, seq, config, std::to_string(r) + "x" + std::to_string(n), renderer_name);
+          const Cell c = runCell(object, seq, config, std::to_string(r) + "x" + std::to_string(n),
+                                 renderer_name);
           curve.points.emplace_back(n, 1000 / c.ms);
           std::fprintf(stderr, "  plot %s %dx%d: %.1f fps\n", name.c_str(), r, n, 1000 / c.ms);
         }

@@ -41,20 +41,8 @@ const char* kLearnHelp =
     "  --quiet                no progress output\n";
 
 std::set<int> parseKeyframes(const std::string& spec) {
-  std::set<int> frames;
-  if (spec == "auto") return frames;
-  for (const std::string& item : splitList(spec)) {
-    try {
-      size_t used = 0;
-      const int f = std::stoi(item, &used);
-      if (used != item.size() || f < 0) throw std::invalid_argument("");
-      frames.insert(f);
-    } catch (const std::exception&) {
-      throw Error("--keyframes: '" + item + "' is not a frame number (or use 'auto')");
-    }
-  }
-  if (frames.empty()) throw Error("--keyframes: empty list");
-  return frames;
+  if (spec == "auto") return {};
+  return parseFrameList(spec, "--keyframes");
 }
 
 /// A one-line progress bar redrawn in place on a terminal; a plain line every 25 frames otherwise.

@@ -9,19 +9,6 @@
 
 namespace blort::cli {
 
-cv::VideoCapture openVideoInput(const std::string& path) {
-  const bool is_pattern = path.find('%') != std::string::npos;
-  if (!is_pattern && !std::filesystem::exists(path)) throw Error(path + ": video file not found");
-  cv::VideoCapture capture;
-  try {
-    capture.open(path, is_pattern ? cv::CAP_IMAGES : cv::CAP_ANY);
-  } catch (const cv::Exception&) {
-  }
-  if (!capture.isOpened())
-    throw Error(path + ": cannot open video (not a video or image sequence)");
-  return capture;
-}
-
 Camera loadCameraFor(const std::string& path, const cv::Size& frame_size) {
   if (!std::filesystem::exists(path)) throw Error(path + ": camera file not found");
   std::ifstream in(path);
@@ -48,15 +35,6 @@ std::vector<std::string> joinMultiValue(int argc, char** argv, const std::string
       joined += (joined.empty() ? "" : ",") + std::string(argv[++i]);
     if (!joined.empty()) out.push_back(joined);
   }
-  return out;
-}
-
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) out.push_back(item);
   return out;
 }
 

@@ -5,21 +5,18 @@
 #include <string>
 #include <vector>
 
+#include "args.h"
 #include "blort/core/camera.h"
 #include "blort/recognizer/object_model.h"
 #include "blort/recognizer/recognizer.h"
 
 namespace blort::cli {
 
-/// Opens a video file or an image pattern (%04d); throws blort::Error naming the path.
-cv::VideoCapture openVideoInput(const std::string& path);
 /// OpenCV YAML/XML camera, or a ViSP tracker XML (needs the frame size). Checks the frame size.
 Camera loadCameraFor(const std::string& path, const cv::Size& frame_size);
 /// argv with the values following `--key` up to the next option joined by commas into one
 /// value (so `--objects a b c` works with Args).
 std::vector<std::string> joinMultiValue(int argc, char** argv, const std::string& key);
-/// Splits a comma-separated list, dropping empty items.
-std::vector<std::string> splitList(const std::string& text);
 /// Loads every object directory in the list; throws naming the first bad one.
 std::vector<ObjectModel> loadObjects(const std::vector<std::string>& paths);
 

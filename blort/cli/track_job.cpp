@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include "args.h"
 #include "blort/core/camera.h"
 #include "blort/core/error.h"
 #include "blort/core/mesh.h"
@@ -24,42 +25,14 @@ bool looksLikeVispXml(const std::string& path) {
   return head.find("<conf>") != std::string::npos;
 }
 
-std::set<int> parseFrameList(const std::string& spec) {
-  std::set<int> frames;
-  std::stringstream ss(spec);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      size_t used = 0;
-      const int f = std::stoi(item, &used);
-      if (used != item.size() || f < 0) throw std::invalid_argument("");
-      frames.insert(f);
-    } catch (const std::exception&) {
-      throw Error("--capture-texture-at: '" + item + "' is not a frame number (or use 'auto')");
-    }
-  }
-  return frames;
-}
-
-cv::VideoCapture openVideo(const std::string& path) {
-  const bool is_pattern = path.find('%') != std::string::npos;
-  if (!is_pattern && !std::filesystem::exists(path)) throw Error(path + ": video file not found");
-  cv::VideoCapture capture;
-  try {
-    capture.open(path, is_pattern ? cv::CAP_IMAGES : cv::CAP_ANY);
-  } catch (const cv::Exception&) {
-  }
-  if (!capture.isOpened()) throw Error(path + ": cannot open video (not a video or image sequence)");
-  return capture;
-}
-
 }  // namespace
 
 TrackSummary runTrackJob(const TrackJob& job) {
   const auto t0 = std::chrono::steady_clock::now();
-  cv::VideoCapture video = openVideo(job.video_path);
+  cv::VideoCapture video = openVideoInput(job.video_path);
   cv::Mat frame;
-  if (!video.read(frame) || frame.empty()) throw Error(job.video_path + ": no frames could be read");
+  if (!video.read(frame) || frame.empty())
+    throw Error(job.video_path + ": no frames could be read");
   if (!std::filesystem::exists(job.camera_path))
     throw Error(job.camera_path + ": camera file not found");
   const Camera camera = looksLikeVispXml(job.camera_path)
@@ -74,9 +47,11 @@ TrackSummary runTrackJob(const TrackJob& job) {
   const Mesh mesh = loadMesh(job.model_path, load_options);
   bool textured = false;
   for (bool t : mesh.face_textured) textured = textured || t;
-  const std::string capture_spec = job.capture_spec.empty() ? (textured ? "" : "0") : job.capture_spec;
+  const std::string capture_spec =
+      job.capture_spec.empty() ? (textured ? "" : "0") : job.capture_spec;
   const bool auto_capture = capture_spec == "auto";
-  const std::set<int> capture_frames = auto_capture ? std::set<int>{} : parseFrameList(capture_spec);
+  const std::set<int> capture_frames =
+      auto_capture ? std::set<int>{} : parseFrameList(capture_spec, "--capture-texture-at");
 
   std::ofstream out(job.out_path);
   if (!out) throw Error(job.out_path + ": cannot write output CSV");
@@ -103,7 +78,9 @@ TrackSummary runTrackJob(const TrackJob& job) {
   const int total = static_cast<int>(video.get(cv::CAP_PROP_FRAME_COUNT));
   TrackSummary summary;
   summary.renderer = tracker.rendererName();
-  if (!job.quiet) std::fprintf(stderr, "blort track: %s, renderer %s\n", job.video_path.c_str(), summary.renderer.c_str());
+  if (!job.quiet)
+    std::fprintf(stderr, "blort track: %s, renderer %s\n", job.video_path.c_str(),
+                 summary.renderer.c_str());
   double track_ms = 0;
   for (int index = 0; !frame.empty(); ++index) {
     if (job.max_frames >= 0 && index >= job.max_frames) break;
@@ -111,9 +88,12 @@ TrackSummary runTrackJob(const TrackJob& job) {
       throw Error(job.video_path + ": frame " + std::to_string(index) + " has a different size");
     const auto t_track = std::chrono::steady_clock::now();
     const ObjectEstimate e = tracker.track(frame).at(id);
-    track_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_track).count();
-    const bool capture_now = auto_capture ? (e.quality == Quality::Good && tracker.wantsTextureCapture(id))
-                                          : capture_frames.count(index) > 0;
+    track_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_track)
+            .count();
+    const bool capture_now = auto_capture
+                                 ? (e.quality == Quality::Good && tracker.wantsTextureCapture(id))
+                                 : capture_frames.count(index) > 0;
     if (capture_now) tracker.captureTexture(id);
     out << index << ',' << formatPose(e.camera_T_object) << ',' << e.confidence << ','
         << toString(e.state) << '\n';
@@ -121,8 +101,8 @@ TrackSummary runTrackJob(const TrackJob& job) {
     if (overlay.isOpened()) overlay.write(tracker.drawOverlay(frame));
     ++summary.frames;
     if (!job.quiet && (index % 50 == 0 || index + 1 == total))
-      std::fprintf(stderr, "  frame %d/%d  c=%.2f %s  %.1f ms/frame\n", index + 1, total, e.confidence,
-                   toString(e.state), track_ms / summary.frames);
+      std::fprintf(stderr, "  frame %d/%d  c=%.2f %s  %.1f ms/frame\n", index + 1, total,
+                   e.confidence, toString(e.state), track_ms / summary.frames);
     if (!video.read(frame)) break;
   }
   if (!job.save_model_path.empty()) tracker.saveModel(id, job.save_model_path);

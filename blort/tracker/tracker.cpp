@@ -163,8 +163,8 @@ struct Tracker::Impl {
     return shading;
   }
 
-  /// Constant-velocity prediction: the last inter-frame motion (rotation about the object's
-  /// centre and motion of the centre, camera frame), damped; identity for the static model.
+  /// The object's motion model (built-in static / constant-velocity, or an external predictor
+  /// set with setMotionModel) predicts the motion over this frame; invalid results throw.
   Isometry3d predictMotion(TrackedModel& m) const {
     MotionHistory history;
     history.object = m.estimate.id;

@@ -32,6 +32,8 @@
 #include "blort/gl/context.h"
 #include "blort/gl/renderer.h"
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "blort/synth/sequence.h"
 #include "blort/tracker/config.h"
 #include "blort/tracker/cpu_likelihood.h"
@@ -59,6 +61,7 @@ const char* kUsage =
     "  --motion R,T,B     per-frame bounds: rotation deg, translation mm, burst factor [3,8,2.5]\n"
     "  --verbose          print every sequence of every config\n"
     "  --trace            per-frame errors, confidence and state on stderr\n"
+    "  --dump DIR         per-frame PNGs: the estimate's overlay, the truth's sharp edges in red\n"
     "  --direct-model     track with the generated mesh itself (no OBJ+MTL+PNG round trip)\n";
 
 struct ObjectDef {
@@ -210,6 +213,25 @@ std::vector<cv::Mat> loadOrRender(const SeqDef& s, const Mesh& mesh, const synth
 }
 
 bool g_trace = false;
+std::string g_dump_dir;  // --dump: per-frame overlay PNGs
+
+/// The frame with the tracker's overlay and the truth's sharp mesh edges in red.
+void dumpFrame(const Tracker& tracker, const Mesh& model, const cv::Mat& frame, const Isometry3d& truth,
+               const std::string& seq, size_t index) {
+  cv::Mat canvas = tracker.drawOverlay(frame);
+  const Camera& camera = tracker.camera();
+  for (const GeometryEdge& e : creaseEdges(model, 30.0 * M_PI / 180.0)) {
+    const Eigen::Vector3d a = truth * e.a.cast<double>(), b = truth * e.b.cast<double>();
+    if (a.z() <= 0 || b.z() <= 0) continue;
+    const Eigen::Vector2d pa = camera.project(a), pb = camera.project(b);
+    cv::line(canvas, cv::Point2d(pa.x(), pa.y()), cv::Point2d(pb.x(), pb.y()), cv::Scalar(0, 0, 255), 1, cv::LINE_AA);
+  }
+  const fs::path dir = fs::path(g_dump_dir) / seq;
+  fs::create_directories(dir);
+  char name[32];
+  std::snprintf(name, sizeof name, "%04zu.png", index);
+  cv::imwrite((dir / name).string(), canvas);
+}
 
 struct SeqResult {
   std::string config, seq, kind, variant;
@@ -267,12 +289,16 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
       std::fprintf(stderr, "    compare %3zu  c(est) %.3f c(gt) %.3f  n %.0f %.0f  m %.0f %.0f\n", i,
                    edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), sc[0].n, sc[1].n, sc[0].m, sc[1].m);
     }
+    if (!g_dump_dir.empty()) dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);
     if (g_trace)
     {
       const Eigen::Vector3d d = e.camera_T_object.translation() - truth.camera_T_object[i].translation();
-      std::fprintf(stderr, "    %s %3zu  t %7.2f mm (%6.2f %6.2f %6.2f)  r %6.2f deg  c %.3f raw %.3f %s\n",
+      const PoseError motion = poseError(truth.camera_T_object[i], truth.camera_T_object[i > 0 ? i - 1 : 0]);
+      std::fprintf(stderr, "    %s %3zu  t %7.2f mm (%6.2f %6.2f %6.2f)  r %6.2f deg  c %.3f raw %.3f %s  "
+                   "motion %.1f mm %.1f deg\n",
                    s.name.c_str(), i, 1000 * err.translation_m, 1000 * d.x(), 1000 * d.y(), 1000 * d.z(),
-                   err.rotation_rad * 180 / M_PI, e.confidence, e.raw_confidence, toString(e.state));
+                   err.rotation_rad * 180 / M_PI, e.confidence, e.raw_confidence, toString(e.state),
+                   1000 * motion.translation_m, motion.rotation_rad * 180 / M_PI);
     }
     if (r.first_fail < 0 && (err.translation_m > 0.05 || err.rotation_rad > 5 * M_PI / 180)) r.first_fail = static_cast<int>(i);
   }
@@ -362,7 +388,7 @@ int run(int argc, char** argv) {
     if (a.rfind("--", 0) != 0 || i + 1 >= argc) throw Error("bad argument '" + a + "' (see --help)");
     const std::string key = a.substr(2);
     if (key != "suite" && key != "config" && key != "csv" && key != "threads" && key != "frames" &&
-        key != "filter" && key != "cache" && key != "motion")
+        key != "filter" && key != "cache" && key != "motion" && key != "dump")
       throw Error("unknown option '" + a + "' (see --help)");
     opt[key] = argv[++i];
   }
@@ -371,6 +397,7 @@ int run(int argc, char** argv) {
   std::string cache = get("cache", "/tmp/blort_eval_cache");
   if (cache == "none") cache.clear();
   const std::string filter = get("filter", "");
+  g_dump_dir = get("dump", "");
   if (opt.count("motion")) {
     const std::vector<std::string> m = split(opt["motion"], ',');
     if (m.size() != 3) throw Error("--motion expects R,T,B");

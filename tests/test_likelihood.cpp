@@ -326,6 +326,82 @@ TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {
   }
 }
 
+TEST_F(LikelihoodTest, CpuAlignmentConvergesToTheTruth) {
+  const TrackerConfig defaults;  // sub-pixel edges, as the tracker runs
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  const int id = cpu.addObject(*renderer);
+  cpu.setFrame(grey, roi);
+  cpu.setRepresentative(id, representative, shading);
+  const Eigen::Vector3d centre = mesh.boundingCenter().cast<double>();
+  // From the truth (a fixed point), from the representative pose and from one several pixels
+  // further off (translation and rotation), inside the first iteration's search reach. The
+  // alignment gets image-plane position and rotation right but leaves depth (1-2 cm here, with
+  // a coupled tilt) to the particle filter: along the outline, whose contrast to the background
+  // is low in this frame, the nearest edge is often a texture line next to it.
+  Isometry3d far_off = representative;
+  far_off.translation() += Eigen::Vector3d(0.004, -0.003, 0.006);
+  far_off.linear() = so3Exp(Eigen::Vector3d(0.02, -0.025, 0.015)) * far_off.linear();
+  for (const Isometry3d& start : {truth, representative, far_off}) {
+    Isometry3d aligned = start;
+    const int matched = cpu.align(id, aligned, centre, defaults.alignment);
+    const double before = cornerDistance(*camera, mesh, start, truth);
+    const double after = cornerDistance(*camera, mesh, aligned, truth);
+    const Eigen::Vector3d dt = 1000 * (aligned.translation() - truth.translation());
+    std::printf("align: %d samples matched, corner distance %.2f px -> %.2f px (t error %.2f %.2f %.2f mm, r %.2f deg)\n",
+                matched, before, after, dt.x(), dt.y(), dt.z(), rotationDistance(aligned, truth) * 180 / M_PI);
+    EXPECT_GT(matched, 100);
+    EXPECT_LT(after, std::max(0.25, 0.75 * before));
+  }
+}
+
+TEST_F(LikelihoodTest, AlignmentWithoutCameraEdgesLeavesThePose) {
+  const TrackerConfig defaults;
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  const int id = cpu.addObject(*renderer);
+  cpu.setFrame(cv::Mat(grey.size(), CV_32F, cv::Scalar(0.5)), roi);  // a blank frame
+  cpu.setRepresentative(id, representative, shading);
+  Isometry3d pose = representative;
+  EXPECT_EQ(cpu.align(id, pose, mesh.boundingCenter().cast<double>(), defaults.alignment), 0);
+  EXPECT_TRUE(pose.isApprox(representative));
+}
+
+TEST_F(LikelihoodTest, SliverOfAnExtraFaceIsNotRewarded) {
+  // An untextured box turned about the vertical axis until its +x side is just hidden (view
+  // cosine -0.02): the truth. A pose turned on until that side shows as a sliver (cosine +0.05,
+  // a few pixels wide) puts the side's far edge next to the outline; it must not score the
+  // outline twice and beat the truth.
+  const Mesh plain = makeBox(kExtents);
+  gl::MeshRenderer plain_renderer(*context, plain);
+  auto turned = [](double angle) { return poseFrom({0, angle, 0}, {0.0, 0.0, 0.45}); };
+  auto side_cosine = [&](double angle) { return faceCosines(plain, turned(angle))[0]; };
+  // Face 0 of makeBox is +x (checked: its normal is +x at identity rotation).
+  ASSERT_GT(plain.triangleNormal(0).x(), 0.99f);
+  double truth_angle = 0, sliver_angle = 0;
+  for (double a = 0; a < 0.8; a += 0.0005) {
+    if (truth_angle == 0 && side_cosine(a) > -0.02) truth_angle = a;
+    if (sliver_angle == 0 && side_cosine(a) > 0.05) sliver_angle = a;
+  }
+  ASSERT_GT(sliver_angle, truth_angle);
+  gl::ShadingOptions lit;
+  lit.light_textured = true;
+  const gl::RenderedView view = plain_renderer.render(*camera, turned(truth_angle), lit);
+  cv::Mat frame(view.colour.size(), CV_8UC3, cv::Scalar::all(128));
+  view.colour.copyTo(frame, view.depth > 0);
+  const TrackerConfig defaults;
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  const int id = cpu.addObject(plain_renderer);
+  cpu.setFrame(toGreyFloat(frame), cv::Rect(0, 0, 640, 480));
+  gl::ShadingOptions geometry_only;
+  geometry_only.use_texture.assign(plain.faceCount(), false);
+  cpu.setRepresentative(id, turned(truth_angle), geometry_only);
+  std::vector<EdgeScore> scores;
+  cpu.evaluate(id, {turned(truth_angle), turned(sliver_angle)}, scores);
+  const std::vector<double> c = confidences(scores);
+  std::printf("side cosine -0.02 (truth): c %.3f n %.0f; +0.05 (sliver, %.2f deg on): c %.3f n %.0f\n", c[0],
+              scores[0].n, (sliver_angle - truth_angle) * 180 / M_PI, c[1], scores[1].n);
+  EXPECT_GT(c[0], c[1]);
+}
+
 TEST_F(LikelihoodTest, ComputeAndReadbackReductionsAgree) {
   GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
                              fullResolution(AtlasReduction::Compute));

@@ -79,10 +79,10 @@ double meanSuccess(const std::vector<RunResult>& runs) {
 
 }  // namespace
 
-// Moderate motion (up to 1.5 deg and 3.6 mm per frame, bursts 2x). Most sequences are tracked
-// throughout with millimetre accuracy; some drift where the box shows one face frontally (see
-// FastMotionRegressionGuard), so the test asks for two of three sequences at the issue's bar
-// (>= 98% within 5 cm / 5 deg, median translation < 5 mm at 0.5 m) and a mean above 90%.
+// Moderate motion (up to 1.5 deg and 3.6 mm per frame, bursts 2x). All three sequences are
+// tracked throughout with millimetre accuracy (100% each, medians 1.0-1.5 mm); the test asks
+// for two of three at the issue's bar (>= 98% within 5 cm / 5 deg, median translation < 5 mm at
+// 0.5 m) and a mean of 95%, leaving room for builds whose floating point differs.
 TEST(Tracking, ModerateMotionIsTrackedAccurately) {
   std::vector<RunResult> runs;
   for (unsigned seed : {11u, 12u, 13u})
@@ -91,7 +91,7 @@ TEST(Tracking, ModerateMotionIsTrackedAccurately) {
   for (const RunResult& r : runs)
     accurate += r.accuracy.success_rate >= 0.98 && r.accuracy.median_translation_m < 0.005;
   EXPECT_GE(accurate, 2);
-  EXPECT_GE(meanSuccess(runs), 0.9);  // 98% measured
+  EXPECT_GE(meanSuccess(runs), 0.95);  // 100% measured
 }
 
 class TrackingVariant : public ::testing::TestWithParam<synth::Variant> {};
@@ -100,8 +100,8 @@ TEST_P(TrackingVariant, HardVariantsAtModerateMotion) {
   std::vector<RunResult> runs;
   for (unsigned seed : {21u, 22u})
     runs.push_back(trackSequence(texturedBox(seed), specFor(GetParam(), seed, 0.6)));
-  // Issue target 90%: light and noise reach it (97-100%); occlusion drifts on seed 21 (mean 72%).
-  EXPECT_GE(meanSuccess(runs), 0.65);
+  // Issue target 90%: light and noise reach it (100%); occlusion drifts on seed 21 (mean 90%).
+  EXPECT_GE(meanSuccess(runs), 0.8);
 }
 
 INSTANTIATE_TEST_SUITE_P(Variants, TrackingVariant,
@@ -110,14 +110,14 @@ INSTANTIATE_TEST_SUITE_P(Variants, TrackingVariant,
                          [](const auto& info) { return std::string(synth::toString(info.param)); });
 
 // Fast motion (2.5 deg and 6 mm per frame, bursts 5 deg / 12 mm). The issue's acceptance is
-// >= 98% within 5 cm / 5 deg here; the tracker does not reach it yet (frontal views of one face
-// make out-of-plane rotation nearly unobservable from edges and the estimate drifts). This test
+// >= 98% within 5 cm / 5 deg here; the tracker does not reach it yet (91 / 95 / 100%: frontal
+// views of one face make out-of-plane rotation nearly unobservable from edges). This test
 // guards the level reached so far against regressions.
 TEST(Tracking, FastMotionRegressionGuard) {
   std::vector<RunResult> runs;
   for (unsigned seed : {11u, 12u, 13u})
     runs.push_back(trackSequence(texturedBox(seed), specFor(synth::Variant::Regular, seed)));
-  EXPECT_GE(meanSuccess(runs), 0.8);  // 90% measured with the defaults
+  EXPECT_GE(meanSuccess(runs), 0.88);  // 95% measured with the defaults
 }
 
 // The GL render-and-compare path (tile atlas, shader edge chain) drives the same tracker: the

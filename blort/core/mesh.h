@@ -39,6 +39,10 @@ struct Mesh {
 struct GeometryEdge {
   Eigen::Vector3f a, b;
   Eigen::Vector3f normal_left, normal_right;
+  /// Distance from the edge's line to the third vertex of its left / right triangle (metres):
+  /// how wide the adjacent face is across the edge, so a renderer can tell when that face is
+  /// seen so obliquely that the edge nearly coincides with the face's other border.
+  float width_left = 0, width_right = 0;
 };
 
 /// Options for loading models.

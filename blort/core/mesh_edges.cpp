@@ -31,6 +31,18 @@ struct EdgeUse {
   uint32_t from, to;  // original vertex indices
 };
 
+/// Distance of triangle t's vertex opposite the edge (from, to) from the edge's line.
+float oppositeHeight(const Mesh& mesh, uint32_t t, uint32_t from, uint32_t to) {
+  const auto& tri = mesh.triangles[t];
+  const auto& V = mesh.vertices;
+  uint32_t third = tri[0];
+  for (int c = 0; c < 3; ++c)
+    if (tri[c] != from && tri[c] != to) third = tri[c];
+  const Eigen::Vector3f edge = V[to] - V[from];
+  const float length = edge.norm();
+  return length > 0 ? (V[third] - V[from]).cross(edge).norm() / length : 0.0f;
+}
+
 }  // namespace
 
 /// For each undirected edge: a boundary edge (one triangle) is always reported; an edge shared by
@@ -61,6 +73,7 @@ std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad)
     const EdgeUse& first = list[0];
     const Eigen::Vector3f& n0 = normals[first.triangle];
     GeometryEdge e{V[first.from], V[first.to], n0, n0};
+    e.width_left = e.width_right = oppositeHeight(mesh, first.triangle, first.from, first.to);
     if (list.size() == 1) {  // boundary edge
       out.push_back(e);
       continue;
@@ -76,6 +89,8 @@ std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad)
           e.normal_right = normals[tj];
           e.a = V[list[i].from];
           e.b = V[list[i].to];
+          e.width_left = oppositeHeight(mesh, ti, list[i].from, list[i].to);
+          e.width_right = oppositeHeight(mesh, tj, list[j].from, list[j].to);
         }
       }
     }

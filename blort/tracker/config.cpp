@@ -22,6 +22,14 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_refine_rounds", c.filter.refine_rounds);
   v("filter_refine_rotation_deg", c.filter.refine_rotation_deg);
   v("filter_refine_translation_rel", c.filter.refine_translation_rel);
+  v("filter_search_iterations", c.filter.search_iterations);
+  v("filter_search_scale", c.filter.search_scale);
+  v("filter_search_drop", c.filter.search_drop);
+  v("filter_search_margin", c.filter.search_margin);
+  v("align_iterations", c.alignment.iterations);
+  v("align_search_px", c.alignment.search_px);
+  v("align_final_search_px", c.alignment.final_search_px);
+  v("align_max_angle_deg", c.alignment.max_angle_deg);
   v("schedule_frame_budget_ms", c.schedule.frame_budget_ms);
   v("schedule_min_particles", c.schedule.min_particles);
   v("schedule_max_particles", c.schedule.max_particles);
@@ -134,6 +142,15 @@ void TrackerConfig::validate() const {
         "filter_motion_model is static|constant-velocity");
   check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1, "velocity_damping in [0,1]");
   check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
+  check(filter.search_iterations >= 0 && filter.search_iterations <= 20, "filter_search_iterations 0..20");
+  check(filter.search_scale >= 1 && filter.search_scale <= 50, "filter_search_scale 1..50");
+  check(filter.search_drop >= 0 && filter.search_drop <= 1, "filter_search_drop in [0,1]");
+  check(filter.search_margin >= 0 && filter.search_margin < 1, "filter_search_margin in [0,1)");
+  check(alignment.iterations >= 0 && alignment.iterations <= 50, "align_iterations 0..50");
+  check(alignment.search_px >= 0.5 && alignment.search_px <= 100 && alignment.final_search_px >= 0.5 &&
+            alignment.final_search_px <= alignment.search_px,
+        "align_search_px / align_final_search_px: need 0.5 <= final <= search <= 100");
+  check(alignment.max_angle_deg > 0 && alignment.max_angle_deg <= 90, "align_max_angle_deg in (0,90]");
   check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5, "schedule_frame_budget_ms must be >= 0");
   check(schedule.min_particles >= 2 && schedule.min_particles <= schedule.max_particles &&
             schedule.max_particles <= 100000,

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "blort/imgproc/edges.h"
+#include "blort/tracker/likelihood.h"
 
 namespace blort {
 
@@ -31,6 +32,17 @@ struct ParticleFilterConfig {
   int refine_rounds = 10;
   double refine_rotation_deg = 0.6;   ///< initial rotation step of the refinement (degrees)
   double refine_translation_rel = 0.02;  ///< initial translation step (fraction of radius)
+  /// Wide re-search (not in the paper): when a step's confidence falls below search_drop times
+  /// the object's running GOOD level, search_iterations more iterations start around the
+  /// result with sigmas times search_scale; the new pose wins only with a confidence at least
+  /// search_margin higher under a common n_max. 0 iterations disables. Off by default: with
+  /// the edge alignment below it made no difference on the blort_eval quick suite (87.3% off,
+  /// 85.8% with 3 iterations, seed noise +-4 points) and costs up to 3xN evaluations a frame;
+  /// before the alignment it gained 3-4 points.
+  int search_iterations = 0;
+  double search_scale = 4.0;
+  double search_drop = 0.9;
+  double search_margin = 0.01;
 };
 
 /// Thresholds of the quality / state machine, on the smoothed edge confidence at the mean pose.
@@ -71,6 +83,8 @@ struct ScheduleConfig {
 /// Everything a Tracker needs; defaults are the robust real-time setting.
 struct TrackerConfig {
   ParticleFilterConfig filter;
+  AlignmentParams alignment;          ///< edge alignment after the particle iterations
+                                      ///< (iterations 0 disables)
   ScheduleConfig schedule;
   QualityConfig quality;
   EdgeSourceConfig edge_source;

@@ -14,6 +14,7 @@ namespace blort {
 struct ModelEdge {
   Eigen::Vector3f a, b;
   Eigen::Vector3f normal_left, normal_right;
+  float width_left, width_right;  // adjacent faces' extent across the edge (metres)
   bool sharp;
 };
 
@@ -23,6 +24,7 @@ struct CpuLikelihood::Object {
   std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
   std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;   // edge orientation code in the representative view
+  std::vector<float> gx, gy;          // unit gradient there, with its sign (alignment)
   // Geometry edges of this frame: the edges that can be visible near the representative pose,
   // with the part of each that the model does not hide there.
   std::vector<int> candidates;        // indices into `geometry`
@@ -33,6 +35,7 @@ struct CpuLikelihood::Object {
   std::vector<Eigen::Vector3f> cand_normal_left, cand_normal_right;
   std::vector<float> cand_offset_left, cand_offset_right;
   std::vector<uint8_t> cand_sharp;
+  std::vector<Eigen::Vector3f> cand_mid;  // edge midpoint (view cosines)
 };
 
 CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
@@ -74,7 +77,8 @@ int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   for (const GeometryEdge& e : creaseEdges(renderer.mesh(), 0.05 * M_PI / 180.0)) {
     const bool boundary = e.normal_left == e.normal_right;
     objects_.back()->geometry.push_back(
-        {e.a, e.b, e.normal_left, e.normal_right, boundary || e.normal_left.dot(e.normal_right) < sharp_cos});
+        {e.a, e.b, e.normal_left, e.normal_right, e.width_left, e.width_right,
+         boundary || e.normal_left.dot(e.normal_right) < sharp_cos});
   }
   return static_cast<int>(objects_.size()) - 1;
 }
@@ -82,7 +86,8 @@ int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
 void CpuLikelihood::setFrame(const cv::Mat& grey, cv::Rect roi) {
   if (grey.cols != camera_.width() || grey.rows != camera_.height())
     throw Error("frame size does not match the camera");
-  camera_edges_ = spreadEdges(thinEdges(grey, roi, camera_params_), camera_params_);
+  camera_thin_ = thinEdges(grey, roi, camera_params_);
+  camera_edges_ = spreadEdges(camera_thin_, camera_params_);
 }
 
 namespace {
@@ -159,6 +164,7 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
   obj.cand_offset_left.clear();
   obj.cand_offset_right.clear();
   obj.cand_sharp.clear();
+  obj.cand_mid.clear();
   obj.cand_t0.clear();
   obj.cand_t1.clear();
   obj.geometry_spacing = 1.0f;
@@ -210,6 +216,7 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
     obj.cand_offset_left.push_back(e.normal_left.dot(mid));
     obj.cand_offset_right.push_back(e.normal_right.dot(mid));
     obj.cand_sharp.push_back(e.sharp);
+    obj.cand_mid.push_back(mid);
     obj.cand_t0.push_back(t0);
     obj.cand_t1.push_back(t1);
     total_px += length * (t1 - t0);
@@ -226,6 +233,8 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   obj.y.clear();
   obj.z.clear();
   obj.orientation.clear();
+  obj.gx.clear();
+  obj.gy.clear();
   obj.candidates.clear();
   const cv::Rect roi = gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_,
                                                          camera_T_object, 4);
@@ -259,6 +268,9 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
     obj.y.push_back(static_cast<float>(X.y()));
     obj.z.push_back(static_cast<float>(X.z()));
     obj.orientation.push_back(thin.orientation.at<uint8_t>(p));
+    const cv::Vec2f gradient = thin.normal.at<cv::Vec2f>(p);
+    obj.gx.push_back(gradient[0]);
+    obj.gy.push_back(gradient[1]);
   }
 }
 
@@ -312,6 +324,24 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   }
 }
 
+float CpuLikelihood::edgeVisibility(const Object& obj, size_t c, const Eigen::Vector3f& eye) const {
+  // left/right: n . (eye - midpoint) = view cosine times the distance to the eye.
+  const float left = obj.cand_normal_left[c].dot(eye) - obj.cand_offset_left[c];
+  const float right = obj.cand_normal_right[c].dot(eye) - obj.cand_offset_right[c];
+  if (!obj.cand_sharp[c]) return (left > 0) != (right > 0) ? 1.0f : 0.0f;
+  if (left <= 0 && right <= 0) return 0.0f;
+  // A sharp edge whose front-facing faces are seen so obliquely that they are only a pixel or
+  // two wide in the image lies next to those faces' other border, usually the outline: both
+  // would match the same camera edge, and a pose turned to show a sliver of an extra face would
+  // score that edge twice. The weight grows with the projected width of the widest
+  // front-facing face, full from kFullWidthPx.
+  const float distance_sq = std::max(1e-12f, (eye - obj.cand_mid[c]).squaredNorm());
+  const ModelEdge& e = obj.geometry[obj.candidates[c]];
+  const float widest = std::max(left > 0 ? left * e.width_left : 0.0f, right > 0 ? right * e.width_right : 0.0f);
+  const float width_px = widest * static_cast<float>(camera_.fx()) / distance_sq;
+  return std::min(1.0f, width_px / kFullWidthPx);
+}
+
 EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                             const float (&P)[3][4]) const {
   EdgeScore score;
@@ -333,10 +363,8 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
   for (size_t c = 0; c < obj.candidates.size(); ++c) {
     // Visible in this particle's view: a sharp edge with a front-facing side, or a smooth edge
     // on the contour (exactly one side front-facing).
-    const bool front_left = obj.cand_normal_left[c].dot(eye) > obj.cand_offset_left[c];
-    const bool front_right = obj.cand_normal_right[c].dot(eye) > obj.cand_offset_right[c];
-    const bool visible = obj.cand_sharp[c] ? (front_left || front_right) : (front_left != front_right);
-    if (!visible) continue;
+    const float weight = edgeVisibility(obj, c, eye);
+    if (weight <= 0.0f) continue;
     const ModelEdge& e = obj.geometry[obj.candidates[c]];
     float ua, va, ub, vb;
     if (!project(e.a, ua, va) || !project(e.b, ub, vb)) continue;
@@ -353,11 +381,173 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
       const float t = t0 + span * (k + 0.5f) / samples;
       const float fu = ua + t * du, fv = va + t * dv;
       if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
-      score.n += 1.0f;
-      score.m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
+      score.n += weight;
+      score.m += weight * cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
     }
   }
   return score;
+}
+
+namespace {
+
+/// One model edge sample prepared for alignment: object-frame point and image-plane normal.
+struct AlignSample {
+  Eigen::Vector3d X;  // object frame
+  Eigen::Vector2d normal;
+  uint8_t code;       // orientation code of the normal
+  double weight;
+  bool signed_normal;  // texture edge: `normal` is the gradient direction, polarity included
+};
+
+/// A matched sample: Jacobian of its normal displacement by the twist (omega, t), distance.
+struct AlignMatch {
+  Vector6d J;
+  double distance;
+  double weight;
+};
+
+/// Signed distance along `normal` from (u, v) to the nearest thin camera edge of compatible
+/// orientation within `reach` px; false if there is none.
+bool searchAlongNormal(const EdgeImage& thin, const float* phi, float min_phi, float min_cosine,
+                       double u, double v, const AlignSample& sample, double reach, double& distance) {
+  const Eigen::Vector2d& normal = sample.normal;
+  const cv::Rect& roi = thin.roi;
+  // Half-pixel steps so a one-pixel-thin diagonal edge cannot be stepped over.
+  const int steps = static_cast<int>(reach * 2.0);
+  for (int k = 0; k <= steps; ++k) {
+    for (int sign : {1, -1}) {
+      if (k == 0 && sign < 0) continue;
+      const double s = sign * 0.5 * k;
+      const int x = static_cast<int>(std::lround(u + s * normal.x())) - roi.x;
+      const int y = static_cast<int>(std::lround(v + s * normal.y())) - roi.y;
+      if (x < 0 || y < 0 || x >= roi.width || y >= roi.height) continue;
+      if (!thin.strength.at<uint8_t>(y, x)) continue;
+      if (sample.signed_normal) {
+        // A texture edge keeps its polarity (dark to light) from the representative view to
+        // the camera image: half of the neighbouring texture edges are ruled out by it.
+        const cv::Vec2f g = thin.normal.at<cv::Vec2f>(y, x);
+        if (g[0] * normal.x() + g[1] * normal.y() < min_cosine) continue;
+      } else if (phi[static_cast<uint8_t>(sample.code - thin.orientation.at<uint8_t>(y, x))] < min_phi) {
+        continue;  // outline and creases: polarity depends on the background
+      }
+      const cv::Vec2f off = thin.offset.at<cv::Vec2f>(y, x);
+      const double ex = x + roi.x + off[0], ey = y + roi.y + off[1];
+      distance = (ex - u) * normal.x() + (ey - v) * normal.y();
+      return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::Vector3d& object_centre,
+                         const AlignmentParams& params) {
+  const Object& obj = *objects_.at(object);
+  if (camera_thin_.strength.empty() || params.iterations <= 0) return 0;
+  const float* phi = edgeCorrelationTable();
+  // Phi = 1 - 2 delta / pi: orientation differences up to max_angle_deg are compatible.
+  const float min_phi = static_cast<float>(1.0 - 2.0 * params.max_angle_deg / 180.0);
+  const float min_cosine = static_cast<float>(std::cos(params.max_angle_deg * M_PI / 180.0));
+  const double fx = camera_.fx(), fy = camera_.fy(), cx = camera_.cx(), cy = camera_.cy();
+  std::vector<AlignSample> samples;
+  std::vector<AlignMatch> matches;
+  std::vector<double> abs_distances;
+  int matched = 0;
+  Isometry3d T = camera_T_object;
+  for (int it = 0; it < params.iterations; ++it) {
+    const double reach = params.iterations > 1
+                             ? params.search_px + (params.final_search_px - params.search_px) * it / (params.iterations - 1)
+                             : params.final_search_px;
+    // Samples at the current pose: texture edge points keep the normal they had in the
+    // representative view (a few degrees off at most); geometry edges get theirs from the
+    // projected line, and only those visible at this pose take part.
+    samples.clear();
+    for (size_t k = 0; k < obj.x.size(); ++k) {
+      samples.push_back({Eigen::Vector3d(obj.x[k], obj.y[k], obj.z[k]), Eigen::Vector2d(obj.gx[k], obj.gy[k]),
+                         obj.orientation[k], 1.0, true});
+    }
+    if (geometry_edge_weight_ > 0) {
+      const Eigen::Vector3f eye = T.inverse().translation().cast<float>();
+      const bool textured = obj.x.size() >= 100;
+      for (size_t c = 0; c < obj.candidates.size(); ++c) {
+        const float visibility = edgeVisibility(obj, c, eye);
+        if (visibility <= 0.0f) continue;
+        // Creases between two visible faces often show little contrast in the camera image,
+        // and the nearest edge along their normal is then a texture line painted beside them:
+        // a consistent pull. Where texture samples cover the faces, only the outline (one
+        // face turned away) joins from the geometry.
+        if (textured && obj.cand_sharp[c] &&
+            obj.cand_normal_left[c].dot(eye) > obj.cand_offset_left[c] &&
+            obj.cand_normal_right[c].dot(eye) > obj.cand_offset_right[c])
+          continue;
+        const ModelEdge& e = obj.geometry[obj.candidates[c]];
+        const Eigen::Vector3d a = T * e.a.cast<double>(), b = T * e.b.cast<double>();
+        if (a.z() <= 1e-4 || b.z() <= 1e-4) continue;
+        const Eigen::Vector2d d = camera_.project(b) - camera_.project(a);
+        const double length = d.norm();
+        if (length < 2.0) continue;
+        const Eigen::Vector2d normal(-d.y() / length, d.x() / length);
+        const uint8_t code = orientationCode(static_cast<float>(normal.x()), static_cast<float>(normal.y()));
+        const double t0 = obj.cand_t0[c], span = obj.cand_t1[c] - t0;
+        // Every second pixel is plenty for a least-squares fit and halves the cost.
+        const int count = static_cast<int>(length * span / (2.0 * obj.geometry_spacing));
+        for (int k = 0; k < count; ++k) {
+          const double t = t0 + span * (k + 0.5) / count;
+          samples.push_back({(e.a + static_cast<float>(t) * (e.b - e.a)).cast<double>(), normal, code,
+                             2.0 * geometry_edge_weight_ * visibility, false});
+        }
+      }
+    }
+    const Eigen::Vector3d centre = T * object_centre;
+    matches.clear();
+    for (const AlignSample& smp : samples) {
+      const Eigen::Vector3d Xc = T * smp.X;
+      if (Xc.z() <= 1e-4) continue;
+      const double iz = 1.0 / Xc.z();
+      const double u = fx * Xc.x() * iz + cx, v = fy * Xc.y() * iz + cy;
+      double dist = 0;
+      if (!searchAlongNormal(camera_thin_, phi, min_phi, min_cosine, u, v, smp, reach, dist)) continue;
+      // d(u,v)/dXc, projected on the normal; dXc/d(omega, t) = [-(Xc - centre)x, I].
+      const Eigen::Vector3d dproj(smp.normal.x() * fx * iz, smp.normal.y() * fy * iz,
+                                  -(smp.normal.x() * fx * Xc.x() + smp.normal.y() * fy * Xc.y()) * iz * iz);
+      AlignMatch m;
+      m.J.head<3>() = (Xc - centre).cross(dproj);  // dproj . (-(r x omega)) = (r x dproj) . omega
+      m.J.tail<3>() = dproj;
+      m.distance = dist;
+      m.weight = smp.weight;
+      matches.push_back(m);
+    }
+    matched = static_cast<int>(matches.size());
+    if (matched < 12) return 0;
+    // Tukey's biweight with a scale from the median absolute distance: wrong matches (the
+    // nearest edge is a neighbouring texture edge) get no weight, whatever the search reach.
+    abs_distances.clear();
+    for (const AlignMatch& m : matches) abs_distances.push_back(std::abs(m.distance));
+    std::nth_element(abs_distances.begin(), abs_distances.begin() + abs_distances.size() / 2, abs_distances.end());
+    const double tukey = std::clamp(4.685 * 1.4826 * abs_distances[abs_distances.size() / 2], 1.0, std::max(1.0, reach));
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Vector6d g = Vector6d::Zero();
+    for (const AlignMatch& m : matches) {
+      const double q = m.distance / tukey;
+      if (std::abs(q) >= 1) continue;
+      const double w = m.weight * (1 - q * q) * (1 - q * q);
+      H.selfadjointView<Eigen::Upper>().rankUpdate(m.J, w);
+      g += w * m.distance * m.J;  // the model point should move by +distance along its normal
+    }
+    H = H.selfadjointView<Eigen::Upper>();
+    // Levenberg damping keeps weakly observed directions (depth) from jumping on noisy matches.
+    H.diagonal() *= 1.0 + 0.05;
+    H.diagonal().array() += 1e-9 * H.diagonal().maxCoeff();
+    const Vector6d delta = H.ldlt().solve(g);
+    if (!delta.allFinite()) return 0;
+    Isometry3d step = Isometry3d::Identity();
+    step.linear() = so3Exp(delta.head<3>());
+    step.translation() = centre - step.linear() * centre + delta.tail<3>();
+    T = orthonormalized(step * T);
+  }
+  camera_T_object = T;
+  return matched;
 }
 
 size_t CpuLikelihood::modelEdgeCount(int object) const { return objects_.at(object)->x.size(); }

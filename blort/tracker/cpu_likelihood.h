@@ -40,6 +40,12 @@ class CpuLikelihood : public Likelihood {
   void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                 std::vector<EdgeScore>& scores) override;
 
+  /// Gauss-Newton alignment of the object's edge samples (texture and geometry) to the
+  /// camera's thin edges: see tracker/likelihood.h. Returns the matched samples of the last
+  /// iteration (0: nothing to align, pose unchanged).
+  int align(int object, Isometry3d& camera_T_object, const Eigen::Vector3d& object_centre,
+            const AlignmentParams& params) override;
+
   /// Number of edge-texture samples of the object for the current frame (for diagnostics).
   size_t modelEdgeCount(int object) const;
   /// Camera edge image of the current frame (spread), for diagnostics and overlays.
@@ -52,13 +58,21 @@ class CpuLikelihood : public Likelihood {
   /// max_model_points samples.
   void buildGeometrySamples(Object& obj, const Isometry3d& camera_T_object,
                             const gl::RenderedView& view) const;
+  /// Weight of candidate edge c seen from `eye` (object frame): 0 when hidden, growing with
+  /// the projected width of a sharp edge's front-facing faces, 1 on a smooth surface's contour.
+  float edgeVisibility(const Object& obj, size_t c, const Eigen::Vector3f& eye) const;
+  /// Projected width (px) of a sharp edge's widest front-facing face from which it counts fully:
+  /// beyond the camera edges' fine spreading, so the edge no longer shares camera edge pixels
+  /// with the face's other border.
+  static constexpr float kFullWidthPx = 12.0f;
   EdgeScore scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                const float (&P)[3][4]) const;
   Camera camera_;
   EdgeParams camera_params_, model_params_;
   int max_model_points_;
   float geometry_edge_weight_;
-  EdgeImage camera_edges_;
+  EdgeImage camera_thin_;   // thin camera edges of the frame (alignment)
+  EdgeImage camera_edges_;  // spread camera edges of the frame (likelihood)
   float strength_of_distance_[256];  // camera edge strength per distance code (coarseness LUT)
   std::vector<std::unique_ptr<Object>> objects_;
 };

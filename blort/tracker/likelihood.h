@@ -22,6 +22,15 @@ inline double edgeConfidence(const EdgeScore& s, double n_max) {
   return 0.5 * (s.m / s.n + s.m / n_max);
 }
 
+/// Gauss-Newton edge alignment (not in the paper; see Likelihood::align).
+struct AlignmentParams {
+  int iterations = 5;            ///< Gauss-Newton iterations, each re-matching the samples
+  double search_px = 12.0;       ///< half-length of the search along each sample's normal, first
+                                 ///< iteration (px); shrinks linearly to final_search_px
+  double final_search_px = 3.0;  ///< half-length of the search in the last iteration (px)
+  double max_angle_deg = 25.0;   ///< largest orientation difference of a matching camera edge
+};
+
 /// Evaluates edge scores of many pose hypotheses for the objects of one tracker. A backend owns
 /// the camera edge image of the current frame and, per object, the edge texture re-projected
 /// from the representative pose (paper §4.1).
@@ -44,6 +53,16 @@ class Likelihood {
   /// Scores of each hypothesis against the current frame's camera edges.
   virtual void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                         std::vector<EdgeScore>& scores) = 0;
+  /// Deterministic refinement of one pose: each model edge sample looks along its projected
+  /// normal for the nearest camera edge of similar orientation, and a robust Gauss-Newton step
+  /// on the point-to-edge distances moves the pose (rotation about object_centre, which is in
+  /// the object frame). Returns the number of matched samples of the last iteration; 0 when
+  /// nothing was aligned (the pose is then unchanged). Backends without it return 0.
+  virtual int align(int object, Isometry3d& camera_T_object, const Eigen::Vector3d& object_centre,
+                    const AlignmentParams& params) {
+    (void)object, (void)camera_T_object, (void)object_centre, (void)params;
+    return 0;
+  }
 };
 
 }  // namespace blort

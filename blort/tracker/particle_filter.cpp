@@ -120,15 +120,13 @@ Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& st
   return current;
 }
 
-FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& prediction) {
-  const double sigma_rotation0 = config_.sigma_rotation_deg * M_PI / 180.0;
-  const double sigma_translation0 = config_.sigma_translation_rel * object_radius_;
-  for (Particle& p : particles_) p.camera_T_object = prediction * p.camera_T_object;
-  const Isometry3d predicted_estimate = orthonormalized(prediction * estimate_);
-
+double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite_start, int iterations,
+                               double sigma_scale, Particle& best) {
+  const double sigma_rotation0 = config_.sigma_rotation_deg * M_PI / 180.0 * sigma_scale;
+  const double sigma_translation0 = config_.sigma_translation_rel * object_radius_ * sigma_scale;
   double n_max = 0;
-  Particle best = particles_.front();
-  for (int r = 0; r < config_.iterations; ++r) {
+  best = particles_.front();
+  for (int r = 0; r < iterations; ++r) {
     resample(config_.particles);
     const double anneal = std::pow(config_.anneal, r);
     hypotheses_.resize(particles_.size());
@@ -137,7 +135,7 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
       // Elitism: the (predicted) previous estimate enters the first iteration unperturbed and
       // the best hypothesis so far survives each later one, so noise never costs accuracy.
       const bool elite = i == 0;
-      if (elite) p.camera_T_object = r == 0 ? predicted_estimate : best.camera_T_object;
+      if (elite) p.camera_T_object = r == 0 ? elite_start : best.camera_T_object;
       if (!elite) {
         const double c = std::clamp(p.confidence, 0.0, 1.0);
         const double scale =
@@ -147,9 +145,8 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
       }
       hypotheses_[i] = p.camera_T_object;
     }
-    const double coarseness = config_.iterations > 1
-                                  ? static_cast<double>(config_.iterations - 1 - r) / (config_.iterations - 1)
-                                  : 0.0;
+    const double coarseness =
+        iterations > 1 ? static_cast<double>(iterations - 1 - r) / (iterations - 1) : 0.0;
     evaluate(hypotheses_, scores_, coarseness);
     n_max = 0;
     for (const EdgeScore& s : scores_) n_max = std::max<double>(n_max, s.n);
@@ -161,15 +158,19 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     }
     best = particles_[best_index];
   }
+  return n_max;
+}
 
-  std::vector<Isometry3d> poses(particles_.size());
-  std::vector<double> weights(particles_.size());
-  double weight_sum = 0, max_weight = 0;
+Isometry3d ParticleFilter::conclude(const Evaluate& evaluate, const Particle& best, double n_max) {
+  std::vector<Isometry3d>& poses = mean_poses_;
+  std::vector<double>& weights = mean_weights_;
+  poses.resize(particles_.size());
+  weights.resize(particles_.size());
+  double weight_sum = 0;
   for (size_t i = 0; i < particles_.size(); ++i) {
     poses[i] = particles_[i].camera_T_object;
     weights[i] = particles_[i].weight;
     weight_sum += weights[i];
-    max_weight = std::max(max_weight, weights[i]);
   }
   // The paper reports the weighted mean; it is smooth but can sit below the best particle when
   // the weights are spread along a weakly observable direction. Start from whichever of the
@@ -181,12 +182,58 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     if (edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n)) >= best.confidence)
       start = hypotheses_[0];
   }
-  FilterStep out;
-  out.camera_T_object = config_.refine_rounds > 0 ? refine(evaluate, start, n_max) : start;
-  hypotheses_.assign(1, out.camera_T_object);
+  return config_.refine_rounds > 0 ? refine(evaluate, start, n_max) : start;
+}
+
+FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& prediction,
+                                double search_below, const Align& align) {
+  for (Particle& p : particles_) p.camera_T_object = prediction * p.camera_T_object;
+  const Isometry3d predicted_estimate = orthonormalized(prediction * estimate_);
+  Particle best;
+  double n_max = iterate(evaluate, predicted_estimate, config_.iterations, 1.0, best);
+  Isometry3d result = conclude(evaluate, best, n_max);
+  Isometry3d aligned = result;
+  const bool has_aligned = align && align(aligned);
+  hypotheses_.assign(1, result);
+  if (has_aligned) hypotheses_.push_back(aligned);
   evaluate(hypotheses_, scores_, 0.0);
-  out.n_max = std::max<double>(n_max, scores_[0].n);
-  out.mean_confidence = edgeConfidence(scores_[0], out.n_max);
+  n_max = std::max<double>(n_max, scores_[0].n);
+  if (has_aligned) n_max = std::max<double>(n_max, scores_[1].n);
+  if (has_aligned && edgeConfidence(scores_[1], n_max) > edgeConfidence(scores_[0], n_max)) {
+    result = aligned;
+    scores_[0] = scores_[1];
+  }
+  EdgeScore result_score = scores_[0];
+  FilterStep out;
+  out.searched = false;
+  if (config_.search_iterations > 0 && edgeConfidence(result_score, n_max) < search_below) {
+    // The match fell clearly below the object's recent level: the motion probably outran the
+    // particles' spread (a burst, or a near-symmetric view flipping). Search again around the
+    // result with a much wider spread; keep the new pose only if it matches clearly better
+    // under a common n_max.
+    const std::vector<Particle> kept = particles_;
+    for (Particle& p : particles_) p = Particle{result, 0.0, 1.0};
+    Particle wide_best;
+    const double wide_n_max = iterate(evaluate, result, config_.search_iterations, config_.search_scale, wide_best);
+    const Isometry3d candidate = conclude(evaluate, wide_best, std::max(n_max, wide_n_max));
+    hypotheses_.assign({result, candidate});
+    evaluate(hypotheses_, scores_, 0.0);
+    const double common = std::max({n_max, wide_n_max, static_cast<double>(scores_[0].n),
+                                    static_cast<double>(scores_[1].n)});
+    out.searched = true;
+    if (edgeConfidence(scores_[1], common) > edgeConfidence(scores_[0], common) + config_.search_margin) {
+      result = candidate;
+      result_score = scores_[1];
+      n_max = common;
+    } else {
+      particles_ = kept;
+    }
+  }
+  double max_weight = 0;
+  for (const Particle& p : particles_) max_weight = std::max(max_weight, p.weight);
+  out.camera_T_object = result;
+  out.n_max = n_max;
+  out.mean_confidence = edgeConfidence(result_score, out.n_max);
   // The reported pose joins the set as its heaviest member, so the next frame starts from it.
   particles_.front() = Particle{out.camera_T_object, out.mean_confidence, std::max(max_weight, 1e-300)};
   estimate_ = out.camera_T_object;

@@ -22,6 +22,7 @@ struct FilterStep {
   Isometry3d camera_T_object;  ///< weighted mean of the final iteration
   double mean_confidence;      ///< c of the mean pose against the final n_max
   double n_max;                ///< max n over the final particle set
+  bool searched = false;       ///< the wide re-search ran this step (see ParticleFilterConfig)
 };
 
 /// Particle set of one object and the per-frame resample / perturb / evaluate loop.
@@ -44,7 +45,12 @@ class ParticleFilter {
   /// with sigma scaled by each particle's prior confidence and annealed per iteration, and
   /// importance evaluation. `prediction` moves the prior before the first iteration (motion
   /// model); identity for the paper's zero-order model.
-  FilterStep step(const Evaluate& evaluate, const Isometry3d& prediction = Isometry3d::Identity());
+  /// When the result's confidence is below `search_below`, a wide re-search follows
+  /// (ParticleFilterConfig::search_*); 0 never searches.
+  /// Optional deterministic refinement of one pose in place (edge alignment); false = no change.
+  using Align = std::function<bool(Isometry3d&)>;
+  FilterStep step(const Evaluate& evaluate, const Isometry3d& prediction = Isometry3d::Identity(),
+                  double search_below = 0.0, const Align& align = Align());
 
   const std::vector<Particle>& particles() const { return particles_; }
   const ParticleFilterConfig& config() const { return config_; }
@@ -52,6 +58,12 @@ class ParticleFilter {
 
  private:
   void resample(int count);
+  /// `iterations` rounds of resample / perturb (sigmas times sigma_scale, annealed) / evaluate,
+  /// with `elite_start` unperturbed in the first; returns n_max of the last round.
+  double iterate(const Evaluate& evaluate, const Isometry3d& elite_start, int iterations,
+                 double sigma_scale, Particle& best);
+  /// The better of the weighted mean and the best particle, refined locally.
+  Isometry3d conclude(const Evaluate& evaluate, const Particle& best, double n_max);
   /// Local +-step search on the likelihood around `start` (see ParticleFilterConfig).
   Isometry3d refine(const Evaluate& evaluate, const Isometry3d& start, double n_max);
   /// Applies a twist [omega; t] to camera_T_object: rotation about the object's centre, then a
@@ -71,6 +83,8 @@ class ParticleFilter {
   std::vector<Particle> scratch_;
   std::vector<Isometry3d> hypotheses_;
   std::vector<EdgeScore> scores_;
+  std::vector<Isometry3d> mean_poses_;
+  std::vector<double> mean_weights_;
 };
 
 /// Systematic (low-variance) resampling: indices of `count` draws proportional to weights.

@@ -304,7 +304,12 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
           likelihood.evaluate(id, poses, scores);
           d.times.evaluate += msSince(t_eval);
         },
-        prediction);
+        prediction, m.fresh_pose ? 0.0 : d.config.filter.search_drop * m.good_level,
+        [&](Isometry3d& camera_T_object) {
+          if (d.config.alignment.iterations <= 0) return false;
+          return likelihood.align(id, camera_T_object, m.mesh.boundingCenter().cast<double>(),
+                                  d.config.alignment) > 0;
+        });
     const double step_ms = msSince(t);
     d.times.particles += step_ms;
     const ParticleFilterConfig& used = m.filter.config();

@@ -26,6 +26,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_search_scale", c.filter.search_scale);
   v("filter_search_drop", c.filter.search_drop);
   v("filter_search_margin", c.filter.search_margin);
+  v("filter_search_cooldown_frames", c.filter.search_cooldown_frames);
   v("align_iterations", c.alignment.iterations);
   v("align_search_px", c.alignment.search_px);
   v("align_final_search_px", c.alignment.final_search_px);
@@ -146,6 +147,8 @@ void TrackerConfig::validate() const {
   check(filter.search_scale >= 1 && filter.search_scale <= 50, "filter_search_scale 1..50");
   check(filter.search_drop >= 0 && filter.search_drop <= 1, "filter_search_drop in [0,1]");
   check(filter.search_margin >= 0 && filter.search_margin < 1, "filter_search_margin in [0,1)");
+  check(filter.search_cooldown_frames >= 0 && filter.search_cooldown_frames <= 1000,
+        "filter_search_cooldown_frames 0..1000");
   check(alignment.iterations >= 0 && alignment.iterations <= 50, "align_iterations 0..50");
   check(alignment.search_px >= 0.5 && alignment.search_px <= 100 && alignment.final_search_px >= 0.5 &&
             alignment.final_search_px <= alignment.search_px,

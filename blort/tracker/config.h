@@ -33,16 +33,18 @@ struct ParticleFilterConfig {
   double refine_rotation_deg = 0.6;   ///< initial rotation step of the refinement (degrees)
   double refine_translation_rel = 0.02;  ///< initial translation step (fraction of radius)
   /// Wide re-search (not in the paper): when a step's confidence falls below search_drop times
-  /// the object's running GOOD level, search_iterations more iterations start around the
-  /// result with sigmas times search_scale; the new pose wins only with a confidence at least
-  /// search_margin higher under a common n_max. 0 iterations disables. Off by default: with
-  /// the edge alignment below it made no difference on the blort_eval quick suite (87.3% off,
-  /// 85.8% with 3 iterations, seed noise +-4 points) and costs up to 3xN evaluations a frame;
-  /// before the alignment it gained 3-4 points.
-  int search_iterations = 0;
+  /// the object's running GOOD level (a motion burst or a blurred frame threw the particles
+  /// off), search_iterations more iterations start around the result with sigmas times
+  /// search_scale; the new pose wins only with a confidence at least search_margin higher
+  /// under a common n_max. 0 iterations disables. blort_eval quick suite, seeds 42/43/44:
+  /// off 89.2 / 77.6 / 81.2%, drop 0.9: 88.8 / 80.2 / 83.4%, drop 0.75: 91.8 / 81.6 / 85.8%.
+  int search_iterations = 3;
   double search_scale = 4.0;
-  double search_drop = 0.9;
+  double search_drop = 0.75;
   double search_margin = 0.01;
+  /// While the confidence stays low after a search, the next one waits this many frames, so a
+  /// lost or occluded object costs about 1/(1+cooldown) of a search per frame.
+  int search_cooldown_frames = 4;
 };
 
 /// Thresholds of the quality / state machine, on the smoothed edge confidence at the mean pose.

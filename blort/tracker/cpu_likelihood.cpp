@@ -8,6 +8,11 @@
 
 namespace blort {
 
+namespace {
+/// Cosine of the angle (30 degrees) beyond which an edge between two faces is a sharp crease.
+const float kSharpCos = static_cast<float>(std::cos(30.0 * M_PI / 180.0));
+}  // namespace
+
 /// A mesh edge that can appear in the image: a sharp crease or boundary (visible when one
 /// adjacent face is front-facing) or a smooth edge (visible only on the contour, when exactly
 /// one adjacent face is front-facing).
@@ -22,6 +27,7 @@ struct ModelEdge {
 struct CpuLikelihood::Object {
   const gl::MeshRenderer* renderer;
   std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
+  std::vector<Eigen::Vector3f> face_normal;  // per mesh face (polygon), object frame
   std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;   // edge orientation code in the representative view
   std::vector<float> gx, gy;          // unit gradient there, with its sign (alignment)
@@ -71,7 +77,11 @@ int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   objects_.back()->renderer = &renderer;
   // Every edge between faces whose normals differ at all may become contour;
   // those beyond 30 degrees are sharp creases, always visible when one side faces the camera.
-  const double sharp_cos = std::cos(30.0 * M_PI / 180.0);
+  const double sharp_cos = kSharpCos;
+  const Mesh& mesh = renderer.mesh();
+  objects_.back()->face_normal.assign(mesh.faceCount(), Eigen::Vector3f::UnitZ());
+  for (size_t t = mesh.triangles.size(); t-- > 0;)  // the first triangle of each face wins
+    objects_.back()->face_normal[mesh.triangle_face[t]] = mesh.triangleNormal(t);
   // The threshold is far below one facet of a finely tessellated cylinder (0.94 degrees at 384
   // faces), whose contour would otherwise vanish.
   for (const GeometryEdge& e : creaseEdges(renderer.mesh(), 0.05 * M_PI / 180.0)) {
@@ -108,14 +118,23 @@ float edgeDepth(const cv::Mat& depth, int x, int y) {
   return best;
 }
 
-// Pixels at least `margin` px away from any change of face id (and not background).
-cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin) {
+// Pixels at least `margin` px away from the outline and from borders between faces that meet at
+// a sharp crease (normals more than the sharp-edge angle apart): where the geometry samples are.
+// Borders between the facets of a smooth surface (a cylinder's side, a scanned mesh) keep their
+// texture edges, or a finely tessellated model would have almost none left.
+cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin, const std::vector<Eigen::Vector3f>& face_normal,
+                         float sharp_cos) {
   cv::Mat border(face_id.size(), CV_8U, cv::Scalar(0));
+  auto sharp = [&](int a, int b) {
+    if (a == b) return false;
+    if (a < 0 || b < 0) return true;
+    return face_normal[a].dot(face_normal[b]) < sharp_cos;
+  };
   for (int y = 0; y < face_id.rows; ++y)
     for (int x = 0; x < face_id.cols; ++x) {
       const int f = face_id.at<int>(y, x);
-      const bool change = f < 0 || (x + 1 < face_id.cols && face_id.at<int>(y, x + 1) != f) ||
-                          (y + 1 < face_id.rows && face_id.at<int>(y + 1, x) != f);
+      const bool change = f < 0 || (x + 1 < face_id.cols && sharp(face_id.at<int>(y, x + 1), f)) ||
+                          (y + 1 < face_id.rows && sharp(face_id.at<int>(y + 1, x), f));
       if (change) border.at<uint8_t>(y, x) = 255;
     }
   cv::dilate(border, border, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)));
@@ -245,7 +264,7 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   if (geometry_edge_weight_ > 0) {
     // Texture edges from face interiors only: face borders and the silhouette are sampled
     // explicitly per particle (see the class comment), so they must not count twice.
-    interior = faceInteriorMask(view.face_id, 2);
+    interior = faceInteriorMask(view.face_id, 2, obj.face_normal, kSharpCos);
   }
   const EdgeImage thin = thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_, interior);
 

@@ -67,6 +67,7 @@ struct TrackedModel {
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
   std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
   double ms_per_evaluation = 0;  // measured filter cost per pose evaluation (scheduling)
+  int search_cooldown = 0;       // frames until the next wide re-search may run
 };
 
 struct Tracker::Impl {
@@ -251,6 +252,7 @@ void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
   m.estimate.state = TrackState::Ok;
   m.estimate.quality = Quality::Bad;
   m.low_frames = 0;
+  m.search_cooldown = 0;
   m.has_pose = true;
   m.has_previous = false;
   m.fresh_pose = true;
@@ -304,12 +306,15 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
           likelihood.evaluate(id, poses, scores);
           d.times.evaluate += msSince(t_eval);
         },
-        prediction, m.fresh_pose ? 0.0 : d.config.filter.search_drop * m.good_level,
+        prediction, m.fresh_pose || m.search_cooldown > 0 ? 0.0 : d.config.filter.search_drop * m.good_level,
         [&](Isometry3d& camera_T_object) {
           if (d.config.alignment.iterations <= 0) return false;
           return likelihood.align(id, camera_T_object, m.mesh.boundingCenter().cast<double>(),
                                   d.config.alignment) > 0;
         });
+    if (m.search_cooldown > 0) --m.search_cooldown;
+    if (step.searched && step.mean_confidence < d.config.filter.search_drop * m.good_level)
+      m.search_cooldown = d.config.filter.search_cooldown_frames;  // still low: do not search every frame
     const double step_ms = msSince(t);
     d.times.particles += step_ms;
     const ParticleFilterConfig& used = m.filter.config();

@@ -215,7 +215,8 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     for (Particle& p : particles_) p = Particle{result, 0.0, 1.0};
     Particle wide_best;
     const double wide_n_max = iterate(evaluate, result, config_.search_iterations, config_.search_scale, wide_best);
-    const Isometry3d candidate = conclude(evaluate, wide_best, std::max(n_max, wide_n_max));
+    Isometry3d candidate = conclude(evaluate, wide_best, std::max(n_max, wide_n_max));
+    if (align) align(candidate);  // as the regular result was
     hypotheses_.assign({result, candidate});
     evaluate(hypotheses_, scores_, 0.0);
     const double common = std::max({n_max, wide_n_max, static_cast<double>(scores_[0].n),

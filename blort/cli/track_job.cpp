@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "args.h"
+#include "frame_prefetcher.h"
 #include "blort/core/camera.h"
 #include "blort/core/error.h"
 #include "blort/core/mesh.h"
@@ -76,6 +77,7 @@ TrackSummary runTrackJob(const TrackJob& job) {
   const int id = tracker.addModel(mesh);
   tracker.setPose(id, job.initial_pose);
   const int total = static_cast<int>(video.get(cv::CAP_PROP_FRAME_COUNT));
+  FramePrefetcher frames(std::move(video));  // decodes the next frames while this one is tracked
   TrackSummary summary;
   summary.renderer = tracker.rendererName();
   if (!job.quiet)
@@ -103,7 +105,7 @@ TrackSummary runTrackJob(const TrackJob& job) {
     if (!job.quiet && (index % 50 == 0 || index + 1 == total))
       std::fprintf(stderr, "  frame %d/%d  c=%.2f %s  %.1f ms/frame\n", index + 1, total,
                    e.confidence, toString(e.state), track_ms / summary.frames);
-    if (!video.read(frame)) break;
+    if (!frames.next(frame)) break;
   }
   if (!job.save_model_path.empty()) tracker.saveModel(id, job.save_model_path);
   summary.mean_track_ms = track_ms / std::max(1, summary.frames);

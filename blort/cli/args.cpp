@@ -98,4 +98,10 @@ cv::VideoCapture openVideoInput(const std::string& path) {
   return capture;
 }
 
+cv::Mat readFirstFrame(cv::VideoCapture& video, const std::string& path) {
+  cv::Mat frame;
+  if (!video.read(frame) || frame.empty()) throw Error(path + ": no frames could be read");
+  return frame;
+}
+
 }  // namespace blort::cli

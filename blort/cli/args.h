@@ -36,5 +36,7 @@ std::set<int> parseFrameList(const std::string& spec, const std::string& option)
 /// Opens a video file or an image pattern (%04d) with cv::VideoCapture; throws blort::Error
 /// naming the path when it is missing or not a video.
 cv::VideoCapture openVideoInput(const std::string& path);
+/// The first frame of an opened video; throws "<path>: no frames could be read" when empty.
+cv::Mat readFirstFrame(cv::VideoCapture& video, const std::string& path);
 
 }  // namespace blort::cli

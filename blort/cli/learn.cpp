@@ -97,8 +97,7 @@ int runLearn(int argc, char** argv) {
   const Mesh mesh = loadMesh(args.require("model"), load);
 
   cv::VideoCapture video = openVideoInput(video_path);
-  cv::Mat frame;
-  if (!video.read(frame) || frame.empty()) throw Error(video_path + ": no frames could be read");
+  cv::Mat frame = readFirstFrame(video, video_path);
   const Camera camera = loadCameraFor(args.require("camera"), frame.size());
   std::string name = args.get("name", std::filesystem::path(out_dir).stem().string());
   if (name.empty()) name = "object";

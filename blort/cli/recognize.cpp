@@ -83,8 +83,7 @@ int runRecognize(int argc, char** argv) {
   } else {
     const std::string video_path = args.get("video");
     cv::VideoCapture video = openVideoInput(video_path);
-    cv::Mat frame;
-    if (!video.read(frame) || frame.empty()) throw Error(video_path + ": no frames could be read");
+    cv::Mat frame = readFirstFrame(video, video_path);
     Recognizer recognizer(loadCameraFor(camera_path, frame.size()), config);
     for (const ObjectModel& o : objects) recognizer.addObject(o);
     const int total = static_cast<int>(video.get(cv::CAP_PROP_FRAME_COUNT));

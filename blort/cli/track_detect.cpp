@@ -89,8 +89,7 @@ int runTrackDetect(int argc, char** argv) {
   const bool quiet = args.has("quiet");
 
   cv::VideoCapture video = openVideoInput(video_path);
-  cv::Mat frame;
-  if (!video.read(frame) || frame.empty()) throw Error(video_path + ": no frames could be read");
+  cv::Mat frame = readFirstFrame(video, video_path);
   const Camera camera = loadCameraFor(args.require("camera"), frame.size());
   std::ofstream out(out_path);
   if (!out) throw Error(out_path + ": cannot write output CSV");

@@ -31,9 +31,7 @@ bool looksLikeVispXml(const std::string& path) {
 TrackSummary runTrackJob(const TrackJob& job) {
   const auto t0 = std::chrono::steady_clock::now();
   cv::VideoCapture video = openVideoInput(job.video_path);
-  cv::Mat frame;
-  if (!video.read(frame) || frame.empty())
-    throw Error(job.video_path + ": no frames could be read");
+  cv::Mat frame = readFirstFrame(video, job.video_path);
   if (!std::filesystem::exists(job.camera_path))
     throw Error(job.camera_path + ": camera file not found");
   const Camera camera = looksLikeVispXml(job.camera_path)

@@ -44,6 +44,32 @@ struct CpuLikelihood::Object {
   std::vector<Eigen::Vector3f> cand_mid;  // edge midpoint (view cosines)
 };
 
+namespace {
+
+/// One model edge sample prepared for alignment: object-frame point and image-plane normal.
+struct AlignSample {
+  Eigen::Vector3d X;  // object frame
+  Eigen::Vector2d normal;
+  uint8_t code;       // orientation code of the normal
+  double weight;
+  bool signed_normal;  // texture edge: `normal` is the gradient direction, polarity included
+};
+
+/// A matched sample: Jacobian of its normal displacement by the twist (omega, t), distance.
+struct AlignMatch {
+  Vector6d J;
+  double distance;
+  double weight;
+};
+
+}  // namespace
+
+struct CpuLikelihood::AlignScratch {
+  std::vector<AlignSample> samples;
+  std::vector<AlignMatch> matches;
+  std::vector<double> abs_distances;
+};
+
 CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
                              const EdgeParams& model_edges, int max_model_points,
                              float geometry_edge_weight)
@@ -51,7 +77,8 @@ CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edge
       camera_params_(camera_edges),
       model_params_(model_edges),
       max_model_points_(max_model_points),
-      geometry_edge_weight_(geometry_edge_weight) {
+      geometry_edge_weight_(geometry_edge_weight),
+      align_scratch_(std::make_unique<AlignScratch>()) {
   setCoarseness(0.0);
 }
 
@@ -69,8 +96,6 @@ void CpuLikelihood::setCoarseness(double coarseness) {
     strength_of_distance_[code] = (code == 255 || d > levels + 0.5) ? 0.0f : static_cast<float>(std::pow(decay, d));
   }
 }
-
-CpuLikelihood::~CpuLikelihood() = default;
 
 int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   objects_.push_back(std::make_unique<Object>());
@@ -409,22 +434,6 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
 
 namespace {
 
-/// One model edge sample prepared for alignment: object-frame point and image-plane normal.
-struct AlignSample {
-  Eigen::Vector3d X;  // object frame
-  Eigen::Vector2d normal;
-  uint8_t code;       // orientation code of the normal
-  double weight;
-  bool signed_normal;  // texture edge: `normal` is the gradient direction, polarity included
-};
-
-/// A matched sample: Jacobian of its normal displacement by the twist (omega, t), distance.
-struct AlignMatch {
-  Vector6d J;
-  double distance;
-  double weight;
-};
-
 /// Signed distance along `normal` from (u, v) to the nearest thin camera edge of compatible
 /// orientation within `reach` px; false if there is none.
 bool searchAlongNormal(const EdgeImage& thin, const float* phi, float min_phi, float min_cosine,
@@ -469,9 +478,10 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
   const float min_phi = static_cast<float>(1.0 - 2.0 * params.max_angle_deg / 180.0);
   const float min_cosine = static_cast<float>(std::cos(params.max_angle_deg * M_PI / 180.0));
   const double fx = camera_.fx(), fy = camera_.fy(), cx = camera_.cx(), cy = camera_.cy();
-  std::vector<AlignSample> samples;
-  std::vector<AlignMatch> matches;
-  std::vector<double> abs_distances;
+  // Scratch buffers kept across frames: no per-frame allocation once warmed up.
+  std::vector<AlignSample>& samples = align_scratch_->samples;
+  std::vector<AlignMatch>& matches = align_scratch_->matches;
+  std::vector<double>& abs_distances = align_scratch_->abs_distances;
   int matched = 0;
   Isometry3d T = camera_T_object;
   for (int it = 0; it < params.iterations; ++it) {
@@ -568,6 +578,8 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
   camera_T_object = T;
   return matched;
 }
+
+CpuLikelihood::~CpuLikelihood() = default;  // here, where AlignScratch is complete
 
 size_t CpuLikelihood::modelEdgeCount(int object) const { return objects_.at(object)->x.size(); }
 

@@ -75,6 +75,8 @@ class CpuLikelihood : public Likelihood {
   EdgeImage camera_edges_;  // spread camera edges of the frame (likelihood)
   float strength_of_distance_[256];  // camera edge strength per distance code (coarseness LUT)
   std::vector<std::unique_ptr<Object>> objects_;
+  struct AlignScratch;
+  std::unique_ptr<AlignScratch> align_scratch_;  // align()'s buffers, reused every frame
 };
 
 }  // namespace blort

@@ -41,6 +41,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("quality_fair_confidence", c.quality.fair_confidence);
   v("quality_occluded_drop", c.quality.occluded_drop);
   v("quality_lost_confidence", c.quality.lost_confidence);
+  v("quality_lost_drop", c.quality.lost_drop);
   v("quality_lost_frames", c.quality.lost_frames);
   v("quality_lost_motion_rel", c.quality.lost_motion_rel);
   v("edges_texture_max_angle_deg", c.edge_source.texture_max_angle_deg);
@@ -161,6 +162,9 @@ void TrackerConfig::validate() const {
   check(schedule.base_priority > 0, "schedule_base_priority must be > 0");
   check(schedule.motion_weight >= 0, "schedule_motion_weight must be >= 0");
   check(quality.smoothing > 0 && quality.smoothing <= 1, "quality_smoothing in (0,1]");
+  check(quality.lost_drop >= 0 && quality.lost_drop < quality.occluded_drop,
+        "quality_lost_drop must be in [0, quality_occluded_drop)");
+  check(quality.lost_frames >= 1, "quality_lost_frames must be >= 1");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
   check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");
   check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,

@@ -54,6 +54,10 @@ struct QualityConfig {
   double fair_confidence = 0.28; ///< quality FAIR at or above, BAD below
   double occluded_drop = 0.65;   ///< OCCLUDED when confidence < drop * running GOOD level
   double lost_confidence = 0.18; ///< LOST when below this for `lost_frames` frames ...
+  /// ... or below this fraction of the running GOOD level (on a cluttered background a vanished
+  /// object still scores ~0.2 from chance edges, above any fixed threshold that heavy occlusion
+  /// does not also reach; relative to what the object scored while seen it is ~0.3) ...
+  double lost_drop = 0.4;
   int lost_frames = 8;           ///< ... consecutive frames
   double lost_motion_rel = 1.5;  ///< ... or the mean jumps by more than this many object radii
 };

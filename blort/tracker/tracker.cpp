@@ -197,7 +197,8 @@ struct Tracker::Impl {
                                                     : Quality::Bad;
     if (e.quality == Quality::Good)
       m.good_level = m.good_level > 0 ? 0.95 * m.good_level + 0.05 * e.raw_confidence : e.raw_confidence;
-    m.low_frames = e.raw_confidence < q.lost_confidence ? m.low_frames + 1 : 0;
+    const double lost_below = std::max(q.lost_confidence, q.lost_drop * m.good_level);
+    m.low_frames = e.raw_confidence < lost_below ? m.low_frames + 1 : 0;
     const bool jumped = !m.fresh_pose && jump > q.lost_motion_rel * m.radius;
     if (m.low_frames >= q.lost_frames || jumped)
       e.state = TrackState::Lost;

@@ -209,6 +209,40 @@ class LikelihoodTest : public ::testing::Test {
   static inline const TrackerConfig config = pixelAccurateConfig();
 };
 
+TEST(OrientationCode, AgreesWithAtan2OnEveryDirection) {
+  // The polynomial arctangent against std::atan2: the same code except where the exact angle is
+  // within 1e-4 rad of a rounding boundary, never more than one step off, and mod pi.
+  auto reference = [](double gx, double gy) {
+    double theta = std::atan2(gy, gx);
+    if (theta < 0) theta += M_PI;
+    return static_cast<int>(std::lround(theta / M_PI * 256.0)) & 255;
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  int differing = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const float gx = u(rng) * (i % 3 == 0 ? 1e-3f : 1.0f), gy = u(rng);
+    const int exact = reference(gx, gy), fast = orientationCode(gx, gy);
+    const int step = std::min((exact - fast) & 255, (fast - exact) & 255);
+    ASSERT_LE(step, 1) << gx << "," << gy;
+    if (step == 0) continue;
+    ++differing;
+    double theta = std::atan2(static_cast<double>(gy), static_cast<double>(gx));
+    const double boundary = std::fabs(std::remainder(theta / M_PI * 256.0 - 0.5, 1.0));
+    EXPECT_LT(boundary * M_PI / 256.0, 1e-4) << gx << "," << gy;
+  }
+  EXPECT_LT(differing, 200);
+  // Axis directions and their opposites (mod pi).
+  EXPECT_EQ(orientationCode(1, 0), 0);
+  EXPECT_EQ(orientationCode(-1, 0), 0);
+  EXPECT_EQ(orientationCode(0, 1), 128);
+  EXPECT_EQ(orientationCode(0, -1), 128);
+  EXPECT_EQ(orientationCode(1, 1), 64);
+  EXPECT_EQ(orientationCode(-1, -1), 64);
+  EXPECT_EQ(orientationCode(-1, 1), 192);
+  EXPECT_EQ(orientationCode(0, 0), 0);
+}
+
 TEST_F(LikelihoodTest, CameraEdgesMatchCpuChain) {
   GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges);
   gl_likelihood.setFrame(grey, roi);

@@ -26,13 +26,6 @@ cv::Mat toGreyFloat(const cv::Mat& image) {
   return out;
 }
 
-uint8_t orientationCode(float gx, float gy) {
-  // atan2 in (-pi, pi]; orientation mod pi mapped to 0..255.
-  float theta = std::atan2(gy, gx);
-  if (theta < 0) theta += static_cast<float>(M_PI);
-  return static_cast<uint8_t>(static_cast<int>(std::lround(theta / M_PI * 256.0)) & 255);
-}
-
 EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
                     const cv::Mat& mask) {
   if (grey.type() != CV_32F) throw Error("thinEdges: expected CV_32F grey image");

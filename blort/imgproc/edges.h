@@ -41,8 +41,25 @@ struct EdgeImage {
   cv::Mat normal;        ///< CV_32FC2 unit gradient of each thin edge pixel; filled by thinEdges
 };
 
-/// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy).
-uint8_t orientationCode(float gx, float gy);
+/// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy); 0 for (0, 0).
+/// Inline and branch-light with a polynomial arctangent (max error 1.2e-5 rad, under 1/1000 of a
+/// code step): it runs per edge pixel and per projected model edge of every particle, where
+/// std::atan2 was 15% of a complex model's frame time.
+inline uint8_t orientationCode(float gx, float gy) {
+  const float ax = gx < 0 ? -gx : gx, ay = gy < 0 ? -gy : gy;
+  const float big = ax > ay ? ax : ay, small = ax > ay ? ay : ax;
+  const float a = big > 0 ? small / big : 0.0f;  // in [0, 1]
+  const float s = a * a;
+  // atan(a) on [0, 1], odd polynomial of degree 9 (iteratively reweighted least-squares fit).
+  float theta =
+      a * (0.999866329f + s * (-0.330304774f + s * (0.180159244f + s * (-0.085156270f + s * 0.020845073f))));
+  constexpr float kPi = 3.14159265358979f;
+  if (ay > ax) theta = 0.5f * kPi - theta;
+  if (gx < 0) theta = kPi - theta;
+  if (gy < 0) theta = kPi - theta;  // orientation mod pi: (gx, -|gy|) ~ (-gx, |gy|)
+  const int code = static_cast<int>(theta * (256.0f / kPi) + 0.5f);
+  return static_cast<uint8_t>(code & 255);
+}
 
 /// Converts BGR/grey 8-bit or float to CV_32F grey in [0,1].
 cv::Mat toGreyFloat(const cv::Mat& image);

@@ -360,6 +360,53 @@ TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {
   }
 }
 
+TEST(ComplexModelLikelihood, ThinnedGeometryEdgesStillPreferTheTruth) {
+  // The 1536-face block scene at 0.45 m: its outline and creases are far longer than
+  // max_model_edge_points pixels, so geometry edges are thinned (short edges kept at random with
+  // a minimum of samples each). The likelihood must still peak at the truth: c falls with the
+  // image displacement from it, and nothing within the spread scores much above the truth.
+  auto context = gl::Context::create();
+  gl::ScopedCurrent current(*context);
+  const Camera camera(640, 480, (Eigen::Matrix3d() << 600, 0, 320, 0, 600, 240, 0, 0, 1).finished());
+  const Mesh scene = makeBlockScene(16, 0.16f, 5, synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), 5));
+  gl::MeshRenderer renderer(*context, scene);
+  const Isometry3d truth = poseFrom({2.1, 0.3, 0.2}, {0.01, -0.01, 0.45});
+  gl::ShadingOptions lit;
+  lit.light_textured = true;
+  const gl::RenderedView view = renderer.render(camera, truth, lit);
+  cv::Mat frame(view.colour.size(), CV_8UC3, cv::Scalar::all(128));
+  view.colour.copyTo(frame, view.depth > 0);
+  const TrackerConfig defaults;
+  CpuLikelihood cpu(camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  const int id = cpu.addObject(renderer);
+  cpu.setFrame(toGreyFloat(frame), cv::Rect(0, 0, 640, 480));
+  const std::vector<double> cosine = faceCosines(scene, truth);
+  gl::ShadingOptions shading;
+  for (double c : cosine) shading.use_texture.push_back(c >= std::cos(70 * M_PI / 180));
+  cpu.setRepresentative(id, truth, shading);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 1);
+  std::vector<Isometry3d> poses{truth};
+  for (int i = 0; i < 80; ++i) {
+    const double scale = 0.25 + 1.75 * i / 80.0;  // 0.5 .. 3.5 mm, 0.25 .. 1.75 deg sigma
+    Isometry3d p = truth;
+    p.translation() += 0.002 * scale * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    p.linear() = so3Exp(scale * M_PI / 180 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng))) * p.linear();
+    poses.push_back(p);
+  }
+  std::vector<EdgeScore> scores;
+  cpu.evaluate(id, poses, scores);
+  const std::vector<double> c = confidences(scores);
+  std::vector<double> closeness;
+  for (const Isometry3d& p : poses) closeness.push_back(-cornerDistance(camera, scene, p, truth));
+  const int rank = rankFromTop(c, 0);
+  const double rho = spearman(c, closeness);
+  std::printf("block scene: truth c = %.3f, rank %d of %zu, spearman(c, closeness) = %.3f\n", c[0],
+              rank, poses.size(), rho);
+  EXPECT_LT(rank, 5);
+  EXPECT_GT(rho, 0.7);
+}
+
 TEST_F(LikelihoodTest, CpuAlignmentConvergesToTheTruth) {
   const TrackerConfig defaults;  // sub-pixel edges, as the tracker runs
   CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);

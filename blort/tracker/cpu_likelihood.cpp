@@ -23,6 +23,19 @@ struct ModelEdge {
   bool sharp;
 };
 
+/// A mesh edge that can be visible near this frame's representative pose.
+struct CpuLikelihood::GeometryCandidate {
+  int edge = 0;               // index into Object::geometry
+  float t0 = 0, t1 = 1;       // unoccluded span at the representative pose (edge parameter)
+  float samples_per_px = 1;   // sampling density along the projected edge
+  // Both face normals and their offsets n . midpoint, so that a particle's facing test is two
+  // dot products with its eye position.
+  Eigen::Vector3f normal_left, normal_right;
+  float offset_left = 0, offset_right = 0;
+  bool sharp = false;
+  Eigen::Vector3f mid;        // edge midpoint (view cosines, projected width)
+};
+
 /// Edge texture of one object for the current frame, as object-frame samples.
 struct CpuLikelihood::Object {
   const gl::MeshRenderer* renderer;
@@ -33,15 +46,7 @@ struct CpuLikelihood::Object {
   std::vector<float> gx, gy;          // unit gradient there, with its sign (alignment)
   // Geometry edges of this frame: the edges that can be visible near the representative pose,
   // with the part of each that the model does not hide there.
-  std::vector<int> candidates;        // indices into `geometry`
-  std::vector<float> cand_t0, cand_t1;  // unoccluded span of each candidate (edge parameter)
-  float geometry_spacing = 1.0f;      // pixels per geometry sample (1, or more above the cap)
-  // Per candidate: both face normals and their offsets n . midpoint, so that a particle's
-  // facing test is two dot products with its eye position.
-  std::vector<Eigen::Vector3f> cand_normal_left, cand_normal_right;
-  std::vector<float> cand_offset_left, cand_offset_right;
-  std::vector<uint8_t> cand_sharp;
-  std::vector<Eigen::Vector3f> cand_mid;  // edge midpoint (view cosines)
+  std::vector<GeometryCandidate> candidates;
 };
 
 namespace {
@@ -198,20 +203,43 @@ bool occludedInView(const cv::Mat& depth, float u, float v, float z) {
   return true;
 }
 
+/// Deterministic pseudo-random number in [0, 1) for an edge index (splitmix64 finaliser).
+float edgeHash(uint64_t i) {
+  i += 0x9E3779B97F4A7C15ull;
+  i = (i ^ (i >> 30)) * 0xBF58476D1CE4E5B9ull;
+  i = (i ^ (i >> 27)) * 0x94D049BB133111EBull;
+  return static_cast<float>((i ^ (i >> 31)) >> 40) / static_cast<float>(1ull << 24);
+}
+
 }  // namespace
+
+void CpuLikelihood::thinGeometryCandidates(std::vector<GeometryCandidate>& candidates,
+                                           const std::vector<float>& visible_px, double total_px,
+                                           int max_points) {
+  // One sample per projected pixel while the outline is at most max_points pixels long; above
+  // the cap the samples are thinned uniformly (spacing total / cap), like the texture samples.
+  // An edge that would get fewer than kMinEdgeSamples samples (the many short edges of a
+  // complex model) is instead kept with probability expected / kMinEdgeSamples and sampled
+  // kMinEdgeSamples times: the same expected samples per image area, but a fraction of the
+  // per-edge work (facing test, projection, orientation) that dominated such models.
+  const float spacing = static_cast<float>(std::max(1.0, total_px / std::max(1, max_points)));
+  size_t kept = 0;
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    GeometryCandidate& g = candidates[c];
+    const float expected = visible_px[c] / spacing;
+    g.samples_per_px = 1.0f / spacing;
+    if (spacing > 1.0f && expected < kMinEdgeSamples) {
+      if (edgeHash(static_cast<uint64_t>(g.edge)) * kMinEdgeSamples >= expected) continue;
+      g.samples_per_px = kMinEdgeSamples / std::max(1.0f, visible_px[c]);
+    }
+    candidates[kept++] = g;
+  }
+  candidates.resize(kept);
+}
 
 void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T_object,
                                          const gl::RenderedView& view) const {
   obj.candidates.clear();
-  obj.cand_normal_left.clear();
-  obj.cand_normal_right.clear();
-  obj.cand_offset_left.clear();
-  obj.cand_offset_right.clear();
-  obj.cand_sharp.clear();
-  obj.cand_mid.clear();
-  obj.cand_t0.clear();
-  obj.cand_t1.clear();
-  obj.geometry_spacing = 1.0f;
   if (geometry_edge_weight_ <= 0) return;
   const Eigen::Isometry3f T = camera_T_object.cast<float>();
   const Eigen::Vector3f eye = camera_T_object.inverse().translation().cast<float>();
@@ -219,6 +247,7 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
   // (the particles' spread), so that a particle turned a little still shows its new outline.
   const float near_grazing = static_cast<float>(std::sin(15.0 * M_PI / 180.0));
   double total_px = 0;
+  std::vector<float> visible_px;  // per candidate: its unoccluded projected length here
   for (size_t i = 0; i < obj.geometry.size(); ++i) {
     const ModelEdge& e = obj.geometry[i];
     const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
@@ -254,20 +283,21 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
       t0 = static_cast<float>(first) / steps;
       t1 = static_cast<float>(last + 1) / steps;
     }
-    obj.candidates.push_back(static_cast<int>(i));
-    obj.cand_normal_left.push_back(e.normal_left);
-    obj.cand_normal_right.push_back(e.normal_right);
-    obj.cand_offset_left.push_back(e.normal_left.dot(mid));
-    obj.cand_offset_right.push_back(e.normal_right.dot(mid));
-    obj.cand_sharp.push_back(e.sharp);
-    obj.cand_mid.push_back(mid);
-    obj.cand_t0.push_back(t0);
-    obj.cand_t1.push_back(t1);
-    total_px += length * (t1 - t0);
+    GeometryCandidate c;
+    c.edge = static_cast<int>(i);
+    c.t0 = t0;
+    c.t1 = t1;
+    c.normal_left = e.normal_left;
+    c.normal_right = e.normal_right;
+    c.offset_left = e.normal_left.dot(mid);
+    c.offset_right = e.normal_right.dot(mid);
+    c.sharp = e.sharp;
+    c.mid = mid;
+    obj.candidates.push_back(c);
+    visible_px.push_back(length * (t1 - t0));
+    total_px += visible_px.back();
   }
-  // One sample per projected pixel, thinned uniformly when the outline is longer than
-  // max_model_points pixels (complex models), like the texture samples.
-  obj.geometry_spacing = static_cast<float>(std::max(1.0, total_px / std::max(1, max_model_points_)));
+  thinGeometryCandidates(obj.candidates, visible_px, total_px, max_model_points_);
 }
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,
@@ -368,19 +398,20 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
   }
 }
 
-float CpuLikelihood::edgeVisibility(const Object& obj, size_t c, const Eigen::Vector3f& eye) const {
+float CpuLikelihood::edgeVisibility(const Object& obj, const GeometryCandidate& c,
+                                    const Eigen::Vector3f& eye) const {
   // left/right: n . (eye - midpoint) = view cosine times the distance to the eye.
-  const float left = obj.cand_normal_left[c].dot(eye) - obj.cand_offset_left[c];
-  const float right = obj.cand_normal_right[c].dot(eye) - obj.cand_offset_right[c];
-  if (!obj.cand_sharp[c]) return (left > 0) != (right > 0) ? 1.0f : 0.0f;
+  const float left = c.normal_left.dot(eye) - c.offset_left;
+  const float right = c.normal_right.dot(eye) - c.offset_right;
+  if (!c.sharp) return (left > 0) != (right > 0) ? 1.0f : 0.0f;
   if (left <= 0 && right <= 0) return 0.0f;
   // A sharp edge whose front-facing faces are seen so obliquely that they are only a pixel or
   // two wide in the image lies next to those faces' other border, usually the outline: both
   // would match the same camera edge, and a pose turned to show a sliver of an extra face would
   // score that edge twice. The weight grows with the projected width of the widest
   // front-facing face, full from kFullWidthPx.
-  const float distance_sq = std::max(1e-12f, (eye - obj.cand_mid[c]).squaredNorm());
-  const ModelEdge& e = obj.geometry[obj.candidates[c]];
+  const float distance_sq = std::max(1e-12f, (eye - c.mid).squaredNorm());
+  const ModelEdge& e = obj.geometry[c.edge];
   const float widest = std::max(left > 0 ? left * e.width_left : 0.0f, right > 0 ? right * e.width_right : 0.0f);
   const float width_px = widest * static_cast<float>(camera_.fx()) / distance_sq;
   return std::min(1.0f, width_px / kFullWidthPx);
@@ -404,12 +435,12 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     return true;
   };
   const float width = static_cast<float>(camera_.width()), height = static_cast<float>(camera_.height());
-  for (size_t c = 0; c < obj.candidates.size(); ++c) {
+  for (const GeometryCandidate& c : obj.candidates) {
     // Visible in this particle's view: a sharp edge with a front-facing side, or a smooth edge
     // on the contour (exactly one side front-facing).
     const float weight = edgeVisibility(obj, c, eye);
     if (weight <= 0.0f) continue;
-    const ModelEdge& e = obj.geometry[obj.candidates[c]];
+    const ModelEdge& e = obj.geometry[c.edge];
     float ua, va, ub, vb;
     if (!project(e.a, ua, va) || !project(e.b, ub, vb)) continue;
     const float du = ub - ua, dv = vb - va;
@@ -419,8 +450,8 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     // with the gradient orientation normal to the projected line: how the outline grows and
     // turns is what tells poses apart.
     const uint8_t code = orientationCode(-dv, du);
-    const float t0 = obj.cand_t0[c], span = obj.cand_t1[c] - t0;
-    const int samples = static_cast<int>(length * span / obj.geometry_spacing);
+    const float t0 = c.t0, span = c.t1 - t0;
+    const int samples = static_cast<int>(length * span * c.samples_per_px);
     for (int k = 0; k < samples; ++k) {
       const float t = t0 + span * (k + 0.5f) / samples;
       const float fu = ua + t * du, fv = va + t * dv;
@@ -499,18 +530,17 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
     if (geometry_edge_weight_ > 0) {
       const Eigen::Vector3f eye = T.inverse().translation().cast<float>();
       const bool textured = obj.x.size() >= 100;
-      for (size_t c = 0; c < obj.candidates.size(); ++c) {
+      for (const GeometryCandidate& c : obj.candidates) {
         const float visibility = edgeVisibility(obj, c, eye);
         if (visibility <= 0.0f) continue;
         // Creases between two visible faces often show little contrast in the camera image,
         // and the nearest edge along their normal is then a texture line painted beside them:
         // a consistent pull. Where texture samples cover the faces, only the outline (one
         // face turned away) joins from the geometry.
-        if (textured && obj.cand_sharp[c] &&
-            obj.cand_normal_left[c].dot(eye) > obj.cand_offset_left[c] &&
-            obj.cand_normal_right[c].dot(eye) > obj.cand_offset_right[c])
+        if (textured && c.sharp && c.normal_left.dot(eye) > c.offset_left &&
+            c.normal_right.dot(eye) > c.offset_right)
           continue;
-        const ModelEdge& e = obj.geometry[obj.candidates[c]];
+        const ModelEdge& e = obj.geometry[c.edge];
         const Eigen::Vector3d a = T * e.a.cast<double>(), b = T * e.b.cast<double>();
         if (a.z() <= 1e-4 || b.z() <= 1e-4) continue;
         const Eigen::Vector2d d = camera_.project(b) - camera_.project(a);
@@ -518,9 +548,9 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
         if (length < 2.0) continue;
         const Eigen::Vector2d normal(-d.y() / length, d.x() / length);
         const uint8_t code = orientationCode(static_cast<float>(normal.x()), static_cast<float>(normal.y()));
-        const double t0 = obj.cand_t0[c], span = obj.cand_t1[c] - t0;
+        const double t0 = c.t0, span = c.t1 - t0;
         // Every second pixel is plenty for a least-squares fit and halves the cost.
-        const int count = static_cast<int>(length * span / (2.0 * obj.geometry_spacing));
+        const int count = static_cast<int>(0.5 * length * span * c.samples_per_px);
         for (int k = 0; k < count; ++k) {
           const double t = t0 + span * (k + 0.5) / count;
           samples.push_back({(e.a + static_cast<float>(t) * (e.b - e.a)).cast<double>(), normal, code,

@@ -53,6 +53,7 @@ class CpuLikelihood : public Likelihood {
 
  private:
   struct Object;
+  struct GeometryCandidate;
   /// Geometry edges that can show near the representative pose, sampled along their parts not
   /// hidden by the model itself (depth test against the representative render), at most
   /// max_model_points samples.
@@ -60,11 +61,16 @@ class CpuLikelihood : public Likelihood {
                             const gl::RenderedView& view) const;
   /// Weight of candidate edge c seen from `eye` (object frame): 0 when hidden, growing with
   /// the projected width of a sharp edge's front-facing faces, 1 on a smooth surface's contour.
-  float edgeVisibility(const Object& obj, size_t c, const Eigen::Vector3f& eye) const;
+  float edgeVisibility(const Object& obj, const GeometryCandidate& c, const Eigen::Vector3f& eye) const;
   /// Projected width (px) of a sharp edge's widest front-facing face from which it counts fully:
   /// beyond the camera edges' fine spreading, so the edge no longer shares camera edge pixels
   /// with the face's other border.
   static constexpr float kFullWidthPx = 12.0f;
+  /// Fewest samples a geometry edge gets when the outline is thinned (see thinGeometryCandidates).
+  static constexpr float kMinEdgeSamples = 4.0f;
+  static void thinGeometryCandidates(std::vector<GeometryCandidate>& candidates,
+                                     const std::vector<float>& visible_px, double total_px,
+                                     int max_points);
   EdgeScore scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                const float (&P)[3][4]) const;
   Camera camera_;

@@ -346,6 +346,26 @@ TEST_F(cli, EachSubcommandHelpExitsZero) {
   EXPECT_NE(r.out.find("--init-visp"), std::string::npos);
 }
 
+TEST_F(cli, BenchReportsTrackingAndRecognitionTimes) {
+  // A small bench: Table II, the per-stage breakdown and recognition time per object; the box
+  // is learned from rendered views and must be recognised in most of its frames.
+  const RunResult r = runOk({"bench", "--objects", "box", "--budgets", "2x50", "--frames", "12",
+                             "--recognition-frames", "3"},
+                            600);
+  EXPECT_NE(r.out.find("### Table II"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| box | 6 |"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| box | 2x50 |"), std::string::npos) << r.out;
+  const size_t row = r.out.find("| box | 18 | ");
+  ASSERT_NE(row, std::string::npos) << r.out;
+  // | box | 18 | F -> E | frames | found | exact | ...
+  std::vector<std::string> cells;
+  std::stringstream line(r.out.substr(row, r.out.find('\n', row) - row));
+  for (std::string cell; std::getline(line, cell, '|');) cells.push_back(cell);
+  ASSERT_GE(cells.size(), 7u) << r.out;
+  EXPECT_EQ(std::stoi(cells[4]), 3);
+  EXPECT_GE(std::stoi(cells[5]), 2) << "box recognised in fewer than 2 of 3 frames";
+}
+
 TEST_F(cli, NoArgumentsPrintsUsageAndExitsTwo) {
   const RunResult r = run({});
   EXPECT_TRUE(r.exited);

@@ -22,6 +22,8 @@
 #include "args.h"
 #include "blort/core/pose_metrics.h"
 #include "blort/gl/context.h"
+#include "blort/recognizer/learner.h"
+#include "blort/recognizer/recognizer.h"
 #include "blort/synth/sequence.h"
 #include "blort/tracker/tracker.h"
 #include "commands.h"
@@ -32,7 +34,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: blort bench [--objects LIST] [--budgets LIST] [--frames N] [--csv out.csv]\n"
     "                   [--plot fig10.png] [--plot-particles LIST] [--memory-frames N]\n"
-    "                   [--schedule BUDGET_MS]\n"
+    "                   [--schedule BUDGET_MS] [--recognition-frames N]\n"
     "                   [--backend auto|cpu|gl] [--gl-backend B]\n\n"
     "Reproduces the paper's Table II on this machine: each object is tracked through a generated\n"
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
@@ -54,6 +56,10 @@ constexpr const char* kUsage =
     "                        and report resident memory per object and its drift [0 = off]\n"
     "  --schedule MS         also run the particle-scheduling experiment: 3 boxes that start\n"
     "                        and stop moving, one tracker with a frame budget of MS ms\n"
+    "  --recognition-frames N  recognition time per object and frame (BLORT Sec. V): each object\n"
+    "                        is learned from 18 rendered turntable views and recognised in N\n"
+    "                        frames of its sequence (SIFT, codebook matching, pose RANSAC) [10;\n"
+    "                        0 = off]\n"
     "  --backend B           likelihood backend auto|cpu|gl [auto]\n"
     "  --gl-backend B        auto|egl-device|egl-surfaceless|osmesa [auto]\n";
 
@@ -201,6 +207,71 @@ Cell runCell(const BenchObject& object, const BenchSequence& seq, const TrackerC
     *v /= n;
   cell.accuracy = summarizeAccuracy(errors);
   return cell;
+}
+
+/// Recognition time and rate of one object (BLORT Sec. V, Table I's "time per object").
+struct RecognitionCell {
+  std::string object;
+  size_t views = 0, features = 0, entries = 0;
+  int frames = 0, found = 0, exact = 0;  // exact: within 1 cm / 5 deg of the truth
+  double features_ms = 0, object_ms = 0;  // per frame: SIFT; matching + RANSAC of this object
+};
+
+/// Learns `object` from 18 rendered turntable views at its bench distance (ground-truth poses,
+/// another background than the sequence) and recognises it in `count` evenly spaced frames of
+/// its sequence.
+RecognitionCell runRecognition(const BenchObject& object, const BenchSequence& seq, int count,
+                               const std::string& gl_backend) {
+  RecognitionCell cell;
+  cell.object = object.name;
+  const Camera& camera = seq.truth.camera;
+  {
+    auto context = gl::Context::create(gl::parseBackend(gl_backend));
+    synth::SequenceSpec spec;
+    spec.seed = 77;
+    spec.distance_m = object.distance_m;
+    synth::SequenceRenderer renderer(*context, object.mesh, spec);
+    ObjectLearner learner(camera, object.mesh);
+    int index = 0;
+    for (const Isometry3d& pose :
+         turntablePoses(object.mesh, object.distance_m, 8, {25.0, -25.0}, true))
+      learner.addView(renderer.renderFrame(index, pose), pose, index), ++index;
+    cell.views = static_cast<size_t>(index);
+    const ObjectModel model = learner.finish(object.name, object.mesh, "bench turntable");
+    cell.features = model.codebook.sampleCount();
+    cell.entries = model.codebook.entryCount();
+    Recognizer recognizer(camera);
+    recognizer.addObject(model);
+    const int n = static_cast<int>(seq.frames.size());
+    count = std::min(count, n);
+    for (int k = 0; k < count; ++k) {
+      const int i = static_cast<int>((k + 0.5) * n / count);
+      const std::vector<Detection> found = recognizer.recognize(seq.frames[i]);
+      ++cell.frames;
+      cell.features_ms += recognizer.lastTimes().features_ms;
+      cell.object_ms += recognizer.lastTimes().object_ms.at(0);
+      if (found.empty()) continue;
+      ++cell.found;
+      const PoseError e = poseError(found.front().camera_T_object, seq.truth.camera_T_object[i]);
+      cell.exact += e.translation_m < 0.01 && e.rotation_rad < 5 * M_PI / 180;
+    }
+  }
+  if (cell.frames > 0) cell.features_ms /= cell.frames, cell.object_ms /= cell.frames;
+  return cell;
+}
+
+void printRecognition(const std::vector<RecognitionCell>& cells) {
+  std::printf(
+      "\n### Recognition time per object and frame (BLORT Sec. V; learned from rendered views)\n\n"
+      "| object | views | features -> entries | frames | found | within 1 cm / 5 deg | SIFT ms "
+      "| match + RANSAC ms | ms per object |\n|---|---|---|---|---|---|---|---|---|\n");
+  for (const RecognitionCell& c : cells)
+    std::printf("| %s | %zu | %zu -> %zu | %d | %d | %d | %.1f | %.1f | %.1f |\n", c.object.c_str(),
+                c.views, c.features, c.entries, c.frames, c.found, c.exact, c.features_ms,
+                c.object_ms, c.features_ms + c.object_ms);
+  std::printf(
+      "(SIFT runs once per frame for all objects; \"ms per object\" is SIFT plus this object's "
+      "matching and RANSAC, as when it is the only object searched for)\n");
 }
 
 /// A comma-separated option value that must not be empty.
@@ -497,12 +568,14 @@ int runBench(int argc, char** argv) {
     }
   const Args args(argc, argv, 2,
                   {"objects", "budgets", "frames", "csv", "plot", "plot-particles", "memory-frames",
-                   "schedule", "backend", "gl-backend"},
+                   "schedule", "recognition-frames", "backend", "gl-backend"},
                   {});
   const int frames = args.integer("frames", 100);
   if (frames < 2) throw Error("--frames must be at least 2");
   const int memory_frames = args.integer("memory-frames", 0);
   if (memory_frames < 0) throw Error("--memory-frames must not be negative");
+  const int recognition_frames = args.integer("recognition-frames", 10);
+  if (recognition_frames < 0) throw Error("--recognition-frames must not be negative");
   TrackerConfig base;
   if (args.has("backend")) base.backend = args.get("backend");
   if (args.has("gl-backend")) base.gl_backend = args.get("gl-backend");
@@ -522,11 +595,17 @@ int runBench(int argc, char** argv) {
   for (const std::string& name : object_names) objects.push_back(makeBenchObject(name, 1));
 
   std::vector<Cell> cells;
+  std::vector<RecognitionCell> recognition;
   std::string renderer_name;
   for (const BenchObject& object : objects) {
     std::fprintf(stderr, "bench: %s (%zu faces): rendering %d frames\n", object.name.c_str(),
                  object.mesh.faceCount(), frames);
     const BenchSequence seq = renderSequence(object, frames, base.gl_backend);
+    if (recognition_frames > 0) {
+      std::fprintf(stderr, "  %s: learning and recognition in %d frames\n", object.name.c_str(),
+                   recognition_frames);
+      recognition.push_back(runRecognition(object, seq, recognition_frames, base.gl_backend));
+    }
     for (const std::string& budget : budgets) {
       TrackerConfig config = base;
       parseParticleBudget(budget, config.filter);
@@ -539,6 +618,7 @@ int runBench(int argc, char** argv) {
               renderer_name.c_str(), cpuModel().c_str(), buildType(), frames);
   printTableII(cells, object_names, budgets);
   printBreakdown(cells);
+  if (!recognition.empty()) printRecognition(recognition);
   if (args.has("csv")) writeCsv(args.get("csv"), cells, renderer_name);
 
   if (args.has("plot")) {

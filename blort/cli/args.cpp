@@ -104,4 +104,20 @@ cv::Mat readFirstFrame(cv::VideoCapture& video, const std::string& path) {
   return frame;
 }
 
+std::ofstream openCsvOutput(const std::string& path, const std::string& header) {
+  std::ofstream out(path);
+  if (!out) throw Error(path + ": cannot write output CSV");
+  out << header << "\n";
+  return out;
+}
+
+cv::VideoWriter openOverlayVideo(const std::string& path, cv::Size size) {
+  const bool avi = std::filesystem::path(path).extension() == ".avi";
+  const int fourcc = avi ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
+                         : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+  cv::VideoWriter overlay(path, fourcc, 30.0, size);
+  if (!overlay.isOpened()) throw Error(path + ": cannot write overlay video");
+  return overlay;
+}
+
 }  // namespace blort::cli

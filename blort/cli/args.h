@@ -1,6 +1,7 @@
 #pragma once
 // Minimal `--key value` / `--flag` command-line parsing for the blort subcommands, and the
 // input helpers they share (videos, lists).
+#include <fstream>
 #include <map>
 #include <opencv2/videoio.hpp>
 #include <set>
@@ -38,5 +39,10 @@ std::set<int> parseFrameList(const std::string& spec, const std::string& option)
 cv::VideoCapture openVideoInput(const std::string& path);
 /// The first frame of an opened video; throws "<path>: no frames could be read" when empty.
 cv::Mat readFirstFrame(cv::VideoCapture& video, const std::string& path);
+/// Creates the output CSV and writes its header line; throws "<path>: cannot write output CSV".
+std::ofstream openCsvOutput(const std::string& path, const std::string& header);
+/// Opens an overlay video of `size` at 30 fps (MJPG for .avi, mp4v otherwise); throws
+/// "<path>: cannot write overlay video".
+cv::VideoWriter openOverlayVideo(const std::string& path, cv::Size size);
 
 }  // namespace blort::cli

@@ -91,18 +91,10 @@ int runTrackDetect(int argc, char** argv) {
   cv::VideoCapture video = openVideoInput(video_path);
   cv::Mat frame = readFirstFrame(video, video_path);
   const Camera camera = loadCameraFor(args.require("camera"), frame.size());
-  std::ofstream out(out_path);
-  if (!out) throw Error(out_path + ": cannot write output CSV");
-  out << "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state,object\n";
+  std::ofstream out =
+      openCsvOutput(out_path, "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state,object");
   cv::VideoWriter overlay;
-  if (args.has("overlay")) {
-    const std::string path = args.get("overlay");
-    const int fourcc = std::filesystem::path(path).extension() == ".avi"
-                           ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
-                           : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
-    overlay.open(path, fourcc, 30.0, frame.size());
-    if (!overlay.isOpened()) throw Error(path + ": cannot write overlay video");
-  }
+  if (args.has("overlay")) overlay = openOverlayVideo(args.get("overlay"), frame.size());
 
   detector::DetectAndTrack tracker(camera, world_T_camera, config, tracker_config);
   const int total = static_cast<int>(video.get(cv::CAP_PROP_FRAME_COUNT));

@@ -52,17 +52,9 @@ TrackSummary runTrackJob(const TrackJob& job) {
   const std::set<int> capture_frames =
       auto_capture ? std::set<int>{} : parseFrameList(capture_spec, "--capture-texture-at");
 
-  std::ofstream out(job.out_path);
-  if (!out) throw Error(job.out_path + ": cannot write output CSV");
-  out << "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state\n";
+  std::ofstream out = openCsvOutput(job.out_path, "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state");
   cv::VideoWriter overlay;
-  if (!job.overlay_path.empty()) {
-    const std::string ext = std::filesystem::path(job.overlay_path).extension().string();
-    const int fourcc = ext == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
-                                     : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
-    overlay.open(job.overlay_path, fourcc, 30.0, frame.size());
-    if (!overlay.isOpened()) throw Error(job.overlay_path + ": cannot write overlay video");
-  }
+  if (!job.overlay_path.empty()) overlay = openOverlayVideo(job.overlay_path, frame.size());
 
   if (!job.save_model_path.empty()) {  // fail now, not after tracking the whole video
     const std::filesystem::path parent = std::filesystem::path(job.save_model_path).parent_path();

@@ -62,9 +62,8 @@ int runTrackObjects(int argc, char** argv) {
   cv::VideoCapture video = openVideoInput(video_path);
   cv::Mat frame = readFirstFrame(video, video_path);
   const Camera camera = loadCameraFor(args.require("camera"), frame.size());
-  std::ofstream out(out_path);
-  if (!out) throw Error(out_path + ": cannot write output CSV");
-  out << "frame,object,tx,ty,tz,qx,qy,qz,qw,confidence,state,recovered\n";
+  std::ofstream out =
+      openCsvOutput(out_path, "frame,object,tx,ty,tz,qx,qy,qz,qw,confidence,state,recovered");
 
   RecoveringTracker tracker(camera, tracker_config, config);
   for (const ObjectModel& o : objects) tracker.addObject(o);

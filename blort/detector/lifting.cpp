@@ -67,6 +67,44 @@ bool projectWorld(const Camera& cam, const Isometry3d& camera_T_world, const Eig
   return true;
 }
 
+/// A cuboid corner in the cuboid's frame (origin at the base centre, z up), as multiples of the
+/// extents: (sx w/2, sy d/2, up h).
+struct CornerSigns {
+  double sx, sy, up;
+};
+
+/// Refines a cuboid standing on the ground, p = (centre x, centre y, yaw, w, d, h) in the world,
+/// by Levenberg-Marquardt so that `corners` project onto `observed` (pixels); returns the RMS
+/// reprojection error, not finite when the fit failed.
+double refineCuboid(Eigen::VectorXd& p, const Camera& cam, const Isometry3d& camera_T_world,
+                    const std::vector<CornerSigns>& corners,
+                    const std::vector<Eigen::Vector2d>& observed) {
+  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+    if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
+    const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
+    r.resize(2 * static_cast<Eigen::Index>(corners.size()));
+    for (size_t k = 0; k < corners.size(); ++k) {
+      const CornerSigns& c = corners[k];
+      Eigen::Vector2d uv;
+      if (!projectWorld(cam, T, Eigen::Vector3d(c.sx * q[3] / 2, c.sy * q[4] / 2, c.up * q[5]), uv))
+        return false;
+      r.segment<2>(2 * static_cast<Eigen::Index>(k)) = uv - observed[k];
+    }
+    return true;
+  };
+  return levenbergMarquardt(p, residuals);
+}
+
+/// The lifted cuboid of parameters p (see refineCuboid).
+void setCuboid(const Eigen::VectorXd& p, double rms, const Isometry3d& camera_T_world,
+               LiftedShape& out) {
+  out.type = ShapeType::Cuboid;
+  out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+  out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+  out.reprojection_rms_px = rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+}
+
 /// Closest point on the vertical world line through `base` to the view ray of `uv`: its z.
 double heightAlongVertical(const Camera& cam, const Isometry3d& world_T_camera,
                            const Eigen::Vector3d& base, const Eigen::Vector2d& uv) {
@@ -183,7 +221,7 @@ bool liftFlap(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_cam
   double best_rms = INFINITY;
   for (int t = 0; t < 2; ++t) {
     const Quad &top = s.faces[t], &side = s.faces[1 - t];
-    const Eigen::Vector2d obs[6] = {
+    const std::vector<Eigen::Vector2d> obs = {
         S0, S1, side.corners[3], side.corners[2], top.corners[3], top.corners[2]};
     Eigen::Vector3d G0, G1;
     if (!intersectGround(cam, world_T_camera, obs[2], 0, G0) ||
@@ -208,35 +246,17 @@ bool liftFlap(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_cam
     if (xdir.cross(ydir).z() < 0) xdir = -xdir, sx0 = 1;
     const double yaw = std::atan2(xdir.y(), xdir.x());
     const Eigen::Vector3d c = (G0 + G1) / 2 - ydir * d / 2;
-    const double sx[6] = {sx0, -sx0, sx0, -sx0, sx0, -sx0}, sy[6] = {1, 1, 1, 1, -1, -1};
-    const double up[6] = {1, 1, 0, 0, 1, 1};
+    const std::vector<CornerSigns> corners = {{sx0, 1, 1},  {-sx0, 1, 1},  {sx0, 1, 0},
+                                              {-sx0, 1, 0}, {sx0, -1, 1}, {-sx0, -1, 1}};
     Eigen::VectorXd p(6);
     p << c.x(), c.y(), yaw, w, d, h;
-    auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
-      if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
-      const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
-      r.resize(12);
-      for (int k = 0; k < 6; ++k) {
-        Eigen::Vector2d uv;
-        if (!projectWorld(cam, T, Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, up[k] * q[5]),
-                          uv))
-          return false;
-        r.segment<2>(2 * k) = uv - obs[k];
-      }
-      return true;
-    };
-    const double rms = levenbergMarquardt(p, residuals);
+    const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
     if (rms < best_rms) {
       best_rms = rms;
-      out.type = ShapeType::Cuboid;
-      out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
-      out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+      setCuboid(p, rms, camera_T_world, out);
     }
   }
-  if (!std::isfinite(best_rms)) return false;
-  out.reprojection_rms_px = best_rms;
-  out.camera_T_object = camera_T_world * out.world_T_object;
-  return true;
+  return std::isfinite(best_rms);
 }
 
 /// One-face cuboid: the hanging edge's lower end on the ground gives the height of the top
@@ -263,32 +283,15 @@ bool liftTopAndEdge(const Shape2D& s, const Camera& cam, const Isometry3d& world
   if (xdir.cross(ydir).z() < 0) xdir = -xdir, sx0 = 1;
   const double yaw = std::atan2(xdir.y(), xdir.x());
   const Eigen::Vector3d c = (P[0] + P[1] + P[2] + P[3]) / 4;
-  const double sx[5] = {sx0, -sx0, -sx0, sx0, sx0}, sy[5] = {-1, -1, 1, 1, -1};
-  const double up[5] = {1, 1, 1, 1, 0};
-  const Eigen::Vector2d obs[5] = {top.corners[0], top.corners[1], top.corners[2], top.corners[3],
-                                  s.base[0]};
+  const std::vector<CornerSigns> corners = {
+      {sx0, -1, 1}, {-sx0, -1, 1}, {-sx0, 1, 1}, {sx0, 1, 1}, {sx0, -1, 0}};
+  const std::vector<Eigen::Vector2d> obs = {top.corners[0], top.corners[1], top.corners[2],
+                                            top.corners[3], s.base[0]};
   Eigen::VectorXd p(6);
   p << c.x(), c.y(), yaw, w, d, h;
-  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
-    if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
-    const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
-    r.resize(10);
-    for (int k = 0; k < 5; ++k) {
-      Eigen::Vector2d uv;
-      if (!projectWorld(cam, T, Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, up[k] * q[5]),
-                        uv))
-        return false;
-      r.segment<2>(2 * k) = uv - obs[k];
-    }
-    return true;
-  };
-  const double rms = levenbergMarquardt(p, residuals);
+  const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
   if (!std::isfinite(rms)) return false;
-  out.type = ShapeType::Cuboid;
-  out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
-  out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
-  out.reprojection_rms_px = rms;
-  out.camera_T_object = camera_T_world * out.world_T_object;
+  setCuboid(p, rms, camera_T_world, out);
   return true;
 }
 
@@ -322,9 +325,9 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
     const int t = pm[0], a = pm[1], b = pm[2];
     // Labelling: box corners (+-w/2, +-d/2, 0 | h) in the box frame; side a is the +y face,
     // side b the +x face, the top is z = h.
-    const Eigen::Vector2d obs[7] = {V, H[t][a], H[t][b], P[t], H[a][b], P[a], P[b]};
-    const double sx[7] = {1, -1, 1, -1, 1, -1, 1}, sy[7] = {1, 1, -1, -1, 1, 1, -1};
-    const double top[7] = {1, 1, 1, 1, 0, 0, 0};
+    const std::vector<Eigen::Vector2d> obs = {V, H[t][a], H[t][b], P[t], H[a][b], P[a], P[b]};
+    const std::vector<CornerSigns> corners = {{1, 1, 1},  {-1, 1, 1}, {1, -1, 1}, {-1, -1, 1},
+                                              {1, 1, 0},  {-1, 1, 0}, {1, -1, 0}};
     Eigen::Vector3d G0, Ga, Gb;
     if (!intersectGround(cam, world_T_camera, H[a][b], 0, G0) ||
         !intersectGround(cam, world_T_camera, P[a], 0, Ga) ||
@@ -339,31 +342,13 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
     if (!(h > 1e-4)) continue;
     Eigen::VectorXd p(6);
     p << c.x(), c.y(), yaw, w, d, h;
-    auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
-      if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
-      const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
-      r.resize(14);
-      for (int k = 0; k < 7; ++k) {
-        Eigen::Vector2d uv;
-        if (!projectWorld(cam, T,
-                          Eigen::Vector3d(sx[k] * q[3] / 2, sy[k] * q[4] / 2, top[k] * q[5]), uv))
-          return false;
-        r.segment<2>(2 * k) = uv - obs[k];
-      }
-      return true;
-    };
-    const double rms = levenbergMarquardt(p, residuals);
+    const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
     if (rms < best_rms) {
       best_rms = rms;
-      out.type = ShapeType::Cuboid;
-      out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
-      out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+      setCuboid(p, rms, camera_T_world, out);
     }
   }
-  if (!std::isfinite(best_rms)) return false;
-  out.reprojection_rms_px = best_rms;
-  out.camera_T_object = camera_T_world * out.world_T_object;
-  return true;
+  return std::isfinite(best_rms);
 }
 
 namespace {

@@ -95,9 +95,18 @@ double refineCuboid(Eigen::VectorXd& p, const Camera& cam, const Isometry3d& cam
   return levenbergMarquardt(p, residuals);
 }
 
-/// The lifted cuboid of parameters p (see refineCuboid).
-void setCuboid(const Eigen::VectorXd& p, double rms, const Isometry3d& camera_T_world,
-               LiftedShape& out) {
+/// Refines the cuboid starting from (centre, yaw, w, d, h) (see refineCuboid) and makes it `out`
+/// when its RMS error is below best_rms, which it then becomes.
+void keepBetterCuboid(const Eigen::Vector3d& centre, double yaw, double w, double d, double h,
+                      const Camera& cam, const Isometry3d& camera_T_world,
+                      const std::vector<CornerSigns>& corners,
+                      const std::vector<Eigen::Vector2d>& observed, double& best_rms,
+                      LiftedShape& out) {
+  Eigen::VectorXd p(6);
+  p << centre.x(), centre.y(), yaw, w, d, h;
+  const double rms = refineCuboid(p, cam, camera_T_world, corners, observed);
+  if (!(rms < best_rms)) return;
+  best_rms = rms;
   out.type = ShapeType::Cuboid;
   out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
   out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
@@ -248,13 +257,7 @@ bool liftFlap(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_cam
     const Eigen::Vector3d c = (G0 + G1) / 2 - ydir * d / 2;
     const std::vector<CornerSigns> corners = {{sx0, 1, 1},  {-sx0, 1, 1},  {sx0, 1, 0},
                                               {-sx0, 1, 0}, {sx0, -1, 1}, {-sx0, -1, 1}};
-    Eigen::VectorXd p(6);
-    p << c.x(), c.y(), yaw, w, d, h;
-    const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
-    if (rms < best_rms) {
-      best_rms = rms;
-      setCuboid(p, rms, camera_T_world, out);
-    }
+    keepBetterCuboid(c, yaw, w, d, h, cam, camera_T_world, corners, obs, best_rms, out);
   }
   return std::isfinite(best_rms);
 }
@@ -287,12 +290,9 @@ bool liftTopAndEdge(const Shape2D& s, const Camera& cam, const Isometry3d& world
       {sx0, -1, 1}, {-sx0, -1, 1}, {-sx0, 1, 1}, {sx0, 1, 1}, {sx0, -1, 0}};
   const std::vector<Eigen::Vector2d> obs = {top.corners[0], top.corners[1], top.corners[2],
                                             top.corners[3], s.base[0]};
-  Eigen::VectorXd p(6);
-  p << c.x(), c.y(), yaw, w, d, h;
-  const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
-  if (!std::isfinite(rms)) return false;
-  setCuboid(p, rms, camera_T_world, out);
-  return true;
+  double best_rms = INFINITY;
+  keepBetterCuboid(c, yaw, w, d, h, cam, camera_T_world, corners, obs, best_rms, out);
+  return std::isfinite(best_rms);
 }
 
 }  // namespace
@@ -340,13 +340,7 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
     const Eigen::Vector3d c = (Ga + Gb) / 2;
     const double h = heightAlongVertical(cam, world_T_camera, G0, V);
     if (!(h > 1e-4)) continue;
-    Eigen::VectorXd p(6);
-    p << c.x(), c.y(), yaw, w, d, h;
-    const double rms = refineCuboid(p, cam, camera_T_world, corners, obs);
-    if (rms < best_rms) {
-      best_rms = rms;
-      setCuboid(p, rms, camera_T_world, out);
-    }
+    keepBetterCuboid(c, yaw, w, d, h, cam, camera_T_world, corners, obs, best_rms, out);
   }
   return std::isfinite(best_rms);
 }

@@ -27,6 +27,7 @@ struct ModelEdge {
 struct CpuLikelihood::GeometryCandidate {
   int edge = 0;               // index into Object::geometry
   float t0 = 0, t1 = 1;       // unoccluded span at the representative pose (edge parameter)
+  float visible_px = 0;       // unoccluded projected length at the representative pose
   float samples_per_px = 1;   // sampling density along the projected edge
   // Both face normals and their offsets n . midpoint, so that a particle's facing test is two
   // dot products with its eye position.
@@ -107,7 +108,6 @@ int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
   objects_.back()->renderer = &renderer;
   // Every edge between faces whose normals differ at all may become contour;
   // those beyond 30 degrees are sharp creases, always visible when one side faces the camera.
-  const double sharp_cos = kSharpCos;
   const Mesh& mesh = renderer.mesh();
   objects_.back()->face_normal.assign(mesh.faceCount(), Eigen::Vector3f::UnitZ());
   for (size_t t = mesh.triangles.size(); t-- > 0;)  // the first triangle of each face wins
@@ -118,7 +118,7 @@ int CpuLikelihood::addObject(const gl::MeshRenderer& renderer) {
     const bool boundary = e.normal_left == e.normal_right;
     objects_.back()->geometry.push_back(
         {e.a, e.b, e.normal_left, e.normal_right, e.width_left, e.width_right,
-         boundary || e.normal_left.dot(e.normal_right) < sharp_cos});
+         boundary || e.normal_left.dot(e.normal_right) < kSharpCos});
   }
   return static_cast<int>(objects_.size()) - 1;
 }
@@ -214,8 +214,9 @@ float edgeHash(uint64_t i) {
 }  // namespace
 
 void CpuLikelihood::thinGeometryCandidates(std::vector<GeometryCandidate>& candidates,
-                                           const std::vector<float>& visible_px, double total_px,
                                            int max_points) {
+  double total_px = 0;
+  for (const GeometryCandidate& g : candidates) total_px += g.visible_px;
   // One sample per projected pixel while the outline is at most max_points pixels long; above
   // the cap the samples are thinned uniformly (spacing total / cap), like the texture samples.
   // An edge that would get fewer than kMinEdgeSamples samples (the many short edges of a
@@ -226,11 +227,11 @@ void CpuLikelihood::thinGeometryCandidates(std::vector<GeometryCandidate>& candi
   size_t kept = 0;
   for (size_t c = 0; c < candidates.size(); ++c) {
     GeometryCandidate& g = candidates[c];
-    const float expected = visible_px[c] / spacing;
+    const float expected = g.visible_px / spacing;
     g.samples_per_px = 1.0f / spacing;
     if (spacing > 1.0f && expected < kMinEdgeSamples) {
       if (edgeHash(static_cast<uint64_t>(g.edge)) * kMinEdgeSamples >= expected) continue;
-      g.samples_per_px = kMinEdgeSamples / std::max(1.0f, visible_px[c]);
+      g.samples_per_px = kMinEdgeSamples / std::max(1.0f, g.visible_px);
     }
     candidates[kept++] = g;
   }
@@ -246,8 +247,6 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
   // Candidates: edges visible at the representative pose or within ~15 degrees of becoming so
   // (the particles' spread), so that a particle turned a little still shows its new outline.
   const float near_grazing = static_cast<float>(std::sin(15.0 * M_PI / 180.0));
-  double total_px = 0;
-  std::vector<float> visible_px;  // per candidate: its unoccluded projected length here
   for (size_t i = 0; i < obj.geometry.size(); ++i) {
     const ModelEdge& e = obj.geometry[i];
     const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
@@ -293,11 +292,10 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
     c.offset_right = e.normal_right.dot(mid);
     c.sharp = e.sharp;
     c.mid = mid;
+    c.visible_px = length * (t1 - t0);
     obj.candidates.push_back(c);
-    visible_px.push_back(length * (t1 - t0));
-    total_px += visible_px.back();
   }
-  thinGeometryCandidates(obj.candidates, visible_px, total_px, max_model_points_);
+  thinGeometryCandidates(obj.candidates, max_model_points_);
 }
 
 void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,

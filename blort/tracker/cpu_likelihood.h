@@ -68,9 +68,7 @@ class CpuLikelihood : public Likelihood {
   static constexpr float kFullWidthPx = 12.0f;
   /// Fewest samples a geometry edge gets when the outline is thinned (see thinGeometryCandidates).
   static constexpr float kMinEdgeSamples = 4.0f;
-  static void thinGeometryCandidates(std::vector<GeometryCandidate>& candidates,
-                                     const std::vector<float>& visible_px, double total_px,
-                                     int max_points);
+  static void thinGeometryCandidates(std::vector<GeometryCandidate>& candidates, int max_points);
   EdgeScore scoreGeometryEdges(const Object& obj, const Isometry3d& camera_T_object,
                                const float (&P)[3][4]) const;
   Camera camera_;

@@ -21,6 +21,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <random>
 #include <opencv2/core.hpp>
 #include <sstream>
 #include <string>
@@ -315,12 +316,30 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+/// 95% interval of the mean of `values`, by bootstrap over them (2000 resamples, fixed seed).
+/// For success rates per sequence it says how far a suite's mean could move with other
+/// sequences of the same kind: differences between configs inside it are not evidence.
+std::pair<double, double> bootstrapMeanInterval(const std::vector<double>& values) {
+  if (values.size() < 2) return {values.empty() ? 0.0 : values[0], values.empty() ? 0.0 : values[0]};
+  std::mt19937 rng(12345);
+  std::uniform_int_distribution<size_t> pick(0, values.size() - 1);
+  std::vector<double> means(2000);
+  for (double& m : means) {
+    double sum = 0;
+    for (size_t i = 0; i < values.size(); ++i) sum += values[pick(rng)];
+    m = sum / values.size();
+  }
+  std::sort(means.begin(), means.end());
+  return {means[50], means[1949]};
+}
+
 struct Group {
   int seqs = 0, frames = 0, lost = 0, perfect = 0;
   double success_sum = 0, ms_sum = 0, min_success = 1;
-  std::vector<double> med_t, med_r;
+  std::vector<double> med_t, med_r, success;
   void add(const SeqResult& r) {
     ++seqs;
+    success.push_back(r.acc.success_rate);
     frames += r.frames;
     lost += r.lost;
     perfect += r.acc.success_rate >= 0.999;
@@ -348,12 +367,14 @@ void printGroups(const std::vector<SeqResult>& results, const std::string& label
   }
   std::sort(order.begin() + 1, order.end());
   std::printf("\n## config %s\n", label.c_str());
-  std::printf("| group | seqs | success (mean) | min seq | seqs 100%% | median t mm | median r deg | lost frames | ms/frame |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| group | seqs | success (mean) | 95%% interval | min seq | seqs 100%% | median t mm | median r deg | lost frames | ms/frame |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& k : order) {
     const Group& g = groups[k];
-    std::printf("| %s | %d | %.1f%% | %.0f%% | %d | %.2f | %.2f | %d | %.2f |\n", k.c_str(), g.seqs,
-                100 * g.success_sum / g.seqs, 100 * g.min_success, g.perfect, 1000 * median(g.med_t),
+    const auto interval = bootstrapMeanInterval(g.success);
+    std::printf("| %s | %d | %.1f%% | %.1f-%.1f%% | %.0f%% | %d | %.2f | %.2f | %d | %.2f |\n", k.c_str(), g.seqs,
+                100 * g.success_sum / g.seqs, 100 * interval.first, 100 * interval.second,
+                100 * g.min_success, g.perfect, 1000 * median(g.med_t),
                 median(g.med_r) * 180 / M_PI, g.lost, g.ms_sum / std::max(1, g.frames));
   }
   std::fflush(stdout);
@@ -491,12 +512,28 @@ int run(int argc, char** argv) {
   std::printf("# blort_eval suite %s: %zu sequences, success = within 5 cm / 5 deg\n", suite.c_str(), seqs.size());
   for (const auto& c : configs) printGroups(results, c.first);
   if (configs.size() > 1) {
-    std::printf("\n## comparison\n| config | success | min seq | median t mm | median r deg | lost | ms/frame |\n|---|---|---|---|---|---|---|\n");
+    // Paired over sequences: config minus the first config, sequence by sequence. Its interval
+    // holds the chaotic part too (a changed parameter flips some divergences either way).
+    std::map<std::string, double> first_success;
+    for (const SeqResult& r : results)
+      if (r.config == configs.front().first) first_success[r.seq] = r.acc.success_rate;
+    std::printf("\n## comparison (difference: paired over sequences, vs %s)\n"
+                "| config | success | difference | 95%% interval | min seq | median t mm | median r deg | lost | ms/frame |\n"
+                "|---|---|---|---|---|---|---|---|---|\n", configs.front().first.c_str());
     for (const auto& c : configs) {
       Group g;
+      std::vector<double> differences;
       for (const SeqResult& r : results)
-        if (r.config == c.first) g.add(r);
-      std::printf("| %s | %.1f%% | %.0f%% | %.2f | %.2f | %d | %.2f |\n", c.first.c_str(), 100 * g.success_sum / g.seqs,
+        if (r.config == c.first) {
+          g.add(r);
+          const auto it = first_success.find(r.seq);
+          if (it != first_success.end()) differences.push_back(r.acc.success_rate - it->second);
+        }
+      const auto interval = bootstrapMeanInterval(differences);
+      double mean_difference = 0;
+      for (double d : differences) mean_difference += d / std::max<size_t>(1, differences.size());
+      std::printf("| %s | %.1f%% | %+.1f | %+.1f..%+.1f | %.0f%% | %.2f | %.2f | %d | %.2f |\n", c.first.c_str(),
+                  100 * g.success_sum / g.seqs, 100 * mean_difference, 100 * interval.first, 100 * interval.second,
                   100 * g.min_success, 1000 * median(g.med_t), median(g.med_r) * 180 / M_PI, g.lost,
                   g.ms_sum / std::max(1, g.frames));
     }

@@ -21,6 +21,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <numeric>
 #include <random>
 #include <opencv2/core.hpp>
 #include <sstream>
@@ -530,8 +531,9 @@ int run(int argc, char** argv) {
           if (it != first_success.end()) differences.push_back(r.acc.success_rate - it->second);
         }
       const auto interval = bootstrapMeanInterval(differences);
-      double mean_difference = 0;
-      for (double d : differences) mean_difference += d / std::max<size_t>(1, differences.size());
+      const double mean_difference =
+          std::accumulate(differences.begin(), differences.end(), 0.0) /
+          std::max<size_t>(1, differences.size());
       std::printf("| %s | %.1f%% | %+.1f | %+.1f..%+.1f | %.0f%% | %.2f | %.2f | %d | %.2f |\n", c.first.c_str(),
                   100 * g.success_sum / g.seqs, 100 * mean_difference, 100 * interval.first, 100 * interval.second,
                   100 * g.min_success, 1000 * median(g.med_t), median(g.med_r) * 180 / M_PI, g.lost,

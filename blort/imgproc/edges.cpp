@@ -156,7 +156,7 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     return std::sqrt(across * across + along * along);
   };
   // Strength of the decayed spreading, tabulated at 1/64 px: within half a level of
-  // 255 * decay^d, without a pow() per pixel (a tenth of the tracking frame time otherwise).
+  // 255 * decay^d, without a pow() per pixel (~7% of a 2x50 tracking frame otherwise).
   constexpr float kStrengthSteps = 64.0f;
   std::vector<uint8_t> strength_lut(static_cast<size_t>((K + 0.5f) * kStrengthSteps) + 2);
   for (size_t i = 0; i < strength_lut.size(); ++i)
@@ -177,7 +177,8 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
       o[x] = e.orientation;
       // d >= 0, so adding 0.5 and truncating rounds like std::round.
       dcode[x] = static_cast<uint8_t>(std::min(254.0f, d * kDistanceUnitsPerPixel + 0.5f));
-      // Exact (not rounded) distance: a smooth fall-off lets particles resolve sub-pixel shifts.
+      // Strength from the 1/64-px distance, not the quarter-pixel code: a smooth fall-off lets
+      // particles resolve sub-pixel shifts.
       if (d <= K + 0.5f) s[x] = strength_lut[static_cast<size_t>(d * kStrengthSteps + 0.5f)];
     }
   }

@@ -325,6 +325,50 @@ TEST_F(LikelihoodTest, GlAgreesWithReference) {
   EXPECT_GT(maxAbsDifference(cc_gl, c_gl), 0.01) << "coarseness should change the scores";
 }
 
+// The strength texture is rewritten only when the coarseness or the frame changes, and only
+// the previous ROI is cleared: a moved ROI and a round trip through another coarseness must
+// leave exactly the scores of a fresh backend.
+TEST_F(LikelihoodTest, GlStrengthFollowsRoiAndCoarseness) {
+  // The second frame's ROI covers only the left half of the object: stale strength from the
+  // first frame's wider ROI would show up in the right half.
+  const cv::Rect half(roi.x, roi.y, roi.width / 2, roi.height);
+  GlLikelihood fresh(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  const int fresh_id = fresh.addObject(*renderer);
+  fresh.setFrame(grey, half);
+  fresh.setRepresentative(fresh_id, representative, shading);
+  std::vector<EdgeScore> expected;
+  fresh.evaluate(fresh_id, particles, expected);
+
+  GlLikelihood reused(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  const int id = reused.addObject(*renderer);
+  // First a frame whose ROI covers the object's neighbourhood and more (strength written there).
+  reused.setFrame(grey, cv::Rect(0, 0, camera->width(), camera->height()));
+  reused.setRepresentative(id, representative, shading);
+  std::vector<EdgeScore> scores;
+  reused.setCoarseness(1.0);
+  reused.evaluate(id, particles, scores);
+  reused.setCoarseness(0.0);
+  reused.evaluate(id, particles, scores);
+  reused.evaluate(id, particles, scores);
+  std::vector<EdgeScore> wide = scores;
+  // Then the half ROI: edges outside it must be gone.
+  reused.setFrame(grey, half);
+  reused.setRepresentative(id, representative, shading);
+  reused.setCoarseness(1.0);
+  reused.evaluate(id, particles, scores);
+  reused.setCoarseness(0.0);
+  reused.evaluate(id, particles, scores);
+  ASSERT_EQ(scores.size(), expected.size());
+  double wide_m = 0, half_m = 0;
+  for (size_t i = 0; i < scores.size(); ++i) {
+    wide_m += wide[i].m;
+    half_m += expected[i].m;
+    EXPECT_FLOAT_EQ(scores[i].m, expected[i].m) << i;
+    EXPECT_FLOAT_EQ(scores[i].n, expected[i].n) << i;
+  }
+  EXPECT_GT(wide_m, 1.2 * half_m) << "the half ROI should lose camera edges";
+}
+
 TEST_F(LikelihoodTest, CpuAgreesWithReference) {
   CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
   const auto reference = makeReference();

@@ -203,6 +203,7 @@ struct GlLikelihood::Impl {
   Target camera_edges;     // RG32F (strength, orientation), full image, 0 outside camera_roi
   bool camera_dirty = true;  // camera_edges lags behind the frame or the coarseness
   cv::Rect camera_roi;     // empty: no camera edges
+  cv::Rect strength_roi;   // region of camera_edges the last strength pass wrote (rest is 0)
 
   // Representative render target: colour RGBA8 (attachment 0) and metric depth R32F (1).
   Target view_colour;
@@ -292,6 +293,11 @@ void GlLikelihood::Impl::allocateImageTargets() {
   spread_rows.ensure(gl, GL_RG32F, full, false);
   camera_distance.ensure(gl, GL_RG32F, full, false);
   camera_edges.ensure(gl, GL_RG32F, full, false);
+  // Texture storage starts undefined; updateCameraStrength relies on zeros outside its ROI.
+  gl.BindFramebuffer(GL_FRAMEBUFFER, camera_edges.fbo.id());
+  const GLfloat none[] = {0, 0, 0, 0};
+  gl.ClearBufferfv(GL_COLOR, 0, none);
+  gl.BindFramebuffer(GL_FRAMEBUFFER, 0);
 
   // The representative view never exceeds the (working <= full) image.
   view_colour.ensure(gl, GL_RGBA8, full, true);
@@ -393,8 +399,15 @@ void GlLikelihood::Impl::spreadCameraEdges() {
 void GlLikelihood::Impl::updateCameraStrength() {
   if (!camera_dirty) return;
   gl.BindFramebuffer(GL_FRAMEBUFFER, camera_edges.fbo.id());
-  const GLfloat none[] = {0, 0, 0, 0};
-  gl.ClearBufferfv(GL_COLOR, 0, none);
+  // Only the region written last time can hold strength; clearing just that keeps the rest 0.
+  if (strength_roi.area() > 0 && strength_roi != camera_roi) {
+    const GLfloat none[] = {0, 0, 0, 0};
+    gl.Enable(GL_SCISSOR_TEST);
+    gl.Scissor(strength_roi.x, strength_roi.y, strength_roi.width, strength_roi.height);
+    gl.ClearBufferfv(GL_COLOR, 0, none);
+    gl.Disable(GL_SCISSOR_TEST);
+  }
+  strength_roi = camera_roi;
   if (camera_roi.area() > 0) {
     gl.Viewport(camera_roi.x, camera_roi.y, camera_roi.width, camera_roi.height);
     setInts(gl, camera_strength, "u_roi_origin", camera_roi.x, camera_roi.y);
@@ -415,10 +428,16 @@ void GlLikelihood::Impl::setCoarseness(double coarseness) {
   const double t = std::clamp(coarseness, 0.0, 1.0);
   const EdgeParams& p = camera_params;
   const bool coarse = p.coarse_spread_levels > 0;
-  levels = static_cast<float>(coarse ? p.spread_levels + t * (p.coarse_spread_levels - p.spread_levels)
-                                     : p.spread_levels);
-  decay = static_cast<float>(coarse ? p.spread_decay + t * (p.coarse_spread_decay - p.spread_decay)
-                                    : p.spread_decay);
+  const auto new_levels = static_cast<float>(
+      coarse ? p.spread_levels + t * (p.coarse_spread_levels - p.spread_levels) : p.spread_levels);
+  const auto new_decay = static_cast<float>(
+      coarse ? p.spread_decay + t * (p.coarse_spread_decay - p.spread_decay) : p.spread_decay);
+  // The tracker sets the coarseness before every evaluation; most calls of a frame (mean,
+  // refinement, final score) repeat the finest one, and rewriting the strength texture each
+  // time was a full-image clear plus an ROI pass per draw.
+  if (new_levels == levels && new_decay == decay) return;
+  levels = new_levels;
+  decay = new_decay;
   camera_dirty = true;
 }
 
@@ -580,9 +599,14 @@ void GlLikelihood::Impl::drawBatch(const Object& obj, const AtlasLayout& layout,
   gl.Disable(GL_BLEND);
   gl.ColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   gl.DepthMask(GL_TRUE);
+  // Clear only the tiles in use: the atlas keeps the largest size ever needed, and clears
+  // ignore the viewport.
   const GLfloat zero[] = {0, 0, 0, 0}, far_depth = 1.0f;
+  gl.Enable(GL_SCISSOR_TEST);
+  gl.Scissor(0, 0, size.width, size.height);
   gl.ClearBufferfv(GL_COLOR, 0, zero);
   gl.ClearBufferfv(GL_DEPTH, 0, &far_depth);
+  gl.Disable(GL_SCISSOR_TEST);
   // The z-buffer resolves self-occlusion within each tile; culling matches the reference's
   // back-face culling for open meshes.
   gl.Enable(GL_DEPTH_TEST);

@@ -232,6 +232,31 @@ TEST_F(LearnedBox, RecognisesHeldOutViewsWithinOneCentimetreFiveDegrees) {
   EXPECT_GE(good, 9);
 }
 
+// Two database objects explaining the same image region: only the stronger detection stays
+// (here two copies of the box, so the tie keeps the first); with max_overlap = 1 both remain.
+TEST_F(LearnedBox, OverlappingDetectionsOfDifferentObjectsKeepTheStronger) {
+  ObjectModel twin = *object_;
+  twin.name = "box-twin";
+  const Isometry3d truth = viewPose(mesh_, 30, 20, 10, 0.5, Eigen::Vector2d(0.01, 0.0));
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(41));
+  const cv::Mat frame = other.renderFrame(3, truth);
+  for (double max_overlap : {0.5, 1.0}) {
+    RecognizerConfig config;
+    config.max_overlap = max_overlap;
+    config.max_instances = 1;
+    Recognizer recognizer(renderSpec(5).camera(), config);
+    recognizer.addObject(*object_);
+    recognizer.addObject(twin);
+    const std::vector<Detection> found = recognizer.recognize(frame);
+    ASSERT_FALSE(found.empty());
+    for (const Detection& d : found) {
+      EXPECT_LT(translationError(d.camera_T_object, truth), 0.01) << d.name;
+      EXPECT_LT(rotationDistance(d.camera_T_object, truth) / kDeg, 5.0) << d.name;
+    }
+    EXPECT_EQ(found.size(), max_overlap < 1 ? 1u : 2u) << "max_overlap " << max_overlap;
+  }
+}
+
 TEST_F(LearnedBox, FindsNothingInAnEmptyScene) {
   Recognizer recognizer(renderSpec(5).camera());
   recognizer.addObject(*object_);

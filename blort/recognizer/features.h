@@ -28,6 +28,9 @@ struct FeatureConfig {
 struct ImageFeatures {
   std::vector<cv::KeyPoint> keypoints;  ///< pixel coordinates of the (undistorted) image
   cv::Mat descriptors;                  ///< CV_32F, one 128-d row per keypoint, L2 norm 1
+  /// Optional CV_8U image-size map, 255 within 2 px of an image edge (edgeMap()); the
+  /// recogniser uses it to tell near-tied poses apart by their projected outlines.
+  cv::Mat edges;
   size_t size() const { return keypoints.size(); }
 };
 
@@ -37,6 +40,11 @@ struct ImageFeatures {
 /// bandwidth is independent of OpenCV's internal scaling. Throws blort::Error on an empty image.
 ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
                              const cv::Mat& mask = cv::Mat());
+
+/// Canny edges of a BGR or grey 8-bit image with thresholds from its own gradient statistics
+/// (high = 85% quantile of the L1 gradient magnitude, low = 0.4 high, so dim images keep their
+/// outlines), dilated by 2 px: CV_8U, 255 near an edge.
+cv::Mat edgeMap(const cv::Mat& image);
 
 /// Variance of the Laplacian of the grey image inside roi: a standard focus/sharpness measure
 /// (blur removes high frequencies and lowers it).

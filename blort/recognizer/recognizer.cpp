@@ -9,6 +9,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "blort/core/error.h"
@@ -67,6 +68,8 @@ void RecognizerConfig::validate() const {
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
   if (max_instances < 1) throw Error("recognizer.max_instances must be >= 1");
+  if (!(max_overlap >= 0 && max_overlap <= 1))
+    throw Error("recognizer.max_overlap must be in [0, 1]");
 }
 
 /// A recognisable object: geometry for the silhouette, entries for matching.
@@ -79,6 +82,9 @@ struct KnownObject {
 };
 
 struct Recognizer::Impl {
+  /// Neighbours fetched per feature for the ratio test (see match()).
+  static constexpr int kNeighbours = 6;
+
   Camera camera;
   RecognizerConfig config;
   Undistorter undistorter;
@@ -91,38 +97,69 @@ struct Recognizer::Impl {
     config.validate();
   }
 
+  /// Whether two entries hold a common surface point (a location within kSamePointM).
+  static bool sharePoint(const std::vector<Eigen::Vector3d>& a,
+                         const std::vector<Eigen::Vector3d>& b) {
+    constexpr double kSamePointM = 0.004;
+    for (const Eigen::Vector3d& p : a)
+      for (const Eigen::Vector3d& q : b)
+        if ((p - q).squaredNorm() < kSamePointM * kSamePointM) return true;
+    return false;
+  }
+
   /// Ratio-test matches of the image features against one object's entries.
+  ///
+  /// Lowe's test asks whether the nearest descriptor is clearly better than the second
+  /// nearest. Here the second nearest is often the same surface point learned from another
+  /// keyframe (keyframes 25 deg apart give descriptors 0.1-0.25 apart, and the mean shift
+  /// merges only those within its bandwidth), which made the plain test reject good matches.
+  /// So neighbours sharing a 3D location with the nearest entry are skipped and the ratio is
+  /// taken to the nearest entry of another point. (Adding the skipped entries' other
+  /// locations as candidates was tried: more chance inliers, and a box's symmetric print then
+  /// won RANSAC with a 30 deg wrong pose.)
   std::vector<Match> match(const ImageFeatures& features, const KnownObject& object,
                            const std::vector<bool>& available) const {
     std::vector<Match> out;
     if (features.size() == 0 || object.means.rows < 2) return out;
+    const int k = std::min(kNeighbours, object.means.rows);
     cv::Mat indices, dists;
     if (config.matcher == "flann") {
-      object.index->knnSearch(features.descriptors, indices, dists, 2,
+      object.index->knnSearch(features.descriptors, indices, dists, k,
                               cv::flann::SearchParams(config.flann_checks));
     } else {
       std::vector<std::vector<cv::DMatch>> knn;
-      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, 2);
-      indices.create(static_cast<int>(knn.size()), 2, CV_32S);
-      dists.create(static_cast<int>(knn.size()), 2, CV_32F);
+      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, k);
+      indices = cv::Mat(static_cast<int>(knn.size()), k, CV_32S, cv::Scalar(-1));
+      dists = cv::Mat(static_cast<int>(knn.size()), k, CV_32F, cv::Scalar(0));
       for (size_t i = 0; i < knn.size(); ++i)
-        for (int k = 0; k < 2; ++k) {
-          indices.at<int>(static_cast<int>(i), k) = knn[i][k].trainIdx;
-          dists.at<float>(static_cast<int>(i), k) = knn[i][k].distance * knn[i][k].distance;
+        for (size_t j = 0; j < knn[i].size() && j < static_cast<size_t>(k); ++j) {
+          indices.at<int>(static_cast<int>(i), static_cast<int>(j)) = knn[i][j].trainIdx;
+          dists.at<float>(static_cast<int>(i), static_cast<int>(j)) =
+              knn[i][j].distance * knn[i][j].distance;
         }
     }
     const float ratio2 = static_cast<float>(config.ratio * config.ratio);
     for (int i = 0; i < indices.rows; ++i) {
       if (!available[i]) continue;
       const int best = indices.at<int>(i, 0);
-      if (best < 0 || !(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, 1))) continue;
+      if (best < 0) continue;
+      const auto& best_locations = object.locations[best];
       Match m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
-      const auto& locs = object.locations[best];
-      m.candidates.assign(locs.begin(),
-                          locs.begin() + std::min<size_t>(locs.size(), config.max_candidates));
-      out.push_back(std::move(m));
+      m.candidates.assign(best_locations.begin(),
+                          best_locations.begin() +
+                              std::min<size_t>(best_locations.size(), config.max_candidates));
+      bool distinctive = true;  // no other point in the neighbourhood: nothing to confuse it with
+      for (int j = 1; j < k; ++j) {
+        const int other = indices.at<int>(i, j);
+        if (other < 0) break;
+        if (!sharePoint(best_locations, object.locations[other])) {
+          distinctive = dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, j);
+          break;
+        }
+      }
+      if (distinctive) out.push_back(std::move(m));
     }
     return out;
   }
@@ -297,6 +334,90 @@ struct Recognizer::Impl {
     return h;
   }
 
+  /// Share of the pose's projected outline (silhouette boundary pixels) that lies on image
+  /// edges: a wrong pose that explains the same features draws its outline across the object
+  /// or the background.
+  double outlineSupport(const KnownObject& object, const Isometry3d& camera_T_object,
+                        const cv::Mat& edges) const {
+    const cv::Mat silhouette = projectSilhouette(object.mesh, camera, camera_T_object);
+    cv::Mat inner, outline, supported;
+    cv::erode(silhouette, inner, cv::Mat());
+    cv::subtract(silhouette, inner, outline);
+    const int total = cv::countNonZero(outline);
+    if (total == 0) return 0;
+    cv::bitwise_and(outline, edges, supported);
+    return static_cast<double>(cv::countNonZero(supported)) / total;
+  }
+
+  /// The cheapest refined hypothesis, unless one costing at most kTieCost times as much has an
+  /// outline clearly better supported by image edges (by more than kSupportMargin). The planar
+  /// twin of a single face (or a nearly planar inlier set seen from afar) reprojects its
+  /// inliers as well as the true pose, so the reprojection cost alone decides such ties by
+  /// noise (observed: 1552 vs 1558 px^2 for poses 30 deg apart, outline support 0.58 vs 0.91).
+  /// The margin is there because printed texture also lies on the edge map: supports within a
+  /// few percent say nothing.
+  Hypothesis chooseAmongTies(std::vector<Hypothesis> refined, const KnownObject& object,
+                             const cv::Mat& edges) const {
+    constexpr double kTieCost = 1.15, kSupportMargin = 0.15;
+    std::sort(refined.begin(), refined.end(),
+              [](const Hypothesis& a, const Hypothesis& b) { return a.cost < b.cost; });
+    if (edges.empty() || edges.size() != cv::Size(camera.width(), camera.height()))
+      return std::move(refined.front());
+    size_t best = 0;
+    double best_support = outlineSupport(object, refined.front().camera_T_object, edges);
+    for (size_t i = 1; i < refined.size(); ++i) {
+      if (refined[i].cost > kTieCost * refined.front().cost) break;
+      bool duplicate = false;
+      for (size_t j = 0; j < i && !duplicate; ++j)
+        duplicate = rotationDistance(refined[i].camera_T_object, refined[j].camera_T_object) <
+                        M_PI / 180 &&
+                    (refined[i].camera_T_object.translation() -
+                     refined[j].camera_T_object.translation()).norm() < 1e-3;
+      if (duplicate) continue;
+      const double support = outlineSupport(object, refined[i].camera_T_object, edges);
+      if (support > best_support + kSupportMargin) {
+        best_support = support;
+        best = i;
+      }
+    }
+    return std::move(refined[best]);
+  }
+
+  /// Keeps, among detections of different objects whose silhouettes overlap by more than
+  /// config.max_overlap of the smaller one, the one with more inliers; order is preserved.
+  std::vector<Detection> dropOverlapping(std::vector<Detection> detections) const {
+    if (config.max_overlap >= 1 || detections.size() < 2) return detections;
+    std::vector<cv::Mat> silhouettes;
+    std::vector<double> areas;
+    for (const Detection& d : detections) {
+      silhouettes.push_back(
+          projectSilhouette(objects.at(d.object)->mesh, camera, d.camera_T_object));
+      areas.push_back(cv::countNonZero(silhouettes.back()));
+    }
+    std::vector<size_t> by_strength(detections.size());
+    for (size_t i = 0; i < by_strength.size(); ++i) by_strength[i] = i;
+    std::stable_sort(by_strength.begin(), by_strength.end(), [&](size_t a, size_t b) {
+      return detections[a].inliers > detections[b].inliers;
+    });
+    std::vector<bool> keep(detections.size(), true);
+    cv::Mat common;
+    for (size_t rank = 0; rank < by_strength.size(); ++rank) {
+      const size_t weak = by_strength[rank];
+      for (size_t r = 0; r < rank && keep[weak]; ++r) {
+        const size_t strong = by_strength[r];
+        if (!keep[strong] || detections[strong].object == detections[weak].object) continue;
+        cv::bitwise_and(silhouettes[weak], silhouettes[strong], common);
+        const double smaller = std::min(areas[weak], areas[strong]);
+        if (smaller > 0 && cv::countNonZero(common) > config.max_overlap * smaller)
+          keep[weak] = false;
+      }
+    }
+    std::vector<Detection> out;
+    for (size_t i = 0; i < detections.size(); ++i)
+      if (keep[i]) out.push_back(std::move(detections[i]));
+    return out;
+  }
+
   std::vector<Detection> recognizeObject(const ImageFeatures& features, int id) {
     const KnownObject& object = *objects.at(id);
     std::vector<Detection> out;
@@ -306,20 +427,19 @@ struct Recognizer::Impl {
       int iterations = 0;
       const std::vector<Hypothesis> hypotheses = ransac(matches, iterations);
       if (hypotheses.empty() || hypotheses.front().inliers < config.min_inliers) break;
-      // Refine the best few distinct hypotheses and the planar twin of each; keep the cheapest.
-      Hypothesis h;
-      h.cost = std::numeric_limits<double>::infinity();
+      // Refine the best few distinct hypotheses and the planar twin of each; keep the cheapest,
+      // or among near-ties the one whose outline the image's edges support best.
+      std::vector<Hypothesis> refined;
       for (const Hypothesis& start : hypotheses) {
         std::vector<Hypothesis> starts{start};
         for (const Isometry3d& alt : planarAlternatives(matches, start))
           if (alt.matrix().allFinite() && alt.translation().z() > 0)
             starts.push_back(score(matches, orthonormalized(alt)));
-        for (Hypothesis& s : starts) {
-          if (s.inliers < 4) continue;
-          Hypothesis r = refine(matches, std::move(s));
-          if (r.cost < h.cost) h = std::move(r);
-        }
+        for (Hypothesis& s : starts)
+          if (s.inliers >= 4) refined.push_back(refine(matches, std::move(s)));
       }
+      if (refined.empty()) break;
+      Hypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;
       const cv::Mat silhouette = projectSilhouette(object.mesh, camera, h.camera_T_object);
@@ -387,7 +507,9 @@ ImageFeatures Recognizer::detect(const cv::Mat& frame) const {
                 std::to_string(impl_->camera.height()));
   cv::Mat undistorted;
   impl_->undistorter.apply(frame, undistorted);
-  return detectFeatures(undistorted, impl_->config.features);
+  ImageFeatures features = detectFeatures(undistorted, impl_->config.features);
+  features.edges = edgeMap(undistorted);
+  return features;
 }
 
 std::vector<Detection> Recognizer::recognize(const ImageFeatures& features, int object) {
@@ -412,7 +534,7 @@ std::vector<Detection> Recognizer::recognize(const cv::Mat& frame,
     impl_->times.object_ms[id] = msSince(t0);
     out.insert(out.end(), found.begin(), found.end());
   }
-  return out;
+  return impl_->dropOverlapping(std::move(out));
 }
 
 }  // namespace blort

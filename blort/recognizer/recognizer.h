@@ -27,6 +27,11 @@ struct RecognizerConfig {
   int min_inliers = 12;         ///< fewer inliers: no detection
   double min_confidence = 0.1;  ///< p(o|m,f) = n_inlier / n_detected below this: no detection
   int max_instances = 3;        ///< detections per object and image (found one after another)
+  /// Detections of different objects compete for image regions: one whose projected silhouette
+  /// is covered by more than this share by a detection with more inliers is dropped (two solid
+  /// objects cannot both be seen in one place; similar print otherwise gives a second object
+  /// on top of the true one). 1 disables.
+  double max_overlap = 0.5;
   unsigned seed = 1;            ///< RANSAC random seed (reproducible results)
   void validate() const;        ///< throws blort::Error naming the bad field
 };
@@ -66,7 +71,8 @@ class Recognizer {
   ImageFeatures detect(const cv::Mat& frame) const;
   /// Detections of one object among already detected features (best first).
   std::vector<Detection> recognize(const ImageFeatures& features, int object);
-  /// Detections of all (or the listed) objects in a frame, best first per object.
+  /// Detections of all (or the listed) objects in a frame, best first per object; detections
+  /// of different objects that overlap (RecognizerConfig::max_overlap) keep only the stronger.
   std::vector<Detection> recognize(const cv::Mat& frame, const std::vector<int>& objects = {});
   const RecognitionTimes& lastTimes() const;
   const Camera& camera() const;

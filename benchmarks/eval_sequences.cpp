@@ -22,8 +22,10 @@
 #include <map>
 #include <memory>
 #include <numeric>
-#include <random>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -33,9 +35,6 @@
 #include "blort/core/pose_metrics.h"
 #include "blort/gl/context.h"
 #include "blort/gl/renderer.h"
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include "blort/synth/sequence.h"
 #include "blort/tracker/config.h"
 #include "blort/tracker/cpu_likelihood.h"
@@ -70,7 +69,7 @@ struct ObjectDef {
   std::string name;
   bool cylinder = false;
   Eigen::Vector3f extents = Eigen::Vector3f::Zero();  // box
-  float radius = 0, height = 0;                      // cylinder
+  float radius = 0, height = 0;                       // cylinder
   unsigned texture_seed = 1;
 };
 
@@ -98,7 +97,8 @@ SeqDef makeSeq(const ObjectDef& o, double distance, synth::Variant v, unsigned s
   s.spec.burst_factor = g_burst;
   s.spec.variant = v;
   s.spec.seed = seed;
-  s.name = o.name + "_d" + fmt("%.2f", distance) + "_" + synth::toString(v) + "_s" + std::to_string(seed);
+  s.name = o.name + "_d" + fmt("%.2f", distance) + "_" + synth::toString(v) + "_s" +
+           std::to_string(seed);
   if (g_rot != 3.0 || g_trans != 0.008 || g_burst != 2.5)
     s.name += "_m" + fmt("%g", g_rot) + "-" + fmt("%g", g_trans * 1000) + "-" + fmt("%g", g_burst);
   return s;
@@ -148,19 +148,22 @@ std::vector<SeqDef> makeSuite(const std::string& suite, int frames_override) {
     // The unit test's setting (tests/test_tracking.cpp): default generator motion, 0.5 m, the
     // 9x6x4 box textured with the sequence seed; combine with --motion 2.5,6,2 to match it.
     const int frames = frames_override > 0 ? frames_override : 120;
-    for (unsigned seed : {11u, 12u}) out.push_back(makeSeq(box(0.09f, 0.06f, 0.04f, seed), 0.5, V::Regular, seed, frames));
-    for (int v = 0; v < 4; ++v) out.push_back(makeSeq(box(0.09f, 0.06f, 0.04f, 21), 0.5, variants[v], 21, frames));
+    for (unsigned seed : {11u, 12u})
+      out.push_back(makeSeq(box(0.09f, 0.06f, 0.04f, seed), 0.5, V::Regular, seed, frames));
+    for (int v = 0; v < 4; ++v)
+      out.push_back(makeSeq(box(0.09f, 0.06f, 0.04f, 21), 0.5, variants[v], 21, frames));
   } else if (suite == "full") {
-    const std::vector<ObjectDef> objects = {box(0.09f, 0.06f, 0.04f, 31), box(0.12f, 0.08f, 0.05f, 32),
-                                            box(0.05f, 0.05f, 0.05f, 33), cyl(0.03f, 0.08f, 34),
-                                            cyl(0.04f, 0.12f, 35),        cyl(0.045f, 0.10f, 36)};
+    const std::vector<ObjectDef> objects = {
+        box(0.09f, 0.06f, 0.04f, 31), box(0.12f, 0.08f, 0.05f, 32), box(0.05f, 0.05f, 0.05f, 33),
+        cyl(0.03f, 0.08f, 34),        cyl(0.04f, 0.12f, 35),        cyl(0.045f, 0.10f, 36)};
     const int frames = frames_override > 0 ? frames_override : 150;
     for (size_t o = 0; o < objects.size(); ++o)
       for (int d = 0; d < 3; ++d)
         for (int v = 0; v < 4; ++v)
           for (int k = 0; k < 2; ++k)
             out.push_back(makeSeq(objects[o], distances[d], variants[v],
-                                  5000u + static_cast<unsigned>(((o * 3 + d) * 4 + v) * 2 + k), frames));
+                                  5000u + static_cast<unsigned>(((o * 3 + d) * 4 + v) * 2 + k),
+                                  frames));
   } else {
     throw Error("unknown suite '" + suite + "' (quick|full|holdout)");
   }
@@ -168,8 +171,9 @@ std::vector<SeqDef> makeSuite(const std::string& suite, int frames_override) {
 }
 
 Mesh buildMesh(const ObjectDef& o) {
-  Mesh m = o.cylinder ? makeCylinder(o.radius, o.height, 32, synth::makeCylinderTexture(o.texture_seed))
-                      : makeBox(o.extents, synth::makeBoxTexture(o.extents, o.texture_seed));
+  Mesh m = o.cylinder
+               ? makeCylinder(o.radius, o.height, 32, synth::makeCylinderTexture(o.texture_seed))
+               : makeBox(o.extents, synth::makeBoxTexture(o.extents, o.texture_seed));
   m.name = o.name;
   return m;
 }
@@ -199,7 +203,8 @@ std::vector<cv::Mat> loadOrRender(const SeqDef& s, const Mesh& mesh, const synth
   {
     auto context = gl::Context::create();
     synth::SequenceRenderer renderer(*context, mesh, spec);
-    for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]).clone());
+    for (int i = 0; i < spec.frames; ++i)
+      frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]).clone());
   }
   render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!file.empty()) {
@@ -207,7 +212,8 @@ std::vector<cv::Mat> loadOrRender(const SeqDef& s, const Mesh& mesh, const synth
     const fs::path tmp = file.string() + ".tmp" + std::to_string(getpid());
     {
       std::ofstream out(tmp, std::ios::binary);
-      for (const cv::Mat& f : frames) out.write(reinterpret_cast<const char*>(f.data), static_cast<std::streamsize>(frame_bytes));
+      for (const cv::Mat& f : frames)
+        out.write(reinterpret_cast<const char*>(f.data), static_cast<std::streamsize>(frame_bytes));
     }
     fs::rename(tmp, file);
   }
@@ -218,15 +224,16 @@ bool g_trace = false;
 std::string g_dump_dir;  // --dump: per-frame overlay PNGs
 
 /// The frame with the tracker's overlay and the truth's sharp mesh edges in red.
-void dumpFrame(const Tracker& tracker, const Mesh& model, const cv::Mat& frame, const Isometry3d& truth,
-               const std::string& seq, size_t index) {
+void dumpFrame(const Tracker& tracker, const Mesh& model, const cv::Mat& frame,
+               const Isometry3d& truth, const std::string& seq, size_t index) {
   cv::Mat canvas = tracker.drawOverlay(frame);
   const Camera& camera = tracker.camera();
   for (const GeometryEdge& e : creaseEdges(model, 30.0 * M_PI / 180.0)) {
     const Eigen::Vector3d a = truth * e.a.cast<double>(), b = truth * e.b.cast<double>();
     if (a.z() <= 0 || b.z() <= 0) continue;
     const Eigen::Vector2d pa = camera.project(a), pb = camera.project(b);
-    cv::line(canvas, cv::Point2d(pa.x(), pa.y()), cv::Point2d(pb.x(), pb.y()), cv::Scalar(0, 0, 255), 1, cv::LINE_AA);
+    cv::line(canvas, cv::Point2d(pa.x(), pa.y()), cv::Point2d(pb.x(), pb.y()),
+             cv::Scalar(0, 0, 255), 1, cv::LINE_AA);
   }
   const fs::path dir = fs::path(g_dump_dir) / seq;
   fs::create_directories(dir);
@@ -245,7 +252,8 @@ struct SeqResult {
 };
 
 SeqResult trackSequence(const std::string& label, const TrackerConfig& config, const SeqDef& s,
-                        const Mesh& model, const synth::Sequence& truth, const std::vector<cv::Mat>& frames) {
+                        const Mesh& model, const synth::Sequence& truth,
+                        const std::vector<cv::Mat>& frames) {
   Tracker tracker(truth.camera, config);
   const int id = tracker.addModel(model);
   tracker.setPose(id, truth.camera_T_object[0]);
@@ -267,15 +275,16 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
     compare_context = gl::Context::create();
     gl::ScopedCurrent current(*compare_context);
     compare_renderer = std::make_unique<gl::MeshRenderer>(*compare_context, model);
-    compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges, config.model_edges,
-                                                 config.max_model_edge_points,
+    compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges,
+                                                 config.model_edges, config.max_model_edge_points,
                                                  static_cast<float>(config.geometry_edge_weight));
     compare_id = compare_lh->addObject(*compare_renderer);
   }
   for (size_t i = 0; i < frames.size(); ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const ObjectEstimate e = tracker.track(frames[i]).at(id);
-    total_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    total_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const PoseError err = poseError(e.camera_T_object, truth.camera_T_object[i]);
     errors.push_back(err);
     if (e.state == TrackState::Lost) ++r.lost;
@@ -288,21 +297,27 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
       std::vector<EdgeScore> sc;
       compare_lh->evaluate(compare_id, {e.camera_T_object, truth.camera_T_object[i]}, sc);
       const double nm = std::max(sc[0].n, sc[1].n);
-      std::fprintf(stderr, "    compare %3zu  c(est) %.3f c(gt) %.3f  n %.0f %.0f  m %.0f %.0f\n", i,
-                   edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), sc[0].n, sc[1].n, sc[0].m, sc[1].m);
+      std::fprintf(stderr, "    compare %3zu  c(est) %.3f c(gt) %.3f  n %.0f %.0f  m %.0f %.0f\n",
+                   i, edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), sc[0].n, sc[1].n,
+                   sc[0].m, sc[1].m);
     }
-    if (!g_dump_dir.empty()) dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);
-    if (g_trace)
-    {
-      const Eigen::Vector3d d = e.camera_T_object.translation() - truth.camera_T_object[i].translation();
-      const PoseError motion = poseError(truth.camera_T_object[i], truth.camera_T_object[i > 0 ? i - 1 : 0]);
-      std::fprintf(stderr, "    %s %3zu  t %7.2f mm (%6.2f %6.2f %6.2f)  r %6.2f deg  c %.3f raw %.3f %s  "
+    if (!g_dump_dir.empty())
+      dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);
+    if (g_trace) {
+      const Eigen::Vector3d d =
+          e.camera_T_object.translation() - truth.camera_T_object[i].translation();
+      const PoseError motion =
+          poseError(truth.camera_T_object[i], truth.camera_T_object[i > 0 ? i - 1 : 0]);
+      std::fprintf(stderr,
+                   "    %s %3zu  t %7.2f mm (%6.2f %6.2f %6.2f)  r %6.2f deg  c %.3f raw %.3f %s  "
                    "motion %.1f mm %.1f deg\n",
-                   s.name.c_str(), i, 1000 * err.translation_m, 1000 * d.x(), 1000 * d.y(), 1000 * d.z(),
-                   err.rotation_rad * 180 / M_PI, e.confidence, e.raw_confidence, toString(e.state),
-                   1000 * motion.translation_m, motion.rotation_rad * 180 / M_PI);
+                   s.name.c_str(), i, 1000 * err.translation_m, 1000 * d.x(), 1000 * d.y(),
+                   1000 * d.z(), err.rotation_rad * 180 / M_PI, e.confidence, e.raw_confidence,
+                   toString(e.state), 1000 * motion.translation_m,
+                   motion.rotation_rad * 180 / M_PI);
     }
-    if (r.first_fail < 0 && (err.translation_m > 0.05 || err.rotation_rad > 5 * M_PI / 180)) r.first_fail = static_cast<int>(i);
+    if (r.first_fail < 0 && (err.translation_m > 0.05 || err.rotation_rad > 5 * M_PI / 180))
+      r.first_fail = static_cast<int>(i);
   }
   r.frames = static_cast<int>(frames.size());
   r.acc = summarizeAccuracy(errors);
@@ -321,7 +336,8 @@ double median(std::vector<double> v) {
 /// For success rates per sequence it says how far a suite's mean could move with other
 /// sequences of the same kind: differences between configs inside it are not evidence.
 std::pair<double, double> bootstrapMeanInterval(const std::vector<double>& values) {
-  if (values.size() < 2) return {values.empty() ? 0.0 : values[0], values.empty() ? 0.0 : values[0]};
+  if (values.size() < 2)
+    return {values.empty() ? 0.0 : values[0], values.empty() ? 0.0 : values[0]};
   std::mt19937 rng(12345);
   std::uniform_int_distribution<size_t> pick(0, values.size() - 1);
   std::vector<double> means(2000);
@@ -368,14 +384,16 @@ void printGroups(const std::vector<SeqResult>& results, const std::string& label
   }
   std::sort(order.begin() + 1, order.end());
   std::printf("\n## config %s\n", label.c_str());
-  std::printf("| group | seqs | success (mean) | 95%% interval | min seq | seqs 100%% | median t mm | median r deg | lost frames | ms/frame |\n");
+  std::printf(
+      "| group | seqs | success (mean) | 95%% interval | min seq | seqs 100%% | median t mm | "
+      "median r deg | lost frames | ms/frame |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& k : order) {
     const Group& g = groups[k];
     const auto interval = bootstrapMeanInterval(g.success);
-    std::printf("| %s | %d | %.1f%% | %.1f-%.1f%% | %.0f%% | %d | %.2f | %.2f | %d | %.2f |\n", k.c_str(), g.seqs,
-                100 * g.success_sum / g.seqs, 100 * interval.first, 100 * interval.second,
-                100 * g.min_success, g.perfect, 1000 * median(g.med_t),
+    std::printf("| %s | %d | %.1f%% | %.1f-%.1f%% | %.0f%% | %d | %.2f | %.2f | %d | %.2f |\n",
+                k.c_str(), g.seqs, 100 * g.success_sum / g.seqs, 100 * interval.first,
+                100 * interval.second, 100 * g.min_success, g.perfect, 1000 * median(g.med_t),
                 median(g.med_r) * 180 / M_PI, g.lost, g.ms_sum / std::max(1, g.frames));
   }
   std::fflush(stdout);
@@ -407,14 +425,17 @@ int run(int argc, char** argv) {
       (a == "--verbose" ? verbose : direct_model) = true;
       continue;
     }
-    if (a.rfind("--", 0) != 0 || i + 1 >= argc) throw Error("bad argument '" + a + "' (see --help)");
+    if (a.rfind("--", 0) != 0 || i + 1 >= argc)
+      throw Error("bad argument '" + a + "' (see --help)");
     const std::string key = a.substr(2);
     if (key != "suite" && key != "config" && key != "csv" && key != "threads" && key != "frames" &&
         key != "filter" && key != "cache" && key != "motion" && key != "dump")
       throw Error("unknown option '" + a + "' (see --help)");
     opt[key] = argv[++i];
   }
-  auto get = [&](const std::string& k, const std::string& def) { return opt.count(k) ? opt[k] : def; };
+  auto get = [&](const std::string& k, const std::string& def) {
+    return opt.count(k) ? opt[k] : def;
+  };
   const std::string suite = get("suite", "quick");
   std::string cache = get("cache", "/tmp/blort_eval_cache");
   if (cache == "none") cache.clear();
@@ -446,13 +467,15 @@ int run(int argc, char** argv) {
   std::vector<SeqResult> results;
   std::map<std::string, Mesh> models;  // what the tracker sees: OBJ round trip, like the CLI
   double render_s = 0;
-  const fs::path model_dir = (cache.empty() ? fs::temp_directory_path() / ("blort_eval_models_" + std::to_string(getpid()))
-                                            : fs::path(cache) / "models");
+  const fs::path model_dir =
+      (cache.empty() ? fs::temp_directory_path() / ("blort_eval_models_" + std::to_string(getpid()))
+                     : fs::path(cache) / "models");
   for (size_t si = 0; si < seqs.size(); ++si) {
     const SeqDef& s = seqs[si];
     const Mesh mesh = buildMesh(s.object);
     if (!models.count(s.object.name)) {
-      const fs::path dir = model_dir / (s.object.name + "_t" + std::to_string(s.object.texture_seed));
+      const fs::path dir =
+          model_dir / (s.object.name + "_t" + std::to_string(s.object.texture_seed));
       fs::create_directories(dir);
       saveMeshObj(mesh, (dir / "model.obj").string());
       models[s.object.name] = direct_model ? mesh : loadMesh((dir / "model.obj").string());
@@ -483,7 +506,8 @@ int run(int argc, char** argv) {
       for (auto& e : sc) nmax = std::max<double>(nmax, e.n);
       for (int axis = 0; axis < 3; ++axis) {
         std::fprintf(stderr, "profile %s axis %c:", s.name.c_str(), "xyz"[axis]);
-        for (int k = 0; k <= 20; ++k) std::fprintf(stderr, " %+dmm:%.4f", k - 10, edgeConfidence(sc[axis * 21 + k], nmax));
+        for (int k = 0; k <= 20; ++k)
+          std::fprintf(stderr, " %+dmm:%.4f", k - 10, edgeConfidence(sc[axis * 21 + k], nmax));
         std::fprintf(stderr, "\n");
       }
       continue;
@@ -500,17 +524,21 @@ int run(int argc, char** argv) {
     for (const auto& [label, config] : configs) {
       SeqResult r = trackSequence(label, config, s, models[s.object.name], truth, frames);
       if (verbose || configs.size() == 1)
-        std::fprintf(stderr, "  [%zu/%zu] %-10s %-34s success %5.1f%%  t %6.2f mm  r %5.2f deg  lost %3d  fail@%4d  %6.2f ms\n",
+        std::fprintf(stderr,
+                     "  [%zu/%zu] %-10s %-34s success %5.1f%%  t %6.2f mm  r %5.2f deg  lost %3d  "
+                     "fail@%4d  %6.2f ms\n",
                      si + 1, seqs.size(), label.c_str(), s.name.c_str(), 100 * r.acc.success_rate,
-                     1000 * r.acc.median_translation_m, r.acc.median_rotation_rad * 180 / M_PI, r.lost,
-                     r.first_fail, r.ms);
+                     1000 * r.acc.median_translation_m, r.acc.median_rotation_rad * 180 / M_PI,
+                     r.lost, r.first_fail, r.ms);
       results.push_back(r);
     }
-    if (configs.size() > 1 && !verbose) std::fprintf(stderr, "  [%zu/%zu] %s done\n", si + 1, seqs.size(), s.name.c_str());
+    if (configs.size() > 1 && !verbose)
+      std::fprintf(stderr, "  [%zu/%zu] %s done\n", si + 1, seqs.size(), s.name.c_str());
   }
   if (render_s > 0) std::fprintf(stderr, "rendered frames in %.1f s\n", render_s);
 
-  std::printf("# blort_eval suite %s: %zu sequences, success = within 5 cm / 5 deg\n", suite.c_str(), seqs.size());
+  std::printf("# blort_eval suite %s: %zu sequences, success = within 5 cm / 5 deg\n",
+              suite.c_str(), seqs.size());
   for (const auto& c : configs) printGroups(results, c.first);
   if (configs.size() > 1) {
     // Paired over sequences: config minus the first config, sequence by sequence. Its interval
@@ -518,9 +546,12 @@ int run(int argc, char** argv) {
     std::map<std::string, double> first_success;
     for (const SeqResult& r : results)
       if (r.config == configs.front().first) first_success[r.seq] = r.acc.success_rate;
-    std::printf("\n## comparison (difference: paired over sequences, vs %s)\n"
-                "| config | success | difference | 95%% interval | min seq | median t mm | median r deg | lost | ms/frame |\n"
-                "|---|---|---|---|---|---|---|---|---|\n", configs.front().first.c_str());
+    std::printf(
+        "\n## comparison (difference: paired over sequences, vs %s)\n"
+        "| config | success | difference | 95%% interval | min seq | median t mm | median r deg | "
+        "lost | ms/frame |\n"
+        "|---|---|---|---|---|---|---|---|---|\n",
+        configs.front().first.c_str());
     for (const auto& c : configs) {
       Group g;
       std::vector<double> differences;
@@ -531,12 +562,12 @@ int run(int argc, char** argv) {
           if (it != first_success.end()) differences.push_back(r.acc.success_rate - it->second);
         }
       const auto interval = bootstrapMeanInterval(differences);
-      const double mean_difference =
-          std::accumulate(differences.begin(), differences.end(), 0.0) /
-          std::max<size_t>(1, differences.size());
-      std::printf("| %s | %.1f%% | %+.1f | %+.1f..%+.1f | %.0f%% | %.2f | %.2f | %d | %.2f |\n", c.first.c_str(),
-                  100 * g.success_sum / g.seqs, 100 * mean_difference, 100 * interval.first, 100 * interval.second,
-                  100 * g.min_success, 1000 * median(g.med_t), median(g.med_r) * 180 / M_PI, g.lost,
+      const double mean_difference = std::accumulate(differences.begin(), differences.end(), 0.0) /
+                                     std::max<size_t>(1, differences.size());
+      std::printf("| %s | %.1f%% | %+.1f | %+.1f..%+.1f | %.0f%% | %.2f | %.2f | %d | %.2f |\n",
+                  c.first.c_str(), 100 * g.success_sum / g.seqs, 100 * mean_difference,
+                  100 * interval.first, 100 * interval.second, 100 * g.min_success,
+                  1000 * median(g.med_t), median(g.med_r) * 180 / M_PI, g.lost,
                   g.ms_sum / std::max(1, g.frames));
     }
   }
@@ -546,9 +577,10 @@ int run(int argc, char** argv) {
     csv << "config,sequence,kind,distance_m,variant,seed,frames,success_rate,median_translation_mm,"
            "median_rotation_deg,lost_frames,first_fail,ms_per_frame\n";
     for (const SeqResult& r : results)
-      csv << r.config << ',' << r.seq << ',' << r.kind << ',' << r.distance << ',' << r.variant << ',' << r.seed
-          << ',' << r.frames << ',' << r.acc.success_rate << ',' << 1000 * r.acc.median_translation_m << ','
-          << r.acc.median_rotation_rad * 180 / M_PI << ',' << r.lost << ',' << r.first_fail << ',' << r.ms << '\n';
+      csv << r.config << ',' << r.seq << ',' << r.kind << ',' << r.distance << ',' << r.variant
+          << ',' << r.seed << ',' << r.frames << ',' << r.acc.success_rate << ','
+          << 1000 * r.acc.median_translation_m << ',' << r.acc.median_rotation_rad * 180 / M_PI
+          << ',' << r.lost << ',' << r.first_fail << ',' << r.ms << '\n';
   }
   return 0;
 }

@@ -152,7 +152,8 @@ void tableOne(int images, int count, bool verbose) {
             exact = te < 0.01 && re < 5 * kDeg;
             if (verbose)
               std::printf(
-                  "    %s d=%.1f %s: %d inliers / %d matches / %d detected (c=%.2f, %d iterations) err "
+                  "    %s d=%.1f %s: %d inliers / %d matches / %d detected (c=%.2f, %d iterations) "
+                  "err "
                   "%.1f mm %.1f deg\n",
                   subjects[i].name.c_str(), distances[d], lights[l], det.inliers, det.matches,
                   det.detected, det.confidence, det.iterations, te * 1e3, re / kDeg);

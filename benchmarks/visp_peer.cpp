@@ -26,8 +26,8 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -38,7 +38,8 @@
 #include <string>
 #include <vector>
 
-#if defined(VISP_HAVE_MODULE_KLT) && defined(VISP_HAVE_OPENCV) && (VISP_HAVE_OPENCV_VERSION >= 0x020100)
+#if defined(VISP_HAVE_MODULE_KLT) && defined(VISP_HAVE_OPENCV) && \
+    (VISP_HAVE_OPENCV_VERSION >= 0x020100)
 #define BLORT_VISP_PEER_HAVE_KLT 1
 #else
 #define BLORT_VISP_PEER_HAVE_KLT 0
@@ -54,7 +55,7 @@ struct Options {
   std::string init_pos;
   std::string out;
   long first = 0;
-  long last = -1;  // -1: up to the last consecutive existing image
+  long last = -1;        // -1: up to the last consecutive existing image
   bool verbose = false;  // let ViSP print its config/model parsing to stderr
 };
 
@@ -79,7 +80,8 @@ long parseLong(const std::string& text, const std::string& flag) {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (used == 0 || used != text.size()) throw UsageError(flag + ": '" + text + "' is not an integer");
+  if (used == 0 || used != text.size())
+    throw UsageError(flag + ": '" + text + "' is not an integer");
   return v;
 }
 
@@ -91,15 +93,24 @@ Options parseArgs(int argc, char** argv) {
   };
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--mode") o.mode = value(i);
-    else if (a == "--images") o.images = value(i);
-    else if (a == "--model") o.model = value(i);
-    else if (a == "--config") o.config = value(i);
-    else if (a == "--init-pos") o.init_pos = value(i);
-    else if (a == "--out") o.out = value(i);
-    else if (a == "--first") o.first = parseLong(value(i), a);
-    else if (a == "--last") o.last = parseLong(value(i), a);
-    else if (a == "--verbose") o.verbose = true;
+    if (a == "--mode")
+      o.mode = value(i);
+    else if (a == "--images")
+      o.images = value(i);
+    else if (a == "--model")
+      o.model = value(i);
+    else if (a == "--config")
+      o.config = value(i);
+    else if (a == "--init-pos")
+      o.init_pos = value(i);
+    else if (a == "--out")
+      o.out = value(i);
+    else if (a == "--first")
+      o.first = parseLong(value(i), a);
+    else if (a == "--last")
+      o.last = parseLong(value(i), a);
+    else if (a == "--verbose")
+      o.verbose = true;
     else if (a == "-h" || a == "--help") {
       std::cout << kUsage << "supported modes: " << supportedModes() << "\n";
       std::exit(0);
@@ -109,9 +120,14 @@ Options parseArgs(int argc, char** argv) {
   }
   std::transform(o.mode.begin(), o.mode.end(), o.mode.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  const struct { const std::string* v; const char* flag; } required[] = {
-      {&o.images, "--images"}, {&o.model, "--model"},   {&o.config, "--config"},
-      {&o.init_pos, "--init-pos"}, {&o.out, "--out"}};
+  const struct {
+    const std::string* v;
+    const char* flag;
+  } required[] = {{&o.images, "--images"},
+                  {&o.model, "--model"},
+                  {&o.config, "--config"},
+                  {&o.init_pos, "--init-pos"},
+                  {&o.out, "--out"}};
   for (const auto& r : required)
     if (r.v->empty()) throw UsageError(std::string("missing ") + r.flag);
   if (o.first < 0) throw UsageError("--first must be >= 0");
@@ -135,13 +151,15 @@ class FramePattern {
       pos = i;
     }
     if (pos == std::string::npos)
-      throw UsageError("--images: pattern '" + pattern + "' has no %d conversion (e.g. image%04d.pgm)");
+      throw UsageError("--images: pattern '" + pattern +
+                       "' has no %d conversion (e.g. image%04d.pgm)");
     size_t j = pos + 1;
     if (j < pattern.size() && pattern[j] == '0') zero_pad_ = true, ++j;
     while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j])))
       width_ = width_ * 10 + (pattern[j++] - '0');
     if (j >= pattern.size() || (pattern[j] != 'd' && pattern[j] != 'i' && pattern[j] != 'u'))
-      throw UsageError("--images: pattern '" + pattern + "' must use an integer conversion like %04d");
+      throw UsageError("--images: pattern '" + pattern +
+                       "' must use an integer conversion like %04d");
     prefix_ = unescape(pattern.substr(0, pos));
     suffix_ = unescape(pattern.substr(j + 1));
   }
@@ -184,8 +202,8 @@ int trackerType(const std::string& mode) {
     return vpMbGenericTracker::EDGE_TRACKER | vpMbGenericTracker::KLT_TRACKER;
 #else
   if (mode == "klt" || mode == "edge+klt" || mode == "klt+edge")
-    throw UsageError("--mode " + mode + ": this ViSP build has no KLT (needs OpenCV); supported: " +
-                     supportedModes());
+    throw UsageError("--mode " + mode +
+                     ": this ViSP build has no KLT (needs OpenCV); supported: " + supportedModes());
 #endif
   throw UsageError("--mode: unknown mode '" + mode + "' (supported: " + supportedModes() + ")");
 }
@@ -221,7 +239,8 @@ std::string formatRow(long frame, const vpHomogeneousMatrix& cMo, double ms) {
 // line naming the file, so without --verbose both streams are silenced while loading.
 class StreamRedirect {
  public:
-  StreamRedirect(std::ostream& stream, std::streambuf* to) : stream_(stream), old_(stream.rdbuf(to)) {}
+  StreamRedirect(std::ostream& stream, std::streambuf* to)
+      : stream_(stream), old_(stream.rdbuf(to)) {}
   ~StreamRedirect() { stream_.rdbuf(old_); }
   StreamRedirect(const StreamRedirect&) = delete;
   StreamRedirect& operator=(const StreamRedirect&) = delete;
@@ -287,8 +306,8 @@ int run(const Options& o) {
       tracker.track(I);
     } catch (const vpException& e) {
       out.flush();
-      throw std::runtime_error(path + ": ViSP tracking failed at frame " + std::to_string(f) + ": " +
-                               e.getStringMessage());
+      throw std::runtime_error(path + ": ViSP tracking failed at frame " + std::to_string(f) +
+                               ": " + e.getStringMessage());
     }
     const auto t2 = Clock::now();
     if (f == o.first) init_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();

@@ -13,9 +13,9 @@
 
 #include <cstdio>
 #include <exception>
+#include <opencv2/videoio.hpp>
 #include <stdexcept>
 #include <string>
-#include <opencv2/videoio.hpp>
 
 int main(int argc, char** argv) {
   if (argc != 5) {
@@ -23,10 +23,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    blort::Tracker tracker(blort::Camera::fromFile(argv[2]));       // camera intrinsics + size
-    const int id = tracker.addModel(blort::loadMesh(argv[1]));      // OBJ/PLY/glTF/.cao model
-    tracker.setPose(id, blort::parsePoseString(argv[4]));           // initial camera_T_object
-    cv::VideoCapture video(argv[3]);                                // file or image pattern
+    blort::Tracker tracker(blort::Camera::fromFile(argv[2]));   // camera intrinsics + size
+    const int id = tracker.addModel(blort::loadMesh(argv[1]));  // OBJ/PLY/glTF/.cao model
+    tracker.setPose(id, blort::parsePoseString(argv[4]));       // initial camera_T_object
+    cv::VideoCapture video(argv[3]);                            // file or image pattern
     if (!video.isOpened()) throw std::runtime_error(std::string(argv[3]) + ": cannot open video");
     cv::Mat frame;
     for (int index = 0; video.read(frame); ++index) {

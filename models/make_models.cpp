@@ -8,10 +8,9 @@
 //       $(pkg-config --cflags --libs eigen3 opencv4) -lassimp -o /tmp/make_models   (one line)
 //   /tmp/make_models models
 #include <Eigen/Geometry>
-#include <opencv2/imgproc.hpp>
-
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 
@@ -45,7 +44,8 @@ int fittedText(cv::Mat& img, const std::string& s, cv::Point at, int max_w, int 
   const cv::Size unit = cv::getTextSize(s, font, 1.0, 1, &base);
   const double scale = std::min(double(max_w) / unit.width, double(max_h) / unit.height);
   const int thick = std::max(1, int(scale * 1.5));
-  if (outline) cv::putText(img, s, at, font, scale, *outline, thick + std::max(2, thick), cv::LINE_AA);
+  if (outline)
+    cv::putText(img, s, at, font, scale, *outline, thick + std::max(2, thick), cv::LINE_AA);
   cv::putText(img, s, at, font, scale, colour, thick, cv::LINE_AA);
   return int(unit.height * scale);
 }

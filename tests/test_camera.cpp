@@ -1,12 +1,12 @@
 // Camera files, projection conventions, undistortion and pose text formats.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unistd.h>
 
 #include "blort/core/camera.h"
 #include "blort/core/error.h"
@@ -118,8 +118,8 @@ TEST(Undistorter, StraightensDistortedPoints) {
 TEST(PoseIo, CsvRoundTripAndErrors) {
   const fs::path dir = tempDir();
   const Isometry3d t = makeTransform({0.01, -0.02, 0.5}, Eigen::Quaterniond(0.9, 0.1, -0.3, 0.2));
-  writeText(dir / "p.csv", "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state\n7," + formatPose(t) +
-                               ",0.8,OK\n");
+  writeText(dir / "p.csv",
+            "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state\n7," + formatPose(t) + ",0.8,OK\n");
   const auto rows = readPoseCsv((dir / "p.csv").string());
   ASSERT_EQ(rows.size(), 1u);
   EXPECT_EQ(rows[0].frame, 7);

@@ -12,16 +12,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 #include <random>
 #include <set>
 #include <sstream>
@@ -596,8 +595,8 @@ TEST_F(cliTrack, UntexturedModelCapturesAndSavesTexture) {
   const std::string saved = path("captured/box.obj");
   fs::create_directories(dir_ / "captured");
   runOk({"track", "--model", plain, "--camera", seq.camera(), "--video", seq.frames(), "--init",
-         seq.groundtruth(), "--out", path("poses.csv"), "--capture-texture-at", "0",
-         "--save-model", saved, "--quiet"});
+         seq.groundtruth(), "--out", path("poses.csv"), "--capture-texture-at", "0", "--save-model",
+         saved, "--quiet"});
   readTrackCsv(path("poses.csv"), 3);
   ASSERT_TRUE(fs::exists(saved));
   const Mesh output = loadMesh(saved);

@@ -2,16 +2,16 @@
 // on a real GL context: a textured box rendered at a "true" pose over mid-grey, a
 // representative pose near it and 40 particles around that.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <map>
 #include <numeric>
 #include <random>
-#include <sys/resource.h>
-#include <map>
-#include <cstdlib>
 
 #include "blort/core/error.h"
 #include "blort/gl/renderer.h"
@@ -111,12 +111,14 @@ class LikelihoodTest : public ::testing::Test {
   static void SetUpTestSuite() {
     context = gl::Context::create();
     context->makeCurrent();
-    camera = std::make_unique<Camera>(640, 480, (Eigen::Matrix3d() << 600, 0, 320, 0, 600, 240, 0, 0, 1).finished());
+    camera = std::make_unique<Camera>(
+        640, 480, (Eigen::Matrix3d() << 600, 0, 320, 0, 600, 240, 0, 0, 1).finished());
     mesh = makeBox(kExtents, synth::makeBoxTexture(kExtents, 3));
     renderer = std::make_unique<gl::MeshRenderer>(*context, mesh);
     truth = poseFrom({0.45, 0.6, 0.12}, {0.012, -0.008, 0.5});
-    representative = poseFrom(Eigen::Vector3d(0.45, 0.6, 0.12) + Eigen::Vector3d(0.012, -0.01, 0.008),
-                              {0.0135, -0.0065, 0.502});
+    representative =
+        poseFrom(Eigen::Vector3d(0.45, 0.6, 0.12) + Eigen::Vector3d(0.012, -0.01, 0.008),
+                 {0.0135, -0.0065, 0.502});
 
     // Camera frame: the lit, textured box over a mid-grey background.
     gl::ShadingOptions lit;
@@ -168,7 +170,8 @@ class LikelihoodTest : public ::testing::Test {
   static std::unique_ptr<test::ReferenceLikelihood> makeReference(double scale = 1.0) {
     auto reference = std::make_unique<test::ReferenceLikelihood>(
         *camera, config.camera_edges, config.model_edges,
-        test::ReferenceLikelihood::Bias{EdgeVisibilityBias::kAbsoluteM, EdgeVisibilityBias::kRelative});
+        test::ReferenceLikelihood::Bias{EdgeVisibilityBias::kAbsoluteM,
+                                        EdgeVisibilityBias::kRelative});
     reference->setScale(scale);
     return reference;
   }
@@ -184,7 +187,8 @@ class LikelihoodTest : public ::testing::Test {
   static size_t closestToTruth() {
     size_t best = 0;
     for (size_t i = 1; i < particles.size(); ++i)
-      if (cornerDistance(*camera, mesh, particles[i], truth) < cornerDistance(*camera, mesh, particles[best], truth))
+      if (cornerDistance(*camera, mesh, particles[i], truth) <
+          cornerDistance(*camera, mesh, particles[best], truth))
         best = i;
     return best;
   }
@@ -250,16 +254,19 @@ TEST_F(LikelihoodTest, CameraEdgesMatchCpuChain) {
   const EdgeImage cpu = spreadEdges(thinEdges(grey, roi, config.camera_edges), config.camera_edges);
   ASSERT_EQ(gpu.roi, cpu.roi);
   const cv::Mat thin_gpu = gpu.distance == 0, thin_cpu = cpu.distance == 0;
-  const int both = cv::countNonZero(thin_gpu & thin_cpu), either = cv::countNonZero(thin_gpu | thin_cpu);
+  const int both = cv::countNonZero(thin_gpu & thin_cpu),
+            either = cv::countNonZero(thin_gpu | thin_cpu);
   ASSERT_GT(either, 500);
   EXPECT_GT(double(both) / either, 0.97) << both << " of " << either << " thin pixels agree";
   // Spreading: distance codes (quarter pixels, all coarseness levels) and finest strengths.
-  const double same_distance = cv::countNonZero(gpu.distance == cpu.distance) / double(gpu.distance.total());
+  const double same_distance =
+      cv::countNonZero(gpu.distance == cpu.distance) / double(gpu.distance.total());
   // Strength from the quarter-pixel distance differs from the CPU's exact-distance rounding by
   // at most a few levels.
   cv::Mat strength_difference;
   cv::absdiff(gpu.strength, cpu.strength, strength_difference);
-  const double same_strength = cv::countNonZero(strength_difference <= 3) / double(gpu.strength.total());
+  const double same_strength =
+      cv::countNonZero(strength_difference <= 3) / double(gpu.strength.total());
   std::printf("camera edges: thin IoU %.4f, equal distance %.4f, strength within 3/255 %.4f\n",
               double(both) / either, same_distance, same_strength);
   EXPECT_GT(same_distance, 0.97);
@@ -275,7 +282,8 @@ TEST_F(LikelihoodTest, CameraEdgesMatchCpuChain) {
 }
 
 TEST_F(LikelihoodTest, ModelEdgeTextureMatchesReference) {
-  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
+                             fullResolution());
   const auto reference = makeReference();
   run(gl_likelihood, {});
   run(*reference, {});
@@ -293,7 +301,8 @@ TEST_F(LikelihoodTest, ModelEdgeTextureMatchesReference) {
 }
 
 TEST_F(LikelihoodTest, GlAgreesWithReference) {
-  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
+                             fullResolution());
   const auto reference = makeReference();
   const std::vector<EdgeScore> gl_scores = run(gl_likelihood, particles);
   const std::vector<EdgeScore> ref_scores = run(*reference, particles);
@@ -302,7 +311,8 @@ TEST_F(LikelihoodTest, GlAgreesWithReference) {
   for (size_t i = 0; i < particles.size(); ++i) {
     ASSERT_GT(ref_scores[i].n, 200) << i;
     EXPECT_NEAR(gl_scores[i].n, ref_scores[i].n, 0.1 * ref_scores[i].n) << i;
-    n_difference = std::max<double>(n_difference, std::abs(gl_scores[i].n - ref_scores[i].n) / ref_scores[i].n);
+    n_difference = std::max<double>(n_difference,
+                                    std::abs(gl_scores[i].n - ref_scores[i].n) / ref_scores[i].n);
   }
   std::printf("gl vs reference: max relative |dn| = %.4f\n", n_difference);
   const std::vector<double> c_gl = confidences(gl_scores), c_ref = confidences(ref_scores);
@@ -382,7 +392,8 @@ TEST_F(LikelihoodTest, CpuAgreesWithReference) {
 }
 
 TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {
-  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
+                             fullResolution());
   CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
   const auto reference = makeReference();
   const size_t best = closestToTruth();
@@ -390,7 +401,8 @@ TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {
   // spreading scale) have c within 0.01 of each other, so their order is not set by distance.
   const int top = kParticles * 15 / 100;
   std::vector<double> closeness;
-  for (const Isometry3d& p : particles) closeness.push_back(-cornerDistance(*camera, mesh, p, truth));
+  for (const Isometry3d& p : particles)
+    closeness.push_back(-cornerDistance(*camera, mesh, p, truth));
   for (Likelihood* l : std::initializer_list<Likelihood*>{&gl_likelihood, &cpu, reference.get()}) {
     const std::vector<double> c = confidences(run(*l, particles));
     const int rank = rankFromTop(c, best);
@@ -411,8 +423,10 @@ TEST(ComplexModelLikelihood, ThinnedGeometryEdgesStillPreferTheTruth) {
   // image displacement from it, and nothing within the spread scores much above the truth.
   auto context = gl::Context::create();
   gl::ScopedCurrent current(*context);
-  const Camera camera(640, 480, (Eigen::Matrix3d() << 600, 0, 320, 0, 600, 240, 0, 0, 1).finished());
-  const Mesh scene = makeBlockScene(16, 0.16f, 5, synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), 5));
+  const Camera camera(640, 480,
+                      (Eigen::Matrix3d() << 600, 0, 320, 0, 600, 240, 0, 0, 1).finished());
+  const Mesh scene =
+      makeBlockScene(16, 0.16f, 5, synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), 5));
   gl::MeshRenderer renderer(*context, scene);
   const Isometry3d truth = poseFrom({2.1, 0.3, 0.2}, {0.01, -0.01, 0.45});
   gl::ShadingOptions lit;
@@ -421,7 +435,8 @@ TEST(ComplexModelLikelihood, ThinnedGeometryEdgesStillPreferTheTruth) {
   cv::Mat frame(view.colour.size(), CV_8UC3, cv::Scalar::all(128));
   view.colour.copyTo(frame, view.depth > 0);
   const TrackerConfig defaults;
-  CpuLikelihood cpu(camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  CpuLikelihood cpu(camera, defaults.camera_edges, defaults.model_edges,
+                    defaults.max_model_edge_points);
   const int id = cpu.addObject(renderer);
   cpu.setFrame(toGreyFloat(frame), cv::Rect(0, 0, 640, 480));
   const std::vector<double> cosine = faceCosines(scene, truth);
@@ -435,7 +450,8 @@ TEST(ComplexModelLikelihood, ThinnedGeometryEdgesStillPreferTheTruth) {
     const double scale = 0.25 + 1.75 * i / 80.0;  // 0.5 .. 3.5 mm, 0.25 .. 1.75 deg sigma
     Isometry3d p = truth;
     p.translation() += 0.002 * scale * Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
-    p.linear() = so3Exp(scale * M_PI / 180 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng))) * p.linear();
+    p.linear() = so3Exp(scale * M_PI / 180 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng))) *
+                 p.linear();
     poses.push_back(p);
   }
   std::vector<EdgeScore> scores;
@@ -453,7 +469,8 @@ TEST(ComplexModelLikelihood, ThinnedGeometryEdgesStillPreferTheTruth) {
 
 TEST_F(LikelihoodTest, CpuAlignmentConvergesToTheTruth) {
   const TrackerConfig defaults;  // sub-pixel edges, as the tracker runs
-  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges,
+                    defaults.max_model_edge_points);
   const int id = cpu.addObject(*renderer);
   cpu.setFrame(grey, roi);
   cpu.setRepresentative(id, representative, shading);
@@ -472,8 +489,11 @@ TEST_F(LikelihoodTest, CpuAlignmentConvergesToTheTruth) {
     const double before = cornerDistance(*camera, mesh, start, truth);
     const double after = cornerDistance(*camera, mesh, aligned, truth);
     const Eigen::Vector3d dt = 1000 * (aligned.translation() - truth.translation());
-    std::printf("align: %d samples matched, corner distance %.2f px -> %.2f px (t error %.2f %.2f %.2f mm, r %.2f deg)\n",
-                matched, before, after, dt.x(), dt.y(), dt.z(), rotationDistance(aligned, truth) * 180 / M_PI);
+    std::printf(
+        "align: %d samples matched, corner distance %.2f px -> %.2f px (t error %.2f %.2f %.2f mm, "
+        "r %.2f deg)\n",
+        matched, before, after, dt.x(), dt.y(), dt.z(),
+        rotationDistance(aligned, truth) * 180 / M_PI);
     EXPECT_GT(matched, 100);
     EXPECT_LT(after, std::max(0.25, 0.75 * before));
   }
@@ -481,7 +501,8 @@ TEST_F(LikelihoodTest, CpuAlignmentConvergesToTheTruth) {
 
 TEST_F(LikelihoodTest, AlignmentWithoutCameraEdgesLeavesThePose) {
   const TrackerConfig defaults;
-  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges,
+                    defaults.max_model_edge_points);
   const int id = cpu.addObject(*renderer);
   cpu.setFrame(cv::Mat(grey.size(), CV_32F, cv::Scalar(0.5)), roi);  // a blank frame
   cpu.setRepresentative(id, representative, shading);
@@ -513,7 +534,8 @@ TEST_F(LikelihoodTest, SliverOfAnExtraFaceIsNotRewarded) {
   cv::Mat frame(view.colour.size(), CV_8UC3, cv::Scalar::all(128));
   view.colour.copyTo(frame, view.depth > 0);
   const TrackerConfig defaults;
-  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges, defaults.max_model_edge_points);
+  CpuLikelihood cpu(*camera, defaults.camera_edges, defaults.model_edges,
+                    defaults.max_model_edge_points);
   const int id = cpu.addObject(plain_renderer);
   cpu.setFrame(toGreyFloat(frame), cv::Rect(0, 0, 640, 480));
   gl::ShadingOptions geometry_only;
@@ -522,8 +544,9 @@ TEST_F(LikelihoodTest, SliverOfAnExtraFaceIsNotRewarded) {
   std::vector<EdgeScore> scores;
   cpu.evaluate(id, {turned(truth_angle), turned(sliver_angle)}, scores);
   const std::vector<double> c = confidences(scores);
-  std::printf("side cosine -0.02 (truth): c %.3f n %.0f; +0.05 (sliver, %.2f deg on): c %.3f n %.0f\n", c[0],
-              scores[0].n, (sliver_angle - truth_angle) * 180 / M_PI, c[1], scores[1].n);
+  std::printf(
+      "side cosine -0.02 (truth): c %.3f n %.0f; +0.05 (sliver, %.2f deg on): c %.3f n %.0f\n",
+      c[0], scores[0].n, (sliver_angle - truth_angle) * 180 / M_PI, c[1], scores[1].n);
   EXPECT_GT(c[0], c[1]);
 }
 
@@ -540,10 +563,11 @@ TEST_F(LikelihoodTest, ComputeAndReadbackReductionsAgree) {
     EXPECT_EQ(compute[i].n, readback[i].n) << i;
     // Each pixel's m is quantised to 1/255 in the 8-bit atlas: at most half a step per pixel.
     EXPECT_NEAR(compute[i].m, readback[i].m, compute[i].n * 0.5 / 255 + 1e-3) << i;
-    m_difference = std::max<double>(m_difference, std::abs(compute[i].m - readback[i].m) / compute[i].n);
+    m_difference =
+        std::max<double>(m_difference, std::abs(compute[i].m - readback[i].m) / compute[i].n);
   }
-  std::printf("compute vs readback: n equal, max |dm| / n = %.5f (half a step: %.5f)\n", m_difference,
-              0.5 / 255);
+  std::printf("compute vs readback: n equal, max |dm| / n = %.5f (half a step: %.5f)\n",
+              m_difference, 0.5 / 255);
 }
 
 TEST_F(LikelihoodTest, BatchedAtlasMatchesOneDraw) {
@@ -619,7 +643,8 @@ TEST_F(LikelihoodTest, RepeatedEvaluationIsDeterministic) {
 
 TEST_F(LikelihoodTest, NewTextureIsPickedUp) {
   gl::MeshRenderer own(*context, mesh);
-  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges, fullResolution());
+  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
+                             fullResolution());
   const int id = gl_likelihood.addObject(own);
   gl_likelihood.setRepresentative(id, representative, shading);
   auto edge_count = [&] {
@@ -668,7 +693,8 @@ TEST_F(LikelihoodTest, EvaluateTiming) {
       const double cpu_start = cpu_ms();
       const auto start = Clock::now();
       l.evaluate(0, poses, scores);
-      best.wall_ms = std::min(best.wall_ms, std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+      best.wall_ms = std::min(
+          best.wall_ms, std::chrono::duration<double, std::milli>(Clock::now() - start).count());
       best.cpu_ms = std::min(best.cpu_ms, cpu_ms() - cpu_start);
     }
     return best;
@@ -692,8 +718,10 @@ TEST_F(LikelihoodTest, EvaluateTiming) {
     GlLikelihood l(*context, *camera, config.camera_edges, config.model_edges, options);
     run(l, {});
     const Timing t100 = time_ms(l, 100), t300 = time_ms(l, 300);
-    std::printf("gl %-24s scale %.3f: 100 particles %6.1f ms (cpu %6.1f), 300 particles %6.1f ms (cpu %6.1f)\n",
-                s.label, l.workingScale(0), t100.wall_ms, t100.cpu_ms, t300.wall_ms, t300.cpu_ms);
+    std::printf(
+        "gl %-24s scale %.3f: 100 particles %6.1f ms (cpu %6.1f), 300 particles %6.1f ms (cpu "
+        "%6.1f)\n",
+        s.label, l.workingScale(0), t100.wall_ms, t100.cpu_ms, t300.wall_ms, t300.cpu_ms);
     EXPECT_LT(t300.wall_ms, 2000);
   }
   {
@@ -706,21 +734,25 @@ TEST_F(LikelihoodTest, EvaluateTiming) {
       auto start = Clock::now();
       l.setFrame(grey, roi);
       l.evaluate(0, {representative}, scores);  // includes the coarseness pass, forces completion
-      frame_ms = std::min(frame_ms, std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+      frame_ms = std::min(frame_ms,
+                          std::chrono::duration<double, std::milli>(Clock::now() - start).count());
       start = Clock::now();
       l.setRepresentative(0, representative, shading);
       l.evaluate(0, {representative}, scores);
-      representative_ms = std::min(representative_ms, std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+      representative_ms =
+          std::min(representative_ms,
+                   std::chrono::duration<double, std::milli>(Clock::now() - start).count());
     }
-    std::printf("gl setFrame (ROI %dx%d) %.1f ms, setRepresentative %.1f ms (each + 1-particle evaluate)\n",
-                roi.width, roi.height, frame_ms, representative_ms);
+    std::printf(
+        "gl setFrame (ROI %dx%d) %.1f ms, setRepresentative %.1f ms (each + 1-particle evaluate)\n",
+        roi.width, roi.height, frame_ms, representative_ms);
   }
-  CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges,
-                    config.max_model_edge_points);
+  CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, config.max_model_edge_points);
   run(cpu, {});
   const Timing c100 = time_ms(cpu, 100), c300 = time_ms(cpu, 300);
-  std::printf("cpu backend: 100 particles %6.1f ms (cpu %6.1f), 300 particles %6.1f ms (cpu %6.1f)\n",
-              c100.wall_ms, c100.cpu_ms, c300.wall_ms, c300.cpu_ms);
+  std::printf(
+      "cpu backend: 100 particles %6.1f ms (cpu %6.1f), 300 particles %6.1f ms (cpu %6.1f)\n",
+      c100.wall_ms, c100.cpu_ms, c300.wall_ms, c300.cpu_ms);
 }
 
 }  // namespace

@@ -1,22 +1,19 @@
 // Tests for mesh primitives, loaders (OBJ, PLY, glTF/GLB, .cao), OBJ export and crease edges.
+#include <assimp/material.h>
+#include <assimp/scene.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-
-#include <assimp/Exporter.hpp>
-#include <assimp/material.h>
-#include <assimp/scene.h>
-
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
+#include <assimp/Exporter.hpp>
 #include <cmath>
-#include <filesystem>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 
@@ -40,8 +37,8 @@ struct TempDir {
   fs::path path;
   TempDir() {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path = fs::temp_directory_path() / ("blort_test_mesh_" + std::string(info->test_suite_name()) +
-                                        "_" + info->name());
+    path = fs::temp_directory_path() /
+           ("blort_test_mesh_" + std::string(info->test_suite_name()) + "_" + info->name());
     fs::remove_all(path);
     fs::create_directories(path);
   }
@@ -94,7 +91,8 @@ bool closedAndConsistent(const Mesh& m) {
 void expectOutward(const Mesh& m, const Vector3f& inside) {
   for (size_t t = 0; t < m.triangles.size(); ++t) {
     const Vector3f c = (m.vertices[m.triangles[t][0]] + m.vertices[m.triangles[t][1]] +
-                        m.vertices[m.triangles[t][2]]) / 3.f;
+                        m.vertices[m.triangles[t][2]]) /
+                       3.f;
     EXPECT_GT(normalOf(m, t).dot(c - inside), 0.f) << "triangle " << t;
   }
 }
@@ -116,7 +114,8 @@ void expectSameGeometry(const Mesh& a, const Mesh& b, bool with_uv) {
     bool found = false;
     for (size_t u = 0; u < b.triangles.size() && !found; ++u) {
       for (int r = 0; r < 3 && !found && !used[u]; ++r) {
-        found = sameCorner(a, t, 0, b, u, r, with_uv) && sameCorner(a, t, 1, b, u, (r + 1) % 3, with_uv) &&
+        found = sameCorner(a, t, 0, b, u, r, with_uv) &&
+                sameCorner(a, t, 1, b, u, (r + 1) % 3, with_uv) &&
                 sameCorner(a, t, 2, b, u, (r + 2) % 3, with_uv);
         if (found) used[u] = true;
       }
@@ -259,8 +258,8 @@ TEST(MeshPrimitives, BoxTextureAtlasCells) {
   for (bool t : m.face_textured) EXPECT_TRUE(t);
   EXPECT_EQ(m.texture.size(), tex.size());
   // Side order +X -X +Y / -Y +Z -Z in a 3x2 grid; every corner stays inside its cell.
-  const Vector3f normals[6] = {Vector3f::UnitX(), -Vector3f::UnitX(), Vector3f::UnitY(),
-                               -Vector3f::UnitY(), Vector3f::UnitZ(), -Vector3f::UnitZ()};
+  const Vector3f normals[6] = {Vector3f::UnitX(),  -Vector3f::UnitX(), Vector3f::UnitY(),
+                               -Vector3f::UnitY(), Vector3f::UnitZ(),  -Vector3f::UnitZ()};
   for (size_t t = 0; t < m.triangles.size(); ++t) {
     const uint32_t f = m.triangle_face[t];
     EXPECT_TRUE(m.triangleNormal(t).isApprox(normals[f], 1e-6f)) << "face " << f;
@@ -315,8 +314,9 @@ TEST(MeshPrimitives, CylinderTextureLayout) {
     }
   }
   // u increases with the angle: segment 0 spans u in [0, 1/32].
-  EXPECT_NEAR(std::max({m.triangle_uvs[0][0].x(), m.triangle_uvs[0][1].x(), m.triangle_uvs[0][2].x()}),
-              1.f / 32, 1e-6f);
+  EXPECT_NEAR(
+      std::max({m.triangle_uvs[0][0].x(), m.triangle_uvs[0][1].x(), m.triangle_uvs[0][2].x()}),
+      1.f / 32, 1e-6f);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -334,10 +334,12 @@ TEST(MeshPrimitives, AppendMeshRenumbersFacesAndMovesVertices) {
   ASSERT_EQ(scene.faceCount(), 12u);
   EXPECT_EQ(scene.vertices.size(), 2 * makeBox(Vector3f(0.1f, 0.1f, 0.1f)).vertices.size());
   EXPECT_EQ(scene.triangle_face.back(), 11u);
-  EXPECT_NEAR(scene.vertices.back().x() - scene.vertices[scene.vertices.size() / 2 - 1].x(), 1.0f, 1e-6f);
+  EXPECT_NEAR(scene.vertices.back().x() - scene.vertices[scene.vertices.size() / 2 - 1].x(), 1.0f,
+              1e-6f);
   EXPECT_EQ(creaseEdges(scene, 1e-3).size(), 24u);
   // One mesh holds one atlas: a part with other texture pixels is refused.
-  EXPECT_THROW(blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f), testTexture(64, 64))), blort::Error);
+  EXPECT_THROW(blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f), testTexture(64, 64))),
+               blort::Error);
   EXPECT_THROW(blort::appendMesh(scene, makeBox(Vector3f(0.1f, 0.1f, 0.1f))), blort::Error);
 }
 
@@ -351,8 +353,10 @@ TEST(MeshPrimitives, BlockSceneHasThePapersFaceCount) {
     EXPECT_GE(v.z(), -1e-6f);  // standing on z = 0
   }
   // Same seed, same scene; another seed, other heights.
-  EXPECT_EQ(blort::makeBlockScene(16, 0.16f, 3).vertices, blort::makeBlockScene(16, 0.16f, 3).vertices);
-  EXPECT_NE(blort::makeBlockScene(16, 0.16f, 4).vertices, blort::makeBlockScene(16, 0.16f, 3).vertices);
+  EXPECT_EQ(blort::makeBlockScene(16, 0.16f, 3).vertices,
+            blort::makeBlockScene(16, 0.16f, 3).vertices);
+  EXPECT_NE(blort::makeBlockScene(16, 0.16f, 4).vertices,
+            blort::makeBlockScene(16, 0.16f, 3).vertices);
   EXPECT_THROW(blort::makeBlockScene(0, 0.16f, 3), blort::Error);
   EXPECT_THROW(blort::makeBlockScene(4, -1.0f, 3), blort::Error);
 }
@@ -471,7 +475,8 @@ TEST(MeshCao, ConcavePolygonIsEarClipped) {
   const TempDir tmp;
   const fs::path& dir = tmp.path;
   // An L-shaped hexagon: a fan from corner 0 would cover the notch; ear clipping must not.
-  writeText(dir / "l.cao", "V1\n6\n0 0 0\n2 0 0\n2 1 0\n1 1 0\n1 2 0\n0 2 0\n0\n0\n1\n6 0 1 2 3 4 5\n");
+  writeText(dir / "l.cao",
+            "V1\n6\n0 0 0\n2 0 0\n2 1 0\n1 1 0\n1 2 0\n0 2 0\n0\n0\n1\n6 0 1 2 3 4 5\n");
   const Mesh m = blort::loadCao((dir / "l.cao").string());
   ASSERT_EQ(m.triangles.size(), 4u);
   double area = 0;
@@ -492,8 +497,9 @@ TEST(MeshCao, ErrorsNameFileAndLine) {
   EXPECT_NE(msg.find("line 9"), std::string::npos) << msg;
   EXPECT_NE(msg.find("out of range"), std::string::npos) << msg;
   writeText(dir / "truncated.cao", "V1\n3\n0 0 0\n1 0 0\n");
-  EXPECT_NE(errorOf([&] { blort::loadCao((dir / "truncated.cao").string()); }).find("truncated.cao"),
-            std::string::npos);
+  EXPECT_NE(
+      errorOf([&] { blort::loadCao((dir / "truncated.cao").string()); }).find("truncated.cao"),
+      std::string::npos);
   writeText(dir / "noversion.cao", "3\n0 0 0\n");
   EXPECT_NE(errorOf([&] { blort::loadCao((dir / "noversion.cao").string()); }).find("V1"),
             std::string::npos);
@@ -569,15 +575,17 @@ TEST(MeshObj, HandWrittenQuadsKeepPolygonsAndPackTwoTextures) {
   EXPECT_GE(m.texture.cols * m.texture.rows, 16 * 32 + 40 * 20);
   for (size_t t = 0; t < m.triangles.size(); ++t) {
     const Vector3f c = (m.vertices[m.triangles[t][0]] + m.vertices[m.triangles[t][1]] +
-                        m.vertices[m.triangles[t][2]]) / 3.f;
+                        m.vertices[m.triangles[t][2]]) /
+                       3.f;
     const bool textured = m.face_textured[m.triangle_face[t]];
     EXPECT_EQ(textured, c.x() < 2.f);
     if (!textured) continue;
     // Every corner samples the colour of its own texture inside the atlas.
     const cv::Vec3b want = c.x() < 1.f ? cv::Vec3b(0, 0, 255) : cv::Vec3b(255, 0, 0);
     for (const auto& uv : m.triangle_uvs[t]) {
-      const Vector2f inset = 0.9f * uv + 0.1f * (m.triangle_uvs[t][0] + m.triangle_uvs[t][1] +
-                                                 m.triangle_uvs[t][2]) / 3.f;
+      const Vector2f inset =
+          0.9f * uv +
+          0.1f * (m.triangle_uvs[t][0] + m.triangle_uvs[t][1] + m.triangle_uvs[t][2]) / 3.f;
       EXPECT_EQ(sampleAt(m, inset), want);
     }
   }
@@ -644,7 +652,8 @@ TEST(MeshGltf, EmbeddedTextureGlbWithNodeTransform) {
   const fs::path& dir = tmp.path;
   const Mesh box = makeBox(kBoxSize, testTexture(600, 400));
   aiScene* scene = toAiScene(box, "*0", false, &box.texture);
-  scene->mRootNode->mTransformation = aiMatrix4x4(1, 0, 0, 0.5f, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1);
+  scene->mRootNode->mTransformation =
+      aiMatrix4x4(1, 0, 0, 0.5f, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1);
   exportScene(scene, "glb2", dir / "box.glb");
   fs::remove(dir / "tex.png");
   const Mesh back = blort::loadMesh((dir / "box.glb").string());
@@ -717,8 +726,8 @@ TEST(MeshErrors, MissingAndGarbageFiles) {
   std::mt19937 rng(3);
   std::string garbage(4096, '\0');
   for (auto& c : garbage) c = char(rng());
-  for (const char* name : {"garbage.obj", "garbage.ply", "garbage.glb", "garbage.gltf", "garbage.cao",
-                           "garbage.stl", "garbage.xyz"}) {
+  for (const char* name : {"garbage.obj", "garbage.ply", "garbage.glb", "garbage.gltf",
+                           "garbage.cao", "garbage.stl", "garbage.xyz"}) {
     writeText(dir / name, garbage);
     msg = errorOf([&] { blort::loadMesh((dir / name).string()); });
     EXPECT_NE(msg.find(name), std::string::npos) << msg;
@@ -733,8 +742,9 @@ TEST(MeshErrors, MissingAndCorruptTexture) {
   const TempDir tmp;
   const fs::path& dir = tmp.path;
   writeText(dir / "m.mtl", "newmtl t\nmap_Kd lost.png\n");
-  writeText(dir / "m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
-                           "usemtl t\nf 1/1 2/2 3/3\n");
+  writeText(dir / "m.obj",
+            "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
+            "usemtl t\nf 1/1 2/2 3/3\n");
   std::string msg = errorOf([&] { blort::loadMesh((dir / "m.obj").string()); });
   EXPECT_NE(msg.find("m.obj"), std::string::npos) << msg;
   EXPECT_NE(msg.find("lost.png"), std::string::npos) << msg;

@@ -53,8 +53,9 @@ TEST(SystematicResample, DrawsProportionallyToTheWeights) {
 
 TEST(ParticleFilter, ConvergesOntoANearbyPeak) {
   const Isometry3d start = poseAt({0.1, 0.2, 0.0}, {0.0, 0.0, 0.5});
-  const Isometry3d target = poseAt(Eigen::Vector3d(0.1, 0.2, 0.0) + Eigen::Vector3d(1.5, -1.0, 0.5) * kDeg,
-                                   {0.002, -0.001, 0.501});
+  const Isometry3d target =
+      poseAt(Eigen::Vector3d(0.1, 0.2, 0.0) + Eigen::Vector3d(1.5, -1.0, 0.5) * kDeg,
+             {0.002, -0.001, 0.501});
   ParticleFilter filter(smallFilter(), Eigen::Vector3d::Zero(), 0.05, 7);
   filter.reset(start);
   FilterStep step{};
@@ -80,16 +81,19 @@ TEST(ParticleFilter, WideReSearchFindsAPeakBeyondTheNormalSpread) {
       ParticleFilter filter(config, Eigen::Vector3d::Zero(), 0.05, seed);
       filter.reset(start);
       int& evaluations = search_below > 0 ? searched_evaluations : plain_evaluations;
-      const FilterStep step = filter.step(peakedAt(target, 3.0, &evaluations), Isometry3d::Identity(), search_below);
-      const bool found = step.mean_confidence > 0.8 && rotationDistance(step.camera_T_object, target) < 1.5 * kDeg;
+      const FilterStep step =
+          filter.step(peakedAt(target, 3.0, &evaluations), Isometry3d::Identity(), search_below);
+      const bool found =
+          step.mean_confidence > 0.8 && rotationDistance(step.camera_T_object, target) < 1.5 * kDeg;
       (search_below > 0 ? searched_found : plain_found) += found;
       if (search_below > 0) {
         EXPECT_TRUE(step.searched || found);
       }
     }
   }
-  std::printf("found the peak: plain %d of 20, with the wide re-search %d of 20 (%d vs %d evaluations)\n",
-              plain_found, searched_found, plain_evaluations, searched_evaluations);
+  std::printf(
+      "found the peak: plain %d of 20, with the wide re-search %d of 20 (%d vs %d evaluations)\n",
+      plain_found, searched_found, plain_evaluations, searched_evaluations);
   EXPECT_LE(plain_found, 3);
   EXPECT_GE(searched_found, 6);
   EXPECT_GT(searched_evaluations, plain_evaluations);  // the search costs evaluations
@@ -105,11 +109,12 @@ TEST(ParticleFilter, AlignmentIsKeptOnlyWhenItScoresBetter) {
   for (bool helpful : {true, false}) {
     ParticleFilter filter(config, Eigen::Vector3d::Zero(), 0.05, 3);
     filter.reset(start);
-    const FilterStep step = filter.step(peakedAt(target), Isometry3d::Identity(), 0.0, [&](Isometry3d& pose) {
-      ++calls;
-      pose = helpful ? target : far_away;
-      return true;
-    });
+    const FilterStep step =
+        filter.step(peakedAt(target), Isometry3d::Identity(), 0.0, [&](Isometry3d& pose) {
+          ++calls;
+          pose = helpful ? target : far_away;
+          return true;
+        });
     if (helpful)
       EXPECT_TRUE(step.camera_T_object.isApprox(target, 1e-9));
     else

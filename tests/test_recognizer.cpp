@@ -479,7 +479,7 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
       tracker.recognitionsRun(), tracker.meanRecognitionMs());
   EXPECT_EQ(first_found, 0);
   EXPECT_GE(flagged_in_gap, 6);  // OCCLUDED/LOST with BAD quality: recognition is running
-  EXPECT_GE(lost_in_gap, 3);     // 8 frames under 0.4x the GOOD level: LOST before the object returns
+  EXPECT_GE(lost_in_gap, 3);  // 8 frames under 0.4x the GOOD level: LOST before the object returns
   EXPECT_EQ(hallucinated, 0);
   EXPECT_GE(recovered_at, 32);
   EXPECT_LE(recovered_at, 35);

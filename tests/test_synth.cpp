@@ -3,13 +3,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "blort/core/error.h"
 #include "blort/core/pose_io.h"
@@ -235,8 +234,9 @@ TEST_F(SynthTest, LightVariantChangesGainSlowlyAndOnceAbruptly) {
     const FrameInfo& info = light.lastFrameInfo();
     const double g = info.gain;
     if (i == 0) first_light = info.light_direction;
-    light_turn = std::max(light_turn, double(std::acos(std::clamp(
-                                          first_light.dot(info.light_direction), -1.f, 1.f))));
+    light_turn =
+        std::max(light_turn,
+                 double(std::acos(std::clamp(first_light.dot(info.light_direction), -1.f, 1.f))));
     g_min = std::min(g_min, g);
     g_max = std::max(g_max, g);
     if (prev >= 0) {
@@ -297,7 +297,8 @@ TEST_F(SynthTest, OcclusionVariantCoversUpToAboutAThirdOfTheObject) {
       const double own = info.object_alpha.dot(info.occluder_alpha) /
                          std::max(1e-9, cv::sum(info.object_alpha)[0]);
       EXPECT_NEAR(info.occluded_fraction, own, 1e-6) << "frame " << i;
-      if (info.occluded_fraction > max_fraction) max_fraction = info.occluded_fraction, peak_frame = i;
+      if (info.occluded_fraction > max_fraction)
+        max_fraction = info.occluded_fraction, peak_frame = i;
       if (info.occluded_fraction > 0.05) ++occluded_frames;
       if (i < ospec.frames / 5 || i > ospec.frames * 9 / 10) {
         EXPECT_EQ(info.occluded_fraction, 0) << "frame " << i;

@@ -1,11 +1,11 @@
 // End-to-end tracking on generated sequences with ground truth (regular, light, noise and
 // occlusion variants) and API behaviour on bad input.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
-#include <thread>
 #include <opencv2/imgcodecs.hpp>
-#include <unistd.h>
+#include <thread>
 
 #include "blort/core/error.h"
 #include "blort/core/pose_metrics.h"
@@ -35,7 +35,8 @@ std::vector<cv::Mat> renderFrames(const Mesh& mesh, const synth::SequenceSpec& s
   auto context = gl::Context::create();
   synth::SequenceRenderer renderer(*context, mesh, spec);
   std::vector<cv::Mat> frames;
-  for (int i = 0; i < spec.frames; ++i) frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
+  for (int i = 0; i < spec.frames; ++i)
+    frames.push_back(renderer.renderFrame(i, truth.camera_T_object[i]));
   return frames;
 }
 
@@ -160,8 +161,10 @@ TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {
   const int a = tracker.addModel(texturedBox(3));
   const int b = tracker.addModel(texturedBox(4));
   EXPECT_NE(a, b);
-  const Isometry3d pa = makeTransform({-0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())));
-  const Isometry3d pb = makeTransform({0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(-0.4, Eigen::Vector3d::UnitX())));
+  const Isometry3d pa = makeTransform(
+      {-0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY())));
+  const Isometry3d pb = makeTransform(
+      {0.1, 0, 0.6}, Eigen::Quaterniond(Eigen::AngleAxisd(-0.4, Eigen::Vector3d::UnitX())));
   tracker.setPose(a, pa);
   tracker.setPose(b, pb);
   // An empty grey frame: nothing to match, both drift little and keep separate estimates.
@@ -226,7 +229,9 @@ TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
               1000 * acc.median_translation_m);
   EXPECT_GE(acc.success_rate, 0.6);  // 69% measured (fast motion, frontal-face drift)
   // Saving writes a loadable model with the captured texture.
-  const std::string path = (std::filesystem::temp_directory_path() / ("blort_capture_" + std::to_string(::getpid()) + ".obj")).string();
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("blort_capture_" + std::to_string(::getpid()) + ".obj"))
+                               .string();
   tracker.saveModel(id, path);
   const Mesh back = loadMesh(path);
   EXPECT_FALSE(back.texture.empty());
@@ -309,14 +314,15 @@ TEST(MotionModels, ExternalPredictorPropagatesTheParticles) {
     tracker.setPose(id, truth.camera_T_object[0]);
     std::vector<PoseError> errors;
     for (int i = 0; i < spec.frames; ++i)
-      errors.push_back(poseError(tracker.track(frames[i]).at(id).camera_T_object, truth.camera_T_object[i]));
+      errors.push_back(
+          poseError(tracker.track(frames[i]).at(id).camera_T_object, truth.camera_T_object[i]));
     return summarizeAccuracy(errors).success_rate;
   };
   const double static_success = run(std::make_shared<StaticMotion>());
   auto oracle = std::make_shared<GroundTruthMotion>(truth.camera_T_object);
   const double oracle_success = run(oracle);
-  std::printf("fast motion at 2x50: static %.1f%%, ground-truth predictor %.1f%%\n", 100 * static_success,
-              100 * oracle_success);
+  std::printf("fast motion at 2x50: static %.1f%%, ground-truth predictor %.1f%%\n",
+              100 * static_success, 100 * oracle_success);
   ASSERT_EQ(oracle->frames_seen.size(), static_cast<size_t>(spec.frames));
   for (int i = 0; i < spec.frames; ++i) EXPECT_EQ(oracle->frames_seen[i], i);
   EXPECT_GE(oracle_success, 0.95);

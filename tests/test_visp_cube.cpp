@@ -16,8 +16,8 @@ using namespace blort;
 
 namespace {
 
-[[maybe_unused]] double meanCornerDistancePx(const Camera& camera, const Mesh& mesh, const Isometry3d& a,
-                            const Isometry3d& b) {
+[[maybe_unused]] double meanCornerDistancePx(const Camera& camera, const Mesh& mesh,
+                                             const Isometry3d& a, const Isometry3d& b) {
   double sum = 0;
   for (const auto& v : mesh.vertices) {
     const Eigen::Vector3d p = v.cast<double>();
@@ -75,7 +75,8 @@ TEST(VispCube, TrackedWithoutLossAndWithinThreePixelsOfVisp) {
     worst = std::max(worst, d);
   }
   const double mean = sum / ours.size();
-  std::printf("cube: mean corner distance to ViSP EDGE+KLT %.2f px (worst frame %.2f px)\n", mean, worst);
+  std::printf("cube: mean corner distance to ViSP EDGE+KLT %.2f px (worst frame %.2f px)\n", mean,
+              worst);
   EXPECT_LT(mean, 3.0);
 #else
   std::printf("blort_visp_peer not built (no ViSP): only the no-loss criterion was checked\n");

@@ -213,7 +213,7 @@ Cell runCell(const BenchObject& object, const BenchSequence& seq, const TrackerC
 struct RecognitionCell {
   std::string object;
   size_t views = 0, features = 0, entries = 0;
-  int frames = 0, found = 0, exact = 0;  // exact: within 1 cm / 5 deg of the truth
+  int frames = 0, found = 0, exact = 0;   // exact: within 1 cm / 5 deg of the truth
   double features_ms = 0, object_ms = 0;  // per frame: SIFT; matching + RANSAC of this object
 };
 

@@ -8,7 +8,8 @@ int runDemo(int argc, char** argv);
 int runGenerate(int argc, char** argv);
 int runLearn(int argc, char** argv);
 int runRecognize(int argc, char** argv);
-/// `blort track --objects ...` (learned objects, recognition-initialised): blort/cli/track_objects.cpp.
+/// `blort track --objects ...` (learned objects, recognition-initialised):
+/// blort/cli/track_objects.cpp.
 int runTrackObjects(int argc, char** argv);
 /// `blort track --detect ...` (detected basic shapes, no models): blort/cli/track_detect.cpp.
 int runTrackDetect(int argc, char** argv);

@@ -54,9 +54,10 @@ int runDemo(int argc, char** argv) {
   std::printf("frames: %d   tracking: %.2f ms/frame = %.1f fps   end to end: %.1f fps\n",
               summary.frames, summary.mean_track_ms, 1000.0 / summary.mean_track_ms,
               summary.frames / summary.seconds);
-  std::printf("accuracy vs ground truth: %.1f%% of frames within 5 cm / 5 deg, median %.1f mm / %.2f deg\n",
-              100 * acc.success_rate, 1000 * acc.median_translation_m,
-              acc.median_rotation_rad * 180 / M_PI);
+  std::printf(
+      "accuracy vs ground truth: %.1f%% of frames within 5 cm / 5 deg, median %.1f mm / %.2f deg\n",
+      100 * acc.success_rate, 1000 * acc.median_translation_m,
+      acc.median_rotation_rad * 180 / M_PI);
   std::printf("wrote %s and %s\n", job.out_path.c_str(), job.overlay_path.c_str());
   return 0;
 }

@@ -33,7 +33,7 @@ class FramePrefetcher {
   bool finished_ = false;  // decoder reached the end (or failed)
   bool stopping_ = false;  // destructor asked the decoder to stop
   std::exception_ptr error_;
-  std::thread thread_;     // last: starts after every other member is ready
+  std::thread thread_;  // last: starts after every other member is ready
 };
 
 }  // namespace blort::cli

@@ -40,7 +40,8 @@ int runGenerate(int argc, char** argv) {
       return 0;
     }
   const Args args(argc, argv, 2,
-                  {"out", "model", "scale", "variant", "frames", "distance", "seed", "gl-backend"}, {});
+                  {"out", "model", "scale", "variant", "frames", "distance", "seed", "gl-backend"},
+                  {});
   synth::SequenceSpec spec;
   spec.variant = synth::parseVariant(args.get("variant", "regular"));
   spec.frames = args.integer("frames", spec.frames);
@@ -51,7 +52,8 @@ int runGenerate(int argc, char** argv) {
   options.scale = args.number("scale", 1.0);
   if (!(options.scale > 0) || !std::isfinite(options.scale))
     throw Error("option --scale: '" + args.get("scale") + "' is not a positive number");
-  const Mesh mesh = args.has("model") ? loadMesh(args.get("model"), options) : defaultBox(spec.seed);
+  const Mesh mesh =
+      args.has("model") ? loadMesh(args.get("model"), options) : defaultBox(spec.seed);
   auto context = gl::Context::create(gl::parseBackend(args.get("gl-backend", "auto")));
   const std::string dir = args.require("out");
   std::fprintf(stderr, "blort generate: %d frames (%s) into %s\n", spec.frames,

@@ -1,8 +1,9 @@
 // blort: command-line entry point dispatching to subcommands.
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <unistd.h>
 #include <exception>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utils/logger.hpp>
@@ -23,7 +24,8 @@ void printUsage() {
       "  demo      generate a bundled sequence and track it (the main job on defaults)\n"
       "  generate  render a synthetic test sequence with ground truth\n"
       "  learn     learn an object (SIFT codebook on the mesh) from a video shown to the tracker\n"
-      "  recognize find learned objects in an image or video; writes camera_T_object per detection\n"
+      "  recognize find learned objects in an image or video; writes camera_T_object per "
+      "detection\n"
       "  bench     frame-rate benchmark of the tracker (box at 2x50, 3x100, 4x300)\n");
 }
 

@@ -59,11 +59,11 @@ int runTrack(int argc, char** argv) {
       std::printf("%s", kTrackHelp);
       return 0;
     }
-  const Args args(argc, argv, 2,
-                  {"model", "scale", "camera", "video", "init", "init-pose", "init-visp",
-                   "config", "particles", "capture-texture-at", "out", "overlay", "save-model",
-                   "max-frames", "gl-backend", "backend"},
-                  {"quiet"});
+  const Args args(
+      argc, argv, 2,
+      {"model", "scale", "camera", "video", "init", "init-pose", "init-visp", "config", "particles",
+       "capture-texture-at", "out", "overlay", "save-model", "max-frames", "gl-backend", "backend"},
+      {"quiet"});
   TrackJob job;
   job.model_path = args.require("model");
   job.model_scale = args.number("scale", 1.0);
@@ -89,9 +89,10 @@ int runTrack(int argc, char** argv) {
   job.config.validate();
   const TrackSummary summary = runTrackJob(job);
   if (!job.quiet)
-    std::printf("tracked %d frames in %.2f s: %.1f fps end to end (%.2f ms/frame tracking), renderer %s\n",
-                summary.frames, summary.seconds, summary.frames / std::max(1e-9, summary.seconds),
-                summary.mean_track_ms, summary.renderer.c_str());
+    std::printf(
+        "tracked %d frames in %.2f s: %.1f fps end to end (%.2f ms/frame tracking), renderer %s\n",
+        summary.frames, summary.seconds, summary.frames / std::max(1e-9, summary.seconds),
+        summary.mean_track_ms, summary.renderer.c_str());
   return 0;
 }
 

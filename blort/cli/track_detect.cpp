@@ -91,8 +91,7 @@ int runTrackDetect(int argc, char** argv) {
   cv::VideoCapture video = openVideoInput(video_path);
   cv::Mat frame = readFirstFrame(video, video_path);
   const Camera camera = loadCameraFor(args.require("camera"), frame.size());
-  std::ofstream out =
-      openCsvOutput(out_path, "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state,object");
+  std::ofstream out = openCsvOutput(out_path, "frame,tx,ty,tz,qx,qy,qz,qw,confidence,state,object");
   cv::VideoWriter overlay;
   if (args.has("overlay")) overlay = openOverlayVideo(args.get("overlay"), frame.size());
 

@@ -9,12 +9,12 @@
 #include <sstream>
 
 #include "args.h"
-#include "frame_prefetcher.h"
 #include "blort/core/camera.h"
 #include "blort/core/error.h"
 #include "blort/core/mesh.h"
 #include "blort/core/pose_io.h"
 #include "blort/tracker/tracker.h"
+#include "frame_prefetcher.h"
 
 namespace blort::cli {
 namespace {

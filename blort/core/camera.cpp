@@ -81,7 +81,8 @@ Camera Camera::fromVispXml(const std::string& path, int width, int height) {
     try {
       size_t used = 0;
       const double v = std::stod(number, &used);
-      if (number.find_first_not_of(" \t\r\n", used) != std::string::npos) throw std::invalid_argument("");
+      if (number.find_first_not_of(" \t\r\n", used) != std::string::npos)
+        throw std::invalid_argument("");
       return v;
     } catch (const std::exception&) {
       throw Error(path + ": <" + tag + "> is not a number");
@@ -103,7 +104,8 @@ void Camera::save(const std::string& path) const {
     for (int c = 0; c < 3; ++c) K.at<double>(r, c) = K_(r, c);
   fs << "image_width" << width_ << "image_height" << height_ << "camera_matrix" << K;
   cv::Mat dist(1, static_cast<int>(distortion_.size()), CV_64F);
-  for (size_t i = 0; i < distortion_.size(); ++i) dist.at<double>(0, static_cast<int>(i)) = distortion_[i];
+  for (size_t i = 0; i < distortion_.size(); ++i)
+    dist.at<double>(0, static_cast<int>(i)) = distortion_[i];
   if (distortion_.empty()) dist = cv::Mat::zeros(1, 5, CV_64F);
   fs << "distortion_coefficients" << dist;
 }

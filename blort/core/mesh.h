@@ -2,8 +2,8 @@
 // Triangle mesh with optional colour texture: the object model the tracker renders.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <opencv2/core.hpp>
 #include <array>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -18,10 +18,10 @@ struct Mesh {
                                                    ///< seen from outside (outward normal)
   std::vector<std::array<Eigen::Vector2f, 3>> triangle_uvs;  ///< per corner, [0,1]^2, v down
                                                              ///< (OpenCV image rows)
-  std::vector<uint32_t> triangle_face;     ///< polygon (face) id of each triangle
-  std::vector<bool> face_textured;         ///< per face: has meaningful texture in `texture`
-  cv::Mat texture;                         ///< CV_8UC3 BGR atlas; empty when untextured
-  std::string name;                        ///< file stem, for messages
+  std::vector<uint32_t> triangle_face;                       ///< polygon (face) id of each triangle
+  std::vector<bool> face_textured;  ///< per face: has meaningful texture in `texture`
+  cv::Mat texture;                  ///< CV_8UC3 BGR atlas; empty when untextured
+  std::string name;                 ///< file stem, for messages
 
   size_t faceCount() const { return face_textured.size(); }
   /// Outward unit normal of triangle t (object frame).

@@ -1,6 +1,6 @@
 // Geometry (crease and boundary) edges of a mesh, for edge-based likelihoods and overlays.
-#include <algorithm>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>

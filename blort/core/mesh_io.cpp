@@ -1,14 +1,11 @@
 // Model file I/O: assimp formats (OBJ, PLY, glTF/GLB, ...), ViSP .cao, and OBJ + MTL + PNG export.
-#include <assimp/Importer.hpp>
 #include <assimp/material.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <Eigen/Geometry>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
+#include <assimp/Importer.hpp>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +13,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <unordered_map>
 
@@ -125,7 +124,8 @@ std::vector<std::array<int, 3>> triangulatePolygon(const std::vector<Eigen::Vect
     if (!clipped) break;
   }
   if (ring.size() == 3) {
-    if (std::abs(cross2(ring[0], ring[1], ring[2])) > eps) out.push_back({ring[0], ring[1], ring[2]});
+    if (std::abs(cross2(ring[0], ring[1], ring[2])) > eps)
+      out.push_back({ring[0], ring[1], ring[2]});
   } else {  // stuck on a self-intersecting polygon: fan the rest
     for (size_t k = 1; k + 1 < ring.size(); ++k) out.push_back({ring[0], ring[k], ring[k + 1]});
   }
@@ -387,7 +387,8 @@ void buildAtlas(MeshAssembler& as, const std::vector<cv::Mat>& images) {
     normaliseUvs(uv);
     if (images.size() == 1) continue;
     const cv::Rect& r = rects[tex];
-    for (auto& c : uv) c = Eigen::Vector2f((r.x + c.x() * r.width) / W, (r.y + c.y() * r.height) / H);
+    for (auto& c : uv)
+      c = Eigen::Vector2f((r.x + c.x() * r.width) / W, (r.y + c.y() * r.height) / H);
   }
 }
 
@@ -410,7 +411,8 @@ class SceneConverter {
  private:
   void addNode(const aiNode& node, const aiMatrix4x4& parent) {
     const aiMatrix4x4 global = parent * node.mTransformation;
-    for (unsigned i = 0; i < node.mNumMeshes; ++i) addMesh(*scene_.mMeshes[node.mMeshes[i]], global);
+    for (unsigned i = 0; i < node.mNumMeshes; ++i)
+      addMesh(*scene_.mMeshes[node.mMeshes[i]], global);
     for (unsigned i = 0; i < node.mNumChildren; ++i) addNode(*node.mChildren[i], global);
   }
 
@@ -419,8 +421,9 @@ class SceneConverter {
     int texture = -1;
     if (m.mMaterialIndex < scene_.mNumMaterials)
       texture = textures_.textureOf(*scene_.mMaterials[m.mMaterialIndex], &channel);
-    const aiVector3D* uvsrc =
-        (texture >= 0 && channel < AI_MAX_NUMBER_OF_TEXTURECOORDS) ? m.mTextureCoords[channel] : nullptr;
+    const aiVector3D* uvsrc = (texture >= 0 && channel < AI_MAX_NUMBER_OF_TEXTURECOORDS)
+                                  ? m.mTextureCoords[channel]
+                                  : nullptr;
     if (!uvsrc) texture = -1;  // a texture without coordinates cannot be mapped
     const bool mirrored = transform.Determinant() < 0;  // mirroring flips the winding
 
@@ -489,7 +492,8 @@ void checkObjMaterialLibraries(const std::string& path) {
 
 std::string lowerExtension(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   return ext;
 }
 
@@ -636,7 +640,8 @@ class CaoReader {
     section("points", false);
     for (size_t i = 0; i < count_; ++i) {
       const auto v = record(3, "point");
-      points_.push_back(out_.as.vertex(Eigen::Vector3f(float(v[0]), float(v[1]), float(v[2])) * scale_));
+      points_.push_back(
+          out_.as.vertex(Eigen::Vector3f(float(v[0]), float(v[1]), float(v[2])) * scale_));
     }
   }
 
@@ -714,8 +719,9 @@ class CaoReader {
         const int s1 = (s + 1) % kCaoSegments;
         out_.polygons.push_back({ra[s], ra[s1], rb[s1], rb[s]});
       }
-      out_.polygons.push_back(rb);                                // cap at b faces along a->b
-      out_.polygons.push_back(std::vector<uint32_t>(ra.rbegin(), ra.rend()));  // cap at a faces back
+      out_.polygons.push_back(rb);  // cap at b faces along a->b
+      out_.polygons.push_back(
+          std::vector<uint32_t>(ra.rbegin(), ra.rend()));  // cap at a faces back
       out_.caps.push_back({a, r});
       out_.caps.push_back({b, r});
     }

@@ -11,10 +11,9 @@
 // half holds two discs inscribed in square-ish cells: the top cap (+Z, seen from above, +x right,
 // +y up) in u in [0, 0.5], the bottom cap (-Z, seen from below, +x right, +y down) in
 // u in [0.5, 1].
-#include <opencv2/imgproc.hpp>
 #include <Eigen/Geometry>
-
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
 #include "blort/core/mesh.h"
@@ -28,10 +27,17 @@ cv::Mat toBgr(const cv::Mat& texture, const char* who) {
   if (texture.depth() != CV_8U) throw Error(std::string(who) + ": texture must be 8-bit");
   cv::Mat bgr;
   switch (texture.channels()) {
-    case 1: cv::cvtColor(texture, bgr, cv::COLOR_GRAY2BGR); break;
-    case 3: bgr = texture.clone(); break;
-    case 4: cv::cvtColor(texture, bgr, cv::COLOR_BGRA2BGR); break;
-    default: throw Error(std::string(who) + ": texture must have 1, 3 or 4 channels");
+    case 1:
+      cv::cvtColor(texture, bgr, cv::COLOR_GRAY2BGR);
+      break;
+    case 3:
+      bgr = texture.clone();
+      break;
+    case 4:
+      cv::cvtColor(texture, bgr, cv::COLOR_BGRA2BGR);
+      break;
+    default:
+      throw Error(std::string(who) + ": texture must have 1, 3 or 4 channels");
   }
   return bgr;
 }
@@ -63,8 +69,8 @@ Mesh makeBox(const Eigen::Vector3f& extents, const cv::Mat& texture) {
     m.vertices.emplace_back(i & 1 ? h.x() : -h.x(), i & 2 ? h.y() : -h.y(), i & 4 ? h.z() : -h.z());
   const Eigen::Vector3f X = Eigen::Vector3f::UnitX(), Y = Eigen::Vector3f::UnitY(),
                         Z = Eigen::Vector3f::UnitZ();
-  const BoxSide sides[6] = {{X, Y, -Z}, {-X, -Y, -Z}, {Y, -X, -Z},
-                            {-Y, X, -Z}, {Z, X, -Y},  {-Z, X, Y}};
+  const BoxSide sides[6] = {{X, Y, -Z},  {-X, -Y, -Z}, {Y, -X, -Z},
+                            {-Y, X, -Z}, {Z, X, -Y},   {-Z, X, Y}};
   // Half a texel inset keeps bilinear lookups at a side's border out of the neighbouring cell.
   const float in_u = textured ? 0.5f / m.texture.cols : 0.f;
   const float in_v = textured ? 0.5f / m.texture.rows : 0.f;
@@ -76,8 +82,8 @@ Mesh makeBox(const Eigen::Vector3f& extents, const cv::Mat& texture) {
     // Corners (a, b) in image terms (right, down), listed counter-clockwise seen from outside.
     const int ab[4][2] = {{0, 0}, {0, 1}, {1, 1}, {1, 0}};
     for (int c = 0; c < 4; ++c) {
-      const Eigen::Vector3f p = h.cwiseProduct(s.n + (2 * ab[c][0] - 1) * s.right +
-                                               (2 * ab[c][1] - 1) * s.down);
+      const Eigen::Vector3f p =
+          h.cwiseProduct(s.n + (2 * ab[c][0] - 1) * s.right + (2 * ab[c][1] - 1) * s.down);
       ids[c] = (p.x() > 0 ? 1 : 0) | (p.y() > 0 ? 2 : 0) | (p.z() > 0 ? 4 : 0);
       const float u = ab[c][0] ? (col + 1) / 3.f - in_u : col / 3.f + in_u;
       const float v = ab[c][1] ? (row + 1) / 2.f - in_v : row / 2.f + in_v;
@@ -106,7 +112,8 @@ Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& textu
     rim[s] = Eigen::Vector2f(float(std::cos(t)), float(std::sin(t)));
   }
   for (float z : {-0.5f * height, 0.5f * height})
-    for (uint32_t s = 0; s < S; ++s) m.vertices.emplace_back(radius * rim[s].x(), radius * rim[s].y(), z);
+    for (uint32_t s = 0; s < S; ++s)
+      m.vertices.emplace_back(radius * rim[s].x(), radius * rim[s].y(), z);
   m.vertices.emplace_back(0.f, 0.f, -0.5f * height);
   m.vertices.emplace_back(0.f, 0.f, 0.5f * height);
   const uint32_t bottom_centre = 2 * S, top_centre = 2 * S + 1;
@@ -143,9 +150,8 @@ void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_pa
   if (into_empty) {
     into.texture = part.texture;
   } else if (into.texture.empty() != part.texture.empty() ||
-             (!into.texture.empty() &&
-              (into.texture.size() != part.texture.size() ||
-               cv::norm(into.texture, part.texture, cv::NORM_INF) != 0))) {
+             (!into.texture.empty() && (into.texture.size() != part.texture.size() ||
+                                        cv::norm(into.texture, part.texture, cv::NORM_INF) != 0))) {
     throw Error("appendMesh: '" + part.name + "' does not share the texture atlas of '" +
                 into.name + "'");
   }
@@ -154,7 +160,8 @@ void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_pa
   for (const Eigen::Vector3f& v : part.vertices) into.vertices.push_back(into_T_part * v);
   for (size_t t = 0; t < part.triangles.size(); ++t) {
     const auto& tri = part.triangles[t];
-    into.triangles.push_back({tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset});
+    into.triangles.push_back(
+        {tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset});
     into.triangle_uvs.push_back(part.triangle_uvs[t]);
     into.triangle_face.push_back(part.triangle_face[t] + face_offset);
   }
@@ -183,9 +190,9 @@ Mesh makeBlockScene(int blocks_per_side, float footprint_m, unsigned seed, const
       const float height = cell * (0.5f + 2.5f * uniform());
       const Mesh block = makeBox(Eigen::Vector3f(0.8f * cell, 0.8f * cell, height), atlas);
       Eigen::Isometry3f scene_T_block = Eigen::Isometry3f::Identity();
-      scene_T_block.translation() = Eigen::Vector3f((col + 0.5f) * cell - 0.5f * footprint_m,
-                                                    (row + 0.5f) * cell - 0.5f * footprint_m,
-                                                    0.5f * height);
+      scene_T_block.translation() =
+          Eigen::Vector3f((col + 0.5f) * cell - 0.5f * footprint_m,
+                          (row + 0.5f) * cell - 0.5f * footprint_m, 0.5f * height);
       appendMesh(scene, block, scene_T_block);
     }
   scene.name = "block_scene";

@@ -22,7 +22,6 @@ std::vector<std::string> splitCsv(const std::string& line) {
   return fields;
 }
 
-
 Isometry3d poseFromFields(const std::vector<std::string>& f, size_t first,
                           const std::string& where) {
   double v[7];
@@ -85,7 +84,8 @@ Isometry3d readVispPos(const std::string& path) {
   double v[6];
   for (double& x : v) {
     std::string token;
-    if (!(in >> token)) throw Error(path + ": expected 6 numbers (tx ty tz thetaux thetauy thetauz)");
+    if (!(in >> token))
+      throw Error(path + ": expected 6 numbers (tx ty tz thetaux thetauy thetauz)");
     x = parseNumber(token, path);
   }
   return makeTransformThetaU({v[0], v[1], v[2]}, {v[3], v[4], v[5]});

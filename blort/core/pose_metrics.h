@@ -16,7 +16,7 @@ PoseError poseError(const Isometry3d& estimate, const Isometry3d& truth);
 /// Summary over a sequence: success within thresholds and medians.
 struct AccuracySummary {
   int frames = 0;
-  double success_rate = 0;          ///< fraction within max_translation_m and max_rotation_rad
+  double success_rate = 0;  ///< fraction within max_translation_m and max_rotation_rad
   double median_translation_m = 0;
   double median_rotation_rad = 0;
 };

@@ -255,7 +255,7 @@ bool liftFlap(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_cam
     if (xdir.cross(ydir).z() < 0) xdir = -xdir, sx0 = 1;
     const double yaw = std::atan2(xdir.y(), xdir.x());
     const Eigen::Vector3d c = (G0 + G1) / 2 - ydir * d / 2;
-    const std::vector<CornerSigns> corners = {{sx0, 1, 1},  {-sx0, 1, 1},  {sx0, 1, 0},
+    const std::vector<CornerSigns> corners = {{sx0, 1, 1},  {-sx0, 1, 1}, {sx0, 1, 0},
                                               {-sx0, 1, 0}, {sx0, -1, 1}, {-sx0, -1, 1}};
     keepBetterCuboid(c, yaw, w, d, h, cam, camera_T_world, corners, obs, best_rms, out);
   }
@@ -326,8 +326,8 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
     // Labelling: box corners (+-w/2, +-d/2, 0 | h) in the box frame; side a is the +y face,
     // side b the +x face, the top is z = h.
     const std::vector<Eigen::Vector2d> obs = {V, H[t][a], H[t][b], P[t], H[a][b], P[a], P[b]};
-    const std::vector<CornerSigns> corners = {{1, 1, 1},  {-1, 1, 1}, {1, -1, 1}, {-1, -1, 1},
-                                              {1, 1, 0},  {-1, 1, 0}, {1, -1, 0}};
+    const std::vector<CornerSigns> corners = {{1, 1, 1}, {-1, 1, 1}, {1, -1, 1}, {-1, -1, 1},
+                                              {1, 1, 0}, {-1, 1, 0}, {1, -1, 0}};
     Eigen::Vector3d G0, Ga, Gb;
     if (!intersectGround(cam, world_T_camera, H[a][b], 0, G0) ||
         !intersectGround(cam, world_T_camera, P[a], 0, Ga) ||

@@ -1,9 +1,8 @@
 #pragma once
 // Vertex layout shared by every GL pass that draws a Mesh (renderer, likelihood atlas).
 #include <cstdint>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "blort/core/mesh.h"
 #include "blort/gl/program.h"

@@ -1,4 +1,3 @@
-#include "blort/gl/mesh_corners.h"
 #include "blort/gl/renderer.h"
 
 #include <algorithm>
@@ -7,11 +6,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/gl/mesh_corners.h"
 #include "blort/gl/program.h"
 
 namespace blort::gl {
 namespace {
-
 
 /// GL_CCW or GL_CW: the window-space winding of a camera-facing triangle under `projection`.
 /// Camera::glProjection flips y so that framebuffer row 0 is image row 0, which mirrors the

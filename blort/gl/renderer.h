@@ -29,7 +29,7 @@ struct ShadingOptions {
   /// Direction towards the light in the camera frame (used for flat shading and, when
   /// light_textured is true, to modulate textured faces).
   Eigen::Vector3f light_direction{0.3f, -0.5f, -1.0f};
-  float ambient = 0.35f;      ///< ambient term of the Lambert model, [0,1]
+  float ambient = 0.35f;        ///< ambient term of the Lambert model, [0,1]
   bool light_textured = false;  ///< modulate texture by Lambert shading (generator realism)
 };
 

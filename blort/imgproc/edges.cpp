@@ -22,7 +22,9 @@ cv::Mat toGreyFloat(const cv::Mat& image) {
   else
     throw Error("unsupported image with " + std::to_string(image.channels()) + " channels");
   cv::Mat out;
-  const double scale = grey.depth() == CV_8U ? 1.0 / 255.0 : grey.depth() == CV_16U ? 1.0 / 65535.0 : 1.0;
+  const double scale = grey.depth() == CV_8U    ? 1.0 / 255.0
+                       : grey.depth() == CV_16U ? 1.0 / 65535.0
+                                                : 1.0;
   grey.convertTo(out, CV_32F, scale);
   return out;
 }
@@ -100,7 +102,8 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
       if (params.subpixel) {
         // Vertex of the parabola through (-1, n1), (0, m), (1, n2), within half a step.
         const float curvature = n1 - 2 * m + n2;
-        const float t = curvature < 0 ? std::clamp(0.5f * (n1 - n2) / curvature, -0.5f, 0.5f) : 0.0f;
+        const float t =
+            curvature < 0 ? std::clamp(0.5f * (n1 - n2) / curvature, -0.5f, 0.5f) : 0.0f;
         out.offset.at<cv::Vec2f>(y, x) = cv::Vec2f(t * step.x, t * step.y);
       }
     }
@@ -137,7 +140,8 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     const uint8_t* o = thin.orientation.ptr<uint8_t>(y);
     for (int x = 0; x < thin.strength.cols; ++x)
       if (s[x]) {
-        EdgePixel e{o[x], cv::Point2f(static_cast<float>(x), static_cast<float>(y)), cv::Vec2f(0, 0)};
+        EdgePixel e{o[x], cv::Point2f(static_cast<float>(x), static_cast<float>(y)),
+                    cv::Vec2f(0, 0)};
         if (subpixel) {
           const cv::Vec2f off = thin.offset.at<cv::Vec2f>(y, x);
           e.position += cv::Point2f(off[0], off[1]);
@@ -160,8 +164,8 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   constexpr float kStrengthSteps = 64.0f;
   std::vector<uint8_t> strength_lut(static_cast<size_t>((K + 0.5f) * kStrengthSteps) + 2);
   for (size_t i = 0; i < strength_lut.size(); ++i)
-    strength_lut[i] = static_cast<uint8_t>(
-        std::lround(255.0 * std::pow(static_cast<double>(params.spread_decay), i / kStrengthSteps)));
+    strength_lut[i] = static_cast<uint8_t>(std::lround(
+        255.0 * std::pow(static_cast<double>(params.spread_decay), i / kStrengthSteps)));
   for (int y = 0; y < distance.rows; ++y) {
     const float* dist = distance.ptr<float>(y);
     const int* label = labels.ptr<int>(y);

@@ -8,10 +8,10 @@ namespace blort {
 
 /// Parameters of the edge chain (paper §4.1: "edge image I^e"), units in pixels / grey in [0,1].
 struct EdgeParams {
-  double gaussian_sigma = 1.0;   ///< smoothing before the gradient (px)
-  float min_gradient = 0.03f;    ///< gradient magnitude (grey units / px) for an edge pixel
-  int spread_levels = 4;         ///< K: camera edges are spread over K px with decaying strength
-  float spread_decay = 0.75f;    ///< strength factor per px of distance from the thin edge
+  double gaussian_sigma = 1.0;  ///< smoothing before the gradient (px)
+  float min_gradient = 0.03f;   ///< gradient magnitude (grey units / px) for an edge pixel
+  int spread_levels = 4;        ///< K: camera edges are spread over K px with decaying strength
+  float spread_decay = 0.75f;   ///< strength factor per px of distance from the thin edge
   /// Coarse-to-fine: the first particle iteration sees edges spread over coarse_spread_levels px
   /// with coarse_spread_decay, later iterations interpolate down to (spread_levels,
   /// spread_decay). Wide spreading gives the likelihood a slope far from the edges, so large
@@ -31,14 +31,14 @@ constexpr float kDistanceUnitsPerPixel = 4.0f;
 
 /// Thin or spread edge image over a region of interest.
 struct EdgeImage {
-  cv::Rect roi;          ///< where in the full image these pixels lie
-  cv::Mat orientation;   ///< CV_8U: gradient orientation mod pi, code = round(theta/pi*256)&255
-  cv::Mat strength;      ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
-  cv::Mat distance;      ///< CV_8U distance to the nearest thin edge (kDistanceUnitsPerPixel
-                         ///< per px, 255 beyond reach); filled by spreadEdges
-  cv::Mat offset;        ///< CV_32FC2 sub-pixel position of each thin edge pixel relative to
-                         ///< its centre (zeros without EdgeParams::subpixel); filled by thinEdges
-  cv::Mat normal;        ///< CV_32FC2 unit gradient of each thin edge pixel; filled by thinEdges
+  cv::Rect roi;         ///< where in the full image these pixels lie
+  cv::Mat orientation;  ///< CV_8U: gradient orientation mod pi, code = round(theta/pi*256)&255
+  cv::Mat strength;     ///< CV_8U: 0 = no edge, 255 = on a thin edge; decays with spreading
+  cv::Mat distance;     ///< CV_8U distance to the nearest thin edge (kDistanceUnitsPerPixel
+                        ///< per px, 255 beyond reach); filled by spreadEdges
+  cv::Mat offset;       ///< CV_32FC2 sub-pixel position of each thin edge pixel relative to
+                        ///< its centre (zeros without EdgeParams::subpixel); filled by thinEdges
+  cv::Mat normal;       ///< CV_32FC2 unit gradient of each thin edge pixel; filled by thinEdges
 };
 
 /// Orientation code (mod pi, 256 steps) of a gradient vector (gx, gy); 0 for (0, 0).
@@ -52,7 +52,8 @@ inline uint8_t orientationCode(float gx, float gy) {
   const float s = a * a;
   // atan(a) on [0, 1], odd polynomial of degree 9 (iteratively reweighted least-squares fit).
   float theta =
-      a * (0.999866329f + s * (-0.330304774f + s * (0.180159244f + s * (-0.085156270f + s * 0.020845073f))));
+      a * (0.999866329f +
+           s * (-0.330304774f + s * (0.180159244f + s * (-0.085156270f + s * 0.020845073f))));
   constexpr float kPi = 3.14159265358979f;
   if (ay > ax) theta = 0.5f * kPi - theta;
   if (gx < 0) theta = kPi - theta;

@@ -147,9 +147,9 @@ struct Recognizer::Impl {
       Match m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
-      m.candidates.assign(best_locations.begin(),
-                          best_locations.begin() +
-                              std::min<size_t>(best_locations.size(), config.max_candidates));
+      m.candidates.assign(
+          best_locations.begin(),
+          best_locations.begin() + std::min<size_t>(best_locations.size(), config.max_candidates));
       bool distinctive = true;  // no other point in the neighbourhood: nothing to confuse it with
       for (int j = 1; j < k; ++j) {
         const int other = indices.at<int>(i, j);
@@ -369,10 +369,10 @@ struct Recognizer::Impl {
       if (refined[i].cost > kTieCost * refined.front().cost) break;
       bool duplicate = false;
       for (size_t j = 0; j < i && !duplicate; ++j)
-        duplicate = rotationDistance(refined[i].camera_T_object, refined[j].camera_T_object) <
-                        M_PI / 180 &&
-                    (refined[i].camera_T_object.translation() -
-                     refined[j].camera_T_object.translation()).norm() < 1e-3;
+        duplicate =
+            rotationDistance(refined[i].camera_T_object, refined[j].camera_T_object) < M_PI / 180 &&
+            (refined[i].camera_T_object.translation() - refined[j].camera_T_object.translation())
+                    .norm() < 1e-3;
       if (duplicate) continue;
       const double support = outlineSupport(object, refined[i].camera_T_object, edges);
       if (support > best_support + kSupportMargin) {

@@ -32,8 +32,8 @@ struct RecognizerConfig {
   /// objects cannot both be seen in one place; similar print otherwise gives a second object
   /// on top of the true one). 1 disables.
   double max_overlap = 0.5;
-  unsigned seed = 1;            ///< RANSAC random seed (reproducible results)
-  void validate() const;        ///< throws blort::Error naming the bad field
+  unsigned seed = 1;      ///< RANSAC random seed (reproducible results)
+  void validate() const;  ///< throws blort::Error naming the bad field
 };
 
 /// One recognised object instance.

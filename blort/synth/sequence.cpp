@@ -1,14 +1,13 @@
 #include "blort/synth/sequence.h"
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
 #include "blort/core/pose_io.h"
@@ -47,12 +46,24 @@ cv::Scalar hsv(double h, double s, double v) {
   const double c = v * s, x = c * (1 - std::fabs(std::fmod(h / 60.0, 2.0) - 1)), m = v - c;
   double r = 0, g = 0, b = 0;
   switch (static_cast<int>(h / 60.0)) {
-    case 0: r = c, g = x; break;
-    case 1: r = x, g = c; break;
-    case 2: g = c, b = x; break;
-    case 3: g = x, b = c; break;
-    case 4: r = x, b = c; break;
-    default: r = c, b = x; break;
+    case 0:
+      r = c, g = x;
+      break;
+    case 1:
+      r = x, g = c;
+      break;
+    case 2:
+      g = c, b = x;
+      break;
+    case 3:
+      g = x, b = c;
+      break;
+    case 4:
+      r = x, b = c;
+      break;
+    default:
+      r = c, b = x;
+      break;
   }
   return cv::Scalar(255 * (b + m), 255 * (g + m), 255 * (r + m));
 }
@@ -64,10 +75,11 @@ cv::Scalar sceneColour(cv::RNG& rng) {
              rng.uniform(0.12, 0.95));
 }
 
-const char* const kWords[] = {"BLORT", "TEA",    "MILK",  "Organic", "fresh", "NET WT 250g",
-                              "Best before", "SALE", "recycle", "Nr. 42", "open here",
-                              "ZURICH", "wien", "Lot 7A", "100%", "made in EU", "keep dry",
-                              "cereal", "COFFEE", "Kitchen", "label", "Vision", "robot"};
+const char* const kWords[] = {"BLORT",       "TEA",         "MILK",   "Organic", "fresh",
+                              "NET WT 250g", "Best before", "SALE",   "recycle", "Nr. 42",
+                              "open here",   "ZURICH",      "wien",   "Lot 7A",  "100%",
+                              "made in EU",  "keep dry",    "cereal", "COFFEE",  "Kitchen",
+                              "label",       "Vision",      "robot"};
 constexpr int kWordCount = sizeof(kWords) / sizeof(kWords[0]);
 const int kFonts[] = {cv::FONT_HERSHEY_SIMPLEX, cv::FONT_HERSHEY_DUPLEX,
                       cv::FONT_HERSHEY_COMPLEX, cv::FONT_HERSHEY_TRIPLEX,
@@ -79,8 +91,8 @@ int randomFont(cv::RNG& rng) { return kFonts[rng.uniform(0, 6)]; }
 /// Draws `patch` rotated by angle_deg about its centre with its centre at `centre`; pixels
 /// outside the rotated patch stay untouched (BORDER_TRANSPARENT), so no mask is needed.
 void stampRotated(cv::Mat& img, const cv::Mat& patch, cv::Point2d centre, double angle_deg) {
-  cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(patch.cols / 2.f, patch.rows / 2.f),
-                                      angle_deg, 1.0);
+  cv::Mat M =
+      cv::getRotationMatrix2D(cv::Point2f(patch.cols / 2.f, patch.rows / 2.f), angle_deg, 1.0);
   M.at<double>(0, 2) += centre.x - patch.cols / 2.0;
   M.at<double>(1, 2) += centre.y - patch.rows / 2.0;
   cv::warpAffine(patch, img, M, img.size(), cv::INTER_LINEAR, cv::BORDER_TRANSPARENT);
@@ -92,8 +104,8 @@ void drawRotatedText(cv::Mat& img, const std::string& text, cv::Point2d centre, 
   int base = 0;
   const cv::Size ts = cv::getTextSize(text, font, scale, thickness, &base);
   if (ts.width <= 0 || ts.height <= 0) return;
-  cv::Mat mask = cv::Mat::zeros(ts.height + base + 2 * thickness + 4, ts.width + 2 * thickness + 4,
-                                CV_8U);
+  cv::Mat mask =
+      cv::Mat::zeros(ts.height + base + 2 * thickness + 4, ts.width + 2 * thickness + 4, CV_8U);
   cv::putText(mask, text, {thickness + 2, ts.height + thickness + 2}, font, scale, 255, thickness,
               cv::LINE_AA);
   cv::Mat M = cv::getRotationMatrix2D(cv::Point2f(mask.cols / 2.f, mask.rows / 2.f), angle_deg, 1);
@@ -109,8 +121,7 @@ void drawRotatedText(cv::Mat& img, const std::string& text, cv::Point2d centre, 
       const float w = a.at<uint8_t>(y, x) / 255.f;
       if (w <= 0) continue;
       cv::Vec3b& p = roi.at<cv::Vec3b>(y, x);
-      for (int c = 0; c < 3; ++c)
-        p[c] = cv::saturate_cast<uint8_t>((1 - w) * p[c] + w * colour[c]);
+      for (int c = 0; c < 3; ++c) p[c] = cv::saturate_cast<uint8_t>((1 - w) * p[c] + w * colour[c]);
     }
 }
 
@@ -131,7 +142,8 @@ std::vector<cv::Point> randomPolygon(cv::RNG& rng, cv::Point2d c, double size) {
 std::vector<cv::Point> rotatedRect(cv::Point2d c, double w, double h, double angle_deg) {
   cv::Point2f p[4];
   cv::RotatedRect(cv::Point2f(float(c.x), float(c.y)), cv::Size2f(float(w), float(h)),
-                  float(angle_deg)).points(p);
+                  float(angle_deg))
+      .points(p);
   return {p[0], p[1], p[2], p[3]};
 }
 
@@ -195,8 +207,8 @@ void drawClutterShape(cv::Mat& img, cv::RNG& rng, double size) {
     }
     case 4: {  // straight line
       const double a = rng.uniform(0.0, kPi), l = size * rng.uniform(0.5, 3.0);
-      cv::line(img, c, c + cv::Point2d(l * std::cos(a), l * std::sin(a)), col,
-               rng.uniform(1, 5), lt);
+      cv::line(img, c, c + cv::Point2d(l * std::cos(a), l * std::sin(a)), col, rng.uniform(1, 5),
+               lt);
       break;
     }
     case 5: {  // polyline (cables, drawings)
@@ -204,8 +216,8 @@ void drawClutterShape(cv::Mat& img, cv::RNG& rng, double size) {
       double a = rng.uniform(0.0, 2 * kPi);
       for (int i = 0; i < rng.uniform(2, 6); ++i) {
         a += rng.uniform(-1.2, 1.2);
-        const cv::Point2d next = cv::Point2d(pts.back()) +
-                                 size * 0.6 * cv::Point2d(std::cos(a), std::sin(a));
+        const cv::Point2d next =
+            cv::Point2d(pts.back()) + size * 0.6 * cv::Point2d(std::cos(a), std::sin(a));
         pts.push_back(next);
       }
       cv::polylines(img, pts, false, col, rng.uniform(1, 4), lt);
@@ -213,8 +225,8 @@ void drawClutterShape(cv::Mat& img, cv::RNG& rng, double size) {
     }
     case 6: {  // text at any orientation
       const double angle = rng.uniform(0, 3) ? rng.uniform(-10.0, 10.0) : rng.uniform(0.0, 360.0);
-      drawRotatedText(img, randomWord(rng), c, angle, randomFont(rng),
-                      std::max(0.35, size / 40.0), rng.uniform(1, 3), col);
+      drawRotatedText(img, randomWord(rng), c, angle, randomFont(rng), std::max(0.35, size / 40.0),
+                      rng.uniform(1, 3), col);
       break;
     }
     case 7: {  // patterned patch
@@ -265,8 +277,7 @@ void pastePhotos(cv::Mat& img, cv::RNG& rng, const std::string& photo_dir) {
     const cv::Scalar tint = hsv(rng.uniform(0.0, 360.0), rng.uniform(0.0, 0.25), 1.0);
     cv::multiply(p, tint, p, 1.0 / 255);
     cv::copyMakeBorder(p, p, 4, 4, 4, 4, cv::BORDER_CONSTANT, cv::Scalar(235, 235, 235));
-    stampRotated(img, p,
-                 {rng.uniform(0.0, double(img.cols)), rng.uniform(0.0, double(img.rows))},
+    stampRotated(img, p, {rng.uniform(0.0, double(img.cols)), rng.uniform(0.0, double(img.rows))},
                  rng.uniform(-12.0, 12.0));
   }
 }
@@ -285,10 +296,14 @@ Variant parseVariant(const std::string& name) {
 
 const char* toString(Variant variant) {
   switch (variant) {
-    case Variant::Regular: return "regular";
-    case Variant::Light: return "light";
-    case Variant::Noise: return "noise";
-    case Variant::Occlusion: return "occlusion";
+    case Variant::Regular:
+      return "regular";
+    case Variant::Light:
+      return "light";
+    case Variant::Noise:
+      return "noise";
+    case Variant::Occlusion:
+      return "occlusion";
   }
   return "?";
 }
@@ -368,9 +383,10 @@ Sequence makeTrajectory(const SequenceSpec& spec, const Mesh& mesh) {
   const ViewRegion inner(camera, 2 * margin, 1.3 * r, 0.85 * d, 1.15 * d);
   const Eigen::Vector3d home(0, 0, d);
   if (!region.contains({0, 0, 0.8 * d}) || 0.8 * d <= 1.2 * r)
-    throw Error(cv::format("makeTrajectory: the object (bounding radius %.3f m) does not fit in a "
-                           "%dx%d view at %.3f m; increase distance_m",
-                           r, spec.width, spec.height, 0.8 * d));
+    throw Error(
+        cv::format("makeTrajectory: the object (bounding radius %.3f m) does not fit in a "
+                   "%dx%d view at %.3f m; increase distance_m",
+                   r, spec.width, spec.height, 0.8 * d));
 
   cv::RNG rng(mixSeed(spec.seed, 1));
   const double max_rot = spec.max_rot_deg_per_frame * kPi / 180;
@@ -479,8 +495,8 @@ cv::Mat makeClutter(int width, int height, unsigned seed, const std::string& pho
   {
     const int top = cvRound(height * rng.uniform(0.55, 0.8));
     cv::Mat grain(8, std::max(8, width / 40), CV_8UC3);
-    const cv::Scalar wood = hsv(rng.uniform(20.0, 40.0), rng.uniform(0.3, 0.6),
-                                rng.uniform(0.35, 0.75));
+    const cv::Scalar wood =
+        hsv(rng.uniform(20.0, 40.0), rng.uniform(0.3, 0.6), rng.uniform(0.35, 0.75));
     for (int y = 0; y < grain.rows; ++y)
       for (int x = 0; x < grain.cols; ++x) {
         const double k = rng.uniform(0.8, 1.15);
@@ -493,8 +509,8 @@ cv::Mat makeClutter(int width, int height, unsigned seed, const std::string& pho
     table.copyTo(img(cv::Rect(0, top, width, height - top)));
     cv::line(img, {0, top}, {width - 1, top}, hsv(30, 0.4, 0.2), 2, cv::LINE_AA);
     const int shelf = cvRound(height * rng.uniform(0.15, 0.4));
-    cv::rectangle(img, {0, shelf}, {width - 1, shelf + cvRound(0.02 * dim) + 2},
-                  sceneColour(rng), cv::FILLED);
+    cv::rectangle(img, {0, shelf}, {width - 1, shelf + cvRound(0.02 * dim) + 2}, sceneColour(rng),
+                  cv::FILLED);
   }
 
   // 4. Real photos as posters (optional).
@@ -536,8 +552,8 @@ void fittedText(cv::Mat& img, const std::string& text, cv::Point2d c, double max
 
 /// Packaging artwork for one side of size w x h pixels.
 cv::Mat boxSide(cv::RNG& rng, int w, int h, double brand_hue, bool vertical, int side) {
-  const cv::Scalar bg = hsv(brand_hue + rng.uniform(-15.0, 15.0), rng.uniform(0.45, 0.85),
-                            rng.uniform(0.55, 0.9));
+  const cv::Scalar bg =
+      hsv(brand_hue + rng.uniform(-15.0, 15.0), rng.uniform(0.45, 0.85), rng.uniform(0.55, 0.9));
   const cv::Scalar accent = hsv(brand_hue + 180 + rng.uniform(-30.0, 30.0), 0.8, 0.9);
   const cv::Scalar dark(30, 30, 30), light(245, 245, 245);
   cv::Mat img(h, w, CV_8UC3, bg);
@@ -552,8 +568,8 @@ cv::Mat boxSide(cv::RNG& rng, int w, int h, double brand_hue, bool vertical, int
     // A band with the brand name, a round logo, small print and (one side) a barcode.
     const int band_y = cvRound(h * rng.uniform(0.15, 0.45)), band_h = cvRound(h * 0.22);
     cv::rectangle(img, {0, band_y}, {w - 1, band_y + band_h}, accent, cv::FILLED);
-    fittedText(img, side % 2 ? "BLORT" : randomWord(rng), {w / 2.0, band_y + band_h / 2.0},
-               0.8 * w, 0.7 * band_h, cv::FONT_HERSHEY_TRIPLEX, dark, std::max(1, cvRound(u)));
+    fittedText(img, side % 2 ? "BLORT" : randomWord(rng), {w / 2.0, band_y + band_h / 2.0}, 0.8 * w,
+               0.7 * band_h, cv::FONT_HERSHEY_TRIPLEX, dark, std::max(1, cvRound(u)));
     const cv::Point lc(cvRound(w * rng.uniform(0.2, 0.8)), cvRound(band_y + band_h + 0.2 * h));
     const int lr = cvRound(0.12 * std::min(w, h));
     cv::circle(img, lc, lr, light, cv::FILLED, cv::LINE_AA);
@@ -849,8 +865,8 @@ void SequenceRenderer::Impl::addOccluder(int t, cv::Mat& frame) {
       }
     }
   if (sum < 20 || s_max < s_min) return;  // object (almost) out of view: nothing to occlude
-  const double l_c = sum_l / sum + (occ_lateral_bias + 0.1 * std::sin(0.15 * t)) *
-                                       0.5 * (l_max - l_min);
+  const double l_c =
+      sum_l / sum + (occ_lateral_bias + 0.1 * std::sin(0.15 * t)) * 0.5 * (l_max - l_min);
   // The image edge the occluder enters from: the smallest s over the image corners.
   double s_edge = 1e18;
   for (cv::Point2d c : {cv::Point2d(0, 0), cv::Point2d(size.width, 0), cv::Point2d(0, size.height),
@@ -912,8 +928,7 @@ void SequenceRenderer::Impl::addOccluder(int t, cv::Mat& frame) {
   info.occluded_fraction = oa.dot(alpha) / sum;
 }
 
-SequenceRenderer::SequenceRenderer(gl::Context& context, const Mesh& mesh,
-                                   const SequenceSpec& spec)
+SequenceRenderer::SequenceRenderer(gl::Context& context, const Mesh& mesh, const SequenceSpec& spec)
     : impl_(std::make_unique<Impl>(context, spec)) {
   spec.validate();
   Impl& d = *impl_;
@@ -935,7 +950,8 @@ SequenceRenderer::SequenceRenderer(gl::Context& context, const Mesh& mesh,
     const double s = std::max(double(W + 2 * mx) / photo.cols, double(H + 2 * my) / photo.rows);
     cv::resize(photo, photo, cv::Size(), s, s, s < 1 ? cv::INTER_AREA : cv::INTER_CUBIC);
     d.scene = photo(cv::Rect((photo.cols - W - 2 * mx) / 2, (photo.rows - H - 2 * my) / 2,
-                             W + 2 * mx, H + 2 * my)).clone();
+                             W + 2 * mx, H + 2 * my))
+                  .clone();
   } else {
     d.scene = makeClutter(W + 2 * mx, H + 2 * my, spec.seed, spec.photo_dir);
   }
@@ -963,8 +979,8 @@ SequenceRenderer::SequenceRenderer(gl::Context& context, const Mesh& mesh,
   d.occ_lateral_bias = rng.uniform(-0.35, 0.35);
   const double px_per_m = spec.fx / (0.7 * spec.distance_m);
   const int length_px = cvRound(std::hypot(W, H)) + 64;
-  d.sprite = rng.uniform(0, 2) ? makeHand(rng, px_per_m, length_px)
-                               : makeCard(rng, px_per_m, length_px);
+  d.sprite =
+      rng.uniform(0, 2) ? makeHand(rng, px_per_m, length_px) : makeCard(rng, px_per_m, length_px);
   d.occ_approach = cvRound(0.25 * F);
   d.occ_start = cvRound(0.33 * F);
   d.occ_end = cvRound(0.73 * F);
@@ -1070,9 +1086,8 @@ void writeSequence(const std::string& dir, gl::Context& context, const Mesh& mes
         << "max_rot_deg_per_frame" << spec.max_rot_deg_per_frame << "max_trans_m_per_frame"
         << spec.max_trans_m_per_frame << "burst_factor" << spec.burst_factor << "variant"
         << toString(spec.variant) << "seed" << int(spec.seed) << "background_image"
-        << spec.background_image << "photo_dir" << spec.photo_dir
-        << "background_pan_px_per_frame" << spec.background_pan_px_per_frame << "supersample"
-        << spec.supersample;
+        << spec.background_image << "photo_dir" << spec.photo_dir << "background_pan_px_per_frame"
+        << spec.background_pan_px_per_frame << "supersample" << spec.supersample;
   }
 
   std::ofstream gt(root / "groundtruth.csv"), side(root / "frames.csv");
@@ -1090,8 +1105,9 @@ void writeSequence(const std::string& dir, gl::Context& context, const Mesh& mes
       throw Error(path + ": cannot write frame");
     const FrameInfo& fi = renderer.lastFrameInfo();
     gt << i << ',' << formatPose(pose) << '\n';
-    side << i << ',' << cv::format("%.4f,%.4f,%.3f,%.3f", fi.gain, fi.occluded_fraction,
-                                   fi.background_offset.x, fi.background_offset.y)
+    side << i << ','
+         << cv::format("%.4f,%.4f,%.3f,%.3f", fi.gain, fi.occluded_fraction, fi.background_offset.x,
+                       fi.background_offset.y)
          << '\n';
   }
   if (!gt || !side) throw Error(dir + ": write error in groundtruth.csv / frames.csv");

@@ -5,8 +5,8 @@
 //
 // Everything is deterministic given SequenceSpec::seed (and the presence of the optional ViSP
 // photo directory, which only changes the background collage).
-#include <opencv2/core.hpp>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -69,12 +69,12 @@ Sequence makeTrajectory(const SequenceSpec& spec, const Mesh& mesh);
 
 /// Per-frame side information of the last rendered frame (for tests and evaluation).
 struct FrameInfo {
-  cv::Mat object_alpha;      ///< CV_32F [0,1] coverage of the object before occlusion
-  cv::Mat occluder_alpha;    ///< CV_32F [0,1] coverage of the occluder (zeros when none)
-  double gain = 1.0;         ///< global illumination gain applied to the frame
+  cv::Mat object_alpha;    ///< CV_32F [0,1] coverage of the object before occlusion
+  cv::Mat occluder_alpha;  ///< CV_32F [0,1] coverage of the occluder (zeros when none)
+  double gain = 1.0;       ///< global illumination gain applied to the frame
   Eigen::Vector3f light_direction = Eigen::Vector3f::Zero();  ///< towards the light, camera frame
-  double occluded_fraction = 0;     ///< share of the object's pixels hidden by the occluder
-  cv::Point2d background_offset;    ///< pan of the background crop (pixels)
+  double occluded_fraction = 0;   ///< share of the object's pixels hidden by the occluder
+  cv::Point2d background_offset;  ///< pan of the background crop (pixels)
 };
 
 /// Renders the frames of one sequence: composites the lit, textured mesh over the background and

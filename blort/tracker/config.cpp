@@ -136,7 +136,8 @@ void TrackerConfig::validate() const {
   check(filter.iterations >= 1 && filter.iterations <= 20, "filter_iterations must be 1..20");
   check(filter.particles >= 2 && filter.particles <= 100000, "filter_particles must be 2..100000");
   check(filter.sigma_rotation_deg >= 0 && filter.sigma_rotation_deg < 90, "sigma_rotation_deg");
-  check(filter.sigma_translation_rel >= 0 && filter.sigma_translation_rel < 10, "sigma_translation_rel");
+  check(filter.sigma_translation_rel >= 0 && filter.sigma_translation_rel < 10,
+        "sigma_translation_rel");
   check(filter.anneal > 0 && filter.anneal <= 1, "filter_anneal must be in (0,1]");
   check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1, "sigma_min_scale in [0,1]");
   check(filter.weight_power > 0 && filter.weight_power < 100, "weight_power must be > 0");
@@ -144,18 +145,21 @@ void TrackerConfig::validate() const {
         "filter_motion_model is static|constant-velocity");
   check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1, "velocity_damping in [0,1]");
   check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
-  check(filter.search_iterations >= 0 && filter.search_iterations <= 20, "filter_search_iterations 0..20");
+  check(filter.search_iterations >= 0 && filter.search_iterations <= 20,
+        "filter_search_iterations 0..20");
   check(filter.search_scale >= 1 && filter.search_scale <= 50, "filter_search_scale 1..50");
   check(filter.search_drop >= 0 && filter.search_drop <= 1, "filter_search_drop in [0,1]");
   check(filter.search_margin >= 0 && filter.search_margin < 1, "filter_search_margin in [0,1)");
   check(filter.search_cooldown_frames >= 0 && filter.search_cooldown_frames <= 1000,
         "filter_search_cooldown_frames 0..1000");
   check(alignment.iterations >= 0 && alignment.iterations <= 50, "align_iterations 0..50");
-  check(alignment.search_px >= 0.5 && alignment.search_px <= 100 && alignment.final_search_px >= 0.5 &&
-            alignment.final_search_px <= alignment.search_px,
+  check(alignment.search_px >= 0.5 && alignment.search_px <= 100 &&
+            alignment.final_search_px >= 0.5 && alignment.final_search_px <= alignment.search_px,
         "align_search_px / align_final_search_px: need 0.5 <= final <= search <= 100");
-  check(alignment.max_angle_deg > 0 && alignment.max_angle_deg <= 90, "align_max_angle_deg in (0,90]");
-  check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5, "schedule_frame_budget_ms must be >= 0");
+  check(alignment.max_angle_deg > 0 && alignment.max_angle_deg <= 90,
+        "align_max_angle_deg in (0,90]");
+  check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5,
+        "schedule_frame_budget_ms must be >= 0");
   check(schedule.min_particles >= 2 && schedule.min_particles <= schedule.max_particles &&
             schedule.max_particles <= 100000,
         "schedule_min_particles / schedule_max_particles: need 2 <= min <= max <= 100000");
@@ -179,7 +183,8 @@ void parseParticleBudget(const std::string& text, ParticleFilterConfig& filter) 
   const std::string message = "particle budget '" + text + "': expected RxN, e.g. 3x100";
   const size_t x = text.find_first_of("xX");
   auto parse = [&](const std::string& part) {
-    if (part.empty() || part.size() > 6 || part.find_first_not_of("0123456789") != std::string::npos)
+    if (part.empty() || part.size() > 6 ||
+        part.find_first_not_of("0123456789") != std::string::npos)
       throw Error(message);
     return std::stoi(part);
   };

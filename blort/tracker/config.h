@@ -9,14 +9,14 @@ namespace blort {
 
 /// Parameters of the iterative particle filter (paper §4.2 / BLORT §IV-B).
 struct ParticleFilterConfig {
-  int iterations = 4;       ///< R: "recursions" of importance evaluation + resampling per frame
-  int particles = 200;      ///< N: particles per iteration (4x200: blort_eval quick suite
-                            ///< 66% vs 53% for 3x100, 25 ms/frame at 0.35 m on 2 cores)
-  double sigma_rotation_deg = 2.5;   ///< rotation noise n(sigma) of the first iteration (degrees;
-                                     ///< blort_eval sweep: larger sigmas only add jitter)
+  int iterations = 4;   ///< R: "recursions" of importance evaluation + resampling per frame
+  int particles = 200;  ///< N: particles per iteration (4x200: blort_eval quick suite
+                        ///< 66% vs 53% for 3x100, 25 ms/frame at 0.35 m on 2 cores)
+  double sigma_rotation_deg = 2.5;  ///< rotation noise n(sigma) of the first iteration (degrees;
+                                    ///< blort_eval sweep: larger sigmas only add jitter)
   double sigma_translation_rel = 0.08;  ///< translation noise as a fraction of the object's
                                         ///< bounding radius (m_w of the paper: object size)
-  double anneal = 0.55;     ///< sigma factor per iteration (rotation and translation alike)
+  double anneal = 0.55;           ///< sigma factor per iteration (rotation and translation alike)
   double sigma_min_scale = 0.35;  ///< sigma(c) = sigma * (min + (1-min) * (1-c)), c = prior
                                   ///< confidence of the particle: confident particles move less
   /// Motion model applied to the particles before the first iteration: "static" (the paper's
@@ -30,7 +30,7 @@ struct ParticleFilterConfig {
   /// noisy along weakly observable directions such as depth; a local search on the same
   /// likelihood removes most of that noise for 12 evaluations per round). 0 disables.
   int refine_rounds = 10;
-  double refine_rotation_deg = 0.6;   ///< initial rotation step of the refinement (degrees)
+  double refine_rotation_deg = 0.6;      ///< initial rotation step of the refinement (degrees)
   double refine_translation_rel = 0.02;  ///< initial translation step (fraction of radius)
   /// Wide re-search (not in the paper): when a step's confidence falls below search_drop times
   /// the object's running GOOD level (a motion burst or a blurred frame threw the particles
@@ -49,11 +49,11 @@ struct ParticleFilterConfig {
 
 /// Thresholds of the quality / state machine, on the smoothed edge confidence at the mean pose.
 struct QualityConfig {
-  double smoothing = 0.3;        ///< alpha of the exponential smoothing of the confidence
-  double good_confidence = 0.45; ///< quality GOOD at or above
-  double fair_confidence = 0.28; ///< quality FAIR at or above, BAD below
-  double occluded_drop = 0.65;   ///< OCCLUDED when confidence < drop * running GOOD level
-  double lost_confidence = 0.18; ///< LOST when below this for `lost_frames` frames ...
+  double smoothing = 0.3;         ///< alpha of the exponential smoothing of the confidence
+  double good_confidence = 0.45;  ///< quality GOOD at or above
+  double fair_confidence = 0.28;  ///< quality FAIR at or above, BAD below
+  double occluded_drop = 0.65;    ///< OCCLUDED when confidence < drop * running GOOD level
+  double lost_confidence = 0.18;  ///< LOST when below this for `lost_frames` frames ...
   /// ... or below this fraction of the running GOOD level (on a cluttered background a vanished
   /// object still scores ~0.2 from chance edges, above any fixed threshold that heavy occlusion
   /// does not also reach; relative to what the object scored while seen it is ~0.3) ...
@@ -89,20 +89,20 @@ struct ScheduleConfig {
 /// Everything a Tracker needs; defaults are the robust real-time setting.
 struct TrackerConfig {
   ParticleFilterConfig filter;
-  AlignmentParams alignment;          ///< edge alignment after the particle iterations
-                                      ///< (iterations 0 disables)
+  AlignmentParams alignment;  ///< edge alignment after the particle iterations
+                              ///< (iterations 0 disables)
   ScheduleConfig schedule;
   QualityConfig quality;
   EdgeSourceConfig edge_source;
-  EdgeParams camera_edges;            ///< camera image edge chain (spread over K levels)
+  EdgeParams camera_edges;                      ///< camera image edge chain (spread over K levels)
   EdgeParams model_edges{1.0, 0.04f, 0, 1.0f};  ///< rendered model edge chain (thin, no spread)
-  int max_model_edge_points = 2500;   ///< edge-texture samples per object and frame (CPU backend)
+  int max_model_edge_points = 2500;  ///< edge-texture samples per object and frame (CPU backend)
   /// Weight of one explicit geometry-edge sample (silhouette / crease, one per projected pixel)
   /// relative to a texture-edge sample; 0 takes geometry edges from the rendered view only.
   double geometry_edge_weight = 1.0;
-  std::string backend = "auto";       ///< "auto" | "cpu" | "gl": likelihood evaluation backend
-  std::string gl_backend = "auto";    ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
-  unsigned seed = 42;                 ///< random seed of the particle noise (reproducible runs)
+  std::string backend = "auto";     ///< "auto" | "cpu" | "gl": likelihood evaluation backend
+  std::string gl_backend = "auto";  ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
+  unsigned seed = 42;               ///< random seed of the particle noise (reproducible runs)
 
   /// Reads a YAML file written by save() (any subset of keys; others keep defaults).
   static TrackerConfig load(const std::string& path);

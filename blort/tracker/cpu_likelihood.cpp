@@ -25,26 +25,26 @@ struct ModelEdge {
 
 /// A mesh edge that can be visible near this frame's representative pose.
 struct CpuLikelihood::GeometryCandidate {
-  int edge = 0;               // index into Object::geometry
-  float t0 = 0, t1 = 1;       // unoccluded span at the representative pose (edge parameter)
-  float visible_px = 0;       // unoccluded projected length at the representative pose
-  float samples_per_px = 1;   // sampling density along the projected edge
+  int edge = 0;              // index into Object::geometry
+  float t0 = 0, t1 = 1;      // unoccluded span at the representative pose (edge parameter)
+  float visible_px = 0;      // unoccluded projected length at the representative pose
+  float samples_per_px = 1;  // sampling density along the projected edge
   // Both face normals and their offsets n . midpoint, so that a particle's facing test is two
   // dot products with its eye position.
   Eigen::Vector3f normal_left, normal_right;
   float offset_left = 0, offset_right = 0;
   bool sharp = false;
-  Eigen::Vector3f mid;        // edge midpoint (view cosines, projected width)
+  Eigen::Vector3f mid;  // edge midpoint (view cosines, projected width)
 };
 
 /// Edge texture of one object for the current frame, as object-frame samples.
 struct CpuLikelihood::Object {
   const gl::MeshRenderer* renderer;
-  std::vector<ModelEdge> geometry;    // all potential contour / crease edges of the mesh
+  std::vector<ModelEdge> geometry;           // all potential contour / crease edges of the mesh
   std::vector<Eigen::Vector3f> face_normal;  // per mesh face (polygon), object frame
-  std::vector<float> x, y, z;         // object-frame sample positions (SoA for vectorisation)
-  std::vector<uint8_t> orientation;   // edge orientation code in the representative view
-  std::vector<float> gx, gy;          // unit gradient there, with its sign (alignment)
+  std::vector<float> x, y, z;        // object-frame sample positions (SoA for vectorisation)
+  std::vector<uint8_t> orientation;  // edge orientation code in the representative view
+  std::vector<float> gx, gy;         // unit gradient there, with its sign (alignment)
   // Geometry edges of this frame: the edges that can be visible near the representative pose,
   // with the part of each that the model does not hide there.
   std::vector<GeometryCandidate> candidates;
@@ -56,7 +56,7 @@ namespace {
 struct AlignSample {
   Eigen::Vector3d X;  // object frame
   Eigen::Vector2d normal;
-  uint8_t code;       // orientation code of the normal
+  uint8_t code;  // orientation code of the normal
   double weight;
   bool signed_normal;  // texture edge: `normal` is the gradient direction, polarity included
 };
@@ -91,15 +91,18 @@ CpuLikelihood::CpuLikelihood(const Camera& camera, const EdgeParams& camera_edge
 void CpuLikelihood::setCoarseness(double coarseness) {
   const double t = std::clamp(coarseness, 0.0, 1.0);
   const bool coarse = camera_params_.coarse_spread_levels > 0;
-  const double levels = coarse ? camera_params_.spread_levels +
-                                     t * (camera_params_.coarse_spread_levels - camera_params_.spread_levels)
-                               : camera_params_.spread_levels;
-  const double decay = coarse ? camera_params_.spread_decay +
-                                    t * (camera_params_.coarse_spread_decay - camera_params_.spread_decay)
-                              : camera_params_.spread_decay;
+  const double levels =
+      coarse ? camera_params_.spread_levels +
+                   t * (camera_params_.coarse_spread_levels - camera_params_.spread_levels)
+             : camera_params_.spread_levels;
+  const double decay =
+      coarse ? camera_params_.spread_decay +
+                   t * (camera_params_.coarse_spread_decay - camera_params_.spread_decay)
+             : camera_params_.spread_decay;
   for (int code = 0; code < 256; ++code) {
     const double d = code / kDistanceUnitsPerPixel;
-    strength_of_distance_[code] = (code == 255 || d > levels + 0.5) ? 0.0f : static_cast<float>(std::pow(decay, d));
+    strength_of_distance_[code] =
+        (code == 255 || d > levels + 0.5) ? 0.0f : static_cast<float>(std::pow(decay, d));
   }
 }
 
@@ -152,8 +155,8 @@ float edgeDepth(const cv::Mat& depth, int x, int y) {
 // a sharp crease (normals more than the sharp-edge angle apart): where the geometry samples are.
 // Borders between the facets of a smooth surface (a cylinder's side, a scanned mesh) keep their
 // texture edges, or a finely tessellated model would have almost none left.
-cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin, const std::vector<Eigen::Vector3f>& face_normal,
-                         float sharp_cos) {
+cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin,
+                         const std::vector<Eigen::Vector3f>& face_normal, float sharp_cos) {
   cv::Mat border(face_id.size(), CV_8U, cv::Scalar(0));
   auto sharp = [&](int a, int b) {
     if (a == b) return false;
@@ -167,7 +170,8 @@ cv::Mat faceInteriorMask(const cv::Mat& face_id, int margin, const std::vector<E
                           (y + 1 < face_id.rows && sharp(face_id.at<int>(y + 1, x), f));
       if (change) border.at<uint8_t>(y, x) = 255;
     }
-  cv::dilate(border, border, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)));
+  cv::dilate(border, border,
+             cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)));
   return border == 0;
 }
 
@@ -252,12 +256,14 @@ void CpuLikelihood::buildGeometrySamples(Object& obj, const Isometry3d& camera_T
     const Eigen::Vector3f mid = 0.5f * (e.a + e.b);
     const Eigen::Vector3f to_eye = (eye - mid).normalized();
     const float l = e.normal_left.dot(to_eye), r = e.normal_right.dot(to_eye);
-    const bool candidate = e.sharp ? std::max(l, r) > -near_grazing
-                                   : (std::min(std::abs(l), std::abs(r)) < near_grazing || (l > 0) != (r > 0));
+    const bool candidate =
+        e.sharp ? std::max(l, r) > -near_grazing
+                : (std::min(std::abs(l), std::abs(r)) < near_grazing || (l > 0) != (r > 0));
     if (!candidate) continue;
     const Eigen::Vector3f a = T * e.a, b = T * e.b;
     if (a.z() <= 1e-4f || b.z() <= 1e-4f) continue;
-    const Eigen::Vector2d pa = camera_.project(a.cast<double>()), pb = camera_.project(b.cast<double>());
+    const Eigen::Vector2d pa = camera_.project(a.cast<double>()),
+                          pb = camera_.project(b.cast<double>());
     const float length = static_cast<float>((pb - pa).norm());
     // Parts hidden by other parts of the model (non-convex meshes, scenes) never match: keep the
     // span of the edge between its first and last unoccluded pixel. Only edges facing the
@@ -308,8 +314,8 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   obj.gx.clear();
   obj.gy.clear();
   obj.candidates.clear();
-  const cv::Rect roi = gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_,
-                                                         camera_T_object, 4);
+  const cv::Rect roi =
+      gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_, camera_T_object, 4);
   if (roi.width < 4 || roi.height < 4) return;
   const gl::RenderedView view = obj.renderer->render(camera_, camera_T_object, shading, roi);
   const cv::Mat grey = toGreyFloat(view.colour);
@@ -319,13 +325,15 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
     // explicitly per particle (see the class comment), so they must not count twice.
     interior = faceInteriorMask(view.face_id, 2, obj.face_normal, kSharpCos);
   }
-  const EdgeImage thin = thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_, interior);
+  const EdgeImage thin =
+      thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_, interior);
 
   std::vector<cv::Point> pixels;
   cv::findNonZero(thin.strength, pixels);
   // Uniform subsampling keeps the evaluation cost bounded for richly textured objects.
   buildGeometrySamples(obj, camera_T_object, view);
-  const size_t stride = std::max<size_t>(1, (pixels.size() + max_model_points_ - 1) / max_model_points_);
+  const size_t stride =
+      std::max<size_t>(1, (pixels.size() + max_model_points_ - 1) / max_model_points_);
   const Isometry3d object_T_camera = camera_T_object.inverse();
   for (size_t i = 0; i < pixels.size(); i += stride) {
     const cv::Point p = pixels[i];
@@ -410,7 +418,8 @@ float CpuLikelihood::edgeVisibility(const Object& obj, const GeometryCandidate& 
   // front-facing face, full from kFullWidthPx.
   const float distance_sq = std::max(1e-12f, (eye - c.mid).squaredNorm());
   const ModelEdge& e = obj.geometry[c.edge];
-  const float widest = std::max(left > 0 ? left * e.width_left : 0.0f, right > 0 ? right * e.width_right : 0.0f);
+  const float widest =
+      std::max(left > 0 ? left * e.width_left : 0.0f, right > 0 ? right * e.width_right : 0.0f);
   const float width_px = widest * static_cast<float>(camera_.fx()) / distance_sq;
   return std::min(1.0f, width_px / kFullWidthPx);
 }
@@ -432,7 +441,8 @@ EdgeScore CpuLikelihood::scoreGeometryEdges(const Object& obj, const Isometry3d&
     v = (P[1][0] * X.x() + P[1][1] * X.y() + P[1][2] * X.z() + P[1][3]) / w;
     return true;
   };
-  const float width = static_cast<float>(camera_.width()), height = static_cast<float>(camera_.height());
+  const float width = static_cast<float>(camera_.width()),
+              height = static_cast<float>(camera_.height());
   for (const GeometryCandidate& c : obj.candidates) {
     // Visible in this particle's view: a sharp edge with a front-facing side, or a smooth edge
     // on the contour (exactly one side front-facing).
@@ -466,7 +476,8 @@ namespace {
 /// Signed distance along `normal` from (u, v) to the nearest thin camera edge of compatible
 /// orientation within `reach` px; false if there is none.
 bool searchAlongNormal(const EdgeImage& thin, const float* phi, float min_phi, float min_cosine,
-                       double u, double v, const AlignSample& sample, double reach, double& distance) {
+                       double u, double v, const AlignSample& sample, double reach,
+                       double& distance) {
   const Eigen::Vector2d& normal = sample.normal;
   const cv::Rect& roi = thin.roi;
   // Half-pixel steps so a one-pixel-thin diagonal edge cannot be stepped over.
@@ -484,7 +495,8 @@ bool searchAlongNormal(const EdgeImage& thin, const float* phi, float min_phi, f
         // the camera image: half of the neighbouring texture edges are ruled out by it.
         const cv::Vec2f g = thin.normal.at<cv::Vec2f>(y, x);
         if (g[0] * normal.x() + g[1] * normal.y() < min_cosine) continue;
-      } else if (phi[static_cast<uint8_t>(sample.code - thin.orientation.at<uint8_t>(y, x))] < min_phi) {
+      } else if (phi[static_cast<uint8_t>(sample.code - thin.orientation.at<uint8_t>(y, x))] <
+                 min_phi) {
         continue;  // outline and creases: polarity depends on the background
       }
       const cv::Vec2f off = thin.offset.at<cv::Vec2f>(y, x);
@@ -498,8 +510,8 @@ bool searchAlongNormal(const EdgeImage& thin, const float* phi, float min_phi, f
 
 }  // namespace
 
-int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::Vector3d& object_centre,
-                         const AlignmentParams& params) {
+int CpuLikelihood::align(int object, Isometry3d& camera_T_object,
+                         const Eigen::Vector3d& object_centre, const AlignmentParams& params) {
   const Object& obj = *objects_.at(object);
   if (camera_thin_.strength.empty() || params.iterations <= 0) return 0;
   const float* phi = edgeCorrelationTable();
@@ -515,15 +527,16 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
   Isometry3d T = camera_T_object;
   for (int it = 0; it < params.iterations; ++it) {
     const double reach = params.iterations > 1
-                             ? params.search_px + (params.final_search_px - params.search_px) * it / (params.iterations - 1)
+                             ? params.search_px + (params.final_search_px - params.search_px) * it /
+                                                      (params.iterations - 1)
                              : params.final_search_px;
     // Samples at the current pose: texture edge points keep the normal they had in the
     // representative view (a few degrees off at most); geometry edges get theirs from the
     // projected line, and only those visible at this pose take part.
     samples.clear();
     for (size_t k = 0; k < obj.x.size(); ++k) {
-      samples.push_back({Eigen::Vector3d(obj.x[k], obj.y[k], obj.z[k]), Eigen::Vector2d(obj.gx[k], obj.gy[k]),
-                         obj.orientation[k], 1.0, true});
+      samples.push_back({Eigen::Vector3d(obj.x[k], obj.y[k], obj.z[k]),
+                         Eigen::Vector2d(obj.gx[k], obj.gy[k]), obj.orientation[k], 1.0, true});
     }
     if (geometry_edge_weight_ > 0) {
       const Eigen::Vector3f eye = T.inverse().translation().cast<float>();
@@ -545,14 +558,15 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
         const double length = d.norm();
         if (length < 2.0) continue;
         const Eigen::Vector2d normal(-d.y() / length, d.x() / length);
-        const uint8_t code = orientationCode(static_cast<float>(normal.x()), static_cast<float>(normal.y()));
+        const uint8_t code =
+            orientationCode(static_cast<float>(normal.x()), static_cast<float>(normal.y()));
         const double t0 = c.t0, span = c.t1 - t0;
         // Every second pixel is plenty for a least-squares fit and halves the cost.
         const int count = static_cast<int>(0.5 * length * span * c.samples_per_px);
         for (int k = 0; k < count; ++k) {
           const double t = t0 + span * (k + 0.5) / count;
-          samples.push_back({(e.a + static_cast<float>(t) * (e.b - e.a)).cast<double>(), normal, code,
-                             2.0 * geometry_edge_weight_ * visibility, false});
+          samples.push_back({(e.a + static_cast<float>(t) * (e.b - e.a)).cast<double>(), normal,
+                             code, 2.0 * geometry_edge_weight_ * visibility, false});
         }
       }
     }
@@ -564,10 +578,12 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
       const double iz = 1.0 / Xc.z();
       const double u = fx * Xc.x() * iz + cx, v = fy * Xc.y() * iz + cy;
       double dist = 0;
-      if (!searchAlongNormal(camera_thin_, phi, min_phi, min_cosine, u, v, smp, reach, dist)) continue;
+      if (!searchAlongNormal(camera_thin_, phi, min_phi, min_cosine, u, v, smp, reach, dist))
+        continue;
       // d(u,v)/dXc, projected on the normal; dXc/d(omega, t) = [-(Xc - centre)x, I].
-      const Eigen::Vector3d dproj(smp.normal.x() * fx * iz, smp.normal.y() * fy * iz,
-                                  -(smp.normal.x() * fx * Xc.x() + smp.normal.y() * fy * Xc.y()) * iz * iz);
+      const Eigen::Vector3d dproj(
+          smp.normal.x() * fx * iz, smp.normal.y() * fy * iz,
+          -(smp.normal.x() * fx * Xc.x() + smp.normal.y() * fy * Xc.y()) * iz * iz);
       AlignMatch m;
       m.J.head<3>() = (Xc - centre).cross(dproj);  // dproj . (-(r x omega)) = (r x dproj) . omega
       m.J.tail<3>() = dproj;
@@ -581,8 +597,10 @@ int CpuLikelihood::align(int object, Isometry3d& camera_T_object, const Eigen::V
     // nearest edge is a neighbouring texture edge) get no weight, whatever the search reach.
     abs_distances.clear();
     for (const AlignMatch& m : matches) abs_distances.push_back(std::abs(m.distance));
-    std::nth_element(abs_distances.begin(), abs_distances.begin() + abs_distances.size() / 2, abs_distances.end());
-    const double tukey = std::clamp(4.685 * 1.4826 * abs_distances[abs_distances.size() / 2], 1.0, std::max(1.0, reach));
+    std::nth_element(abs_distances.begin(), abs_distances.begin() + abs_distances.size() / 2,
+                     abs_distances.end());
+    const double tukey = std::clamp(4.685 * 1.4826 * abs_distances[abs_distances.size() / 2], 1.0,
+                                    std::max(1.0, reach));
     Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
     Vector6d g = Vector6d::Zero();
     for (const AlignMatch& m : matches) {

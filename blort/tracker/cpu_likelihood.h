@@ -26,9 +26,8 @@ class CpuLikelihood : public Likelihood {
  public:
   /// geometry_edge_weight: weight of one explicit geometry-edge sample relative to one texture
   /// edge sample (0 disables explicit geometry edges; see setRepresentative).
-  CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges,
-                const EdgeParams& model_edges, int max_model_points,
-                float geometry_edge_weight = 1.0f);
+  CpuLikelihood(const Camera& camera, const EdgeParams& camera_edges, const EdgeParams& model_edges,
+                int max_model_points, float geometry_edge_weight = 1.0f);
   ~CpuLikelihood() override;
 
   std::string name() const override { return "cpu"; }
@@ -61,7 +60,8 @@ class CpuLikelihood : public Likelihood {
                             const gl::RenderedView& view) const;
   /// Weight of candidate edge c seen from `eye` (object frame): 0 when hidden, growing with
   /// the projected width of a sharp edge's front-facing faces, 1 on a smooth surface's contour.
-  float edgeVisibility(const Object& obj, const GeometryCandidate& c, const Eigen::Vector3f& eye) const;
+  float edgeVisibility(const Object& obj, const GeometryCandidate& c,
+                       const Eigen::Vector3f& eye) const;
   /// Projected width (px) of a sharp edge's widest front-facing face from which it counts fully:
   /// beyond the camera edges' fine spreading, so the edge no longer shares camera edge pixels
   /// with the face's other border.
@@ -75,8 +75,8 @@ class CpuLikelihood : public Likelihood {
   EdgeParams camera_params_, model_params_;
   int max_model_points_;
   float geometry_edge_weight_;
-  EdgeImage camera_thin_;   // thin camera edges of the frame (alignment)
-  EdgeImage camera_edges_;  // spread camera edges of the frame (likelihood)
+  EdgeImage camera_thin_;            // thin camera edges of the frame (alignment)
+  EdgeImage camera_edges_;           // spread camera edges of the frame (likelihood)
   float strength_of_distance_[256];  // camera edge strength per distance code (coarseness LUT)
   std::vector<std::unique_ptr<Object>> objects_;
   struct AlignScratch;

@@ -1,13 +1,13 @@
-#include "blort/gl/mesh_corners.h"
 #include "blort/tracker/gl_likelihood.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <optional>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "blort/core/error.h"
+#include "blort/gl/mesh_corners.h"
 #include "blort/gl/program.h"
 
 namespace blort {
@@ -18,10 +18,9 @@ using gl::buildCorners;
 using gl::Corner;
 using gl::faceSlots;
 
-constexpr int kMaxTaps = 33;    // Gaussian taps gll_blur.frag.glsl accepts (sigma up to 4)
-constexpr int kMaxReach = 32;   // spreading reach the separable passes are meant for
+constexpr int kMaxTaps = 33;       // Gaussian taps gll_blur.frag.glsl accepts (sigma up to 4)
+constexpr int kMaxReach = 32;      // spreading reach the separable passes are meant for
 constexpr int kReduceGroup = 256;  // local size of gll_reduce.comp.glsl
-
 
 /// Gaussian taps exactly as cv::GaussianBlur builds them for float images
 /// (ksize = round(8 sigma + 1) | 1, double precision, normalised, then cast to float).
@@ -189,8 +188,8 @@ struct GlLikelihood::Impl {
   GlLikelihoodOptions options;
   AtlasReduction reduction;
   std::vector<float> camera_kernel, model_kernel;
-  int reach;                     // camera edge spreading reach (px)
-  float levels = 0, decay = 1;   // spreading of the current coarseness (setCoarseness)
+  int reach;                    // camera edge spreading reach (px)
+  float levels = 0, decay = 1;  // spreading of the current coarseness (setCoarseness)
 
   gl::Program blur, blur_bgr8, sobel, nms, spread_h, spread_v, camera_strength, attach, view,
       particles, reduce;
@@ -199,11 +198,11 @@ struct GlLikelihood::Impl {
   // Image chain scratch (full camera size; a pass uses the top-left part).
   gl::Texture frame;  // R32F grey of the padded camera ROI
   Target blur_rows, smooth, gradient, thin, spread_rows;
-  Target camera_distance;  // RG32F (distance px or -1, orientation) over camera_roi
-  Target camera_edges;     // RG32F (strength, orientation), full image, 0 outside camera_roi
+  Target camera_distance;    // RG32F (distance px or -1, orientation) over camera_roi
+  Target camera_edges;       // RG32F (strength, orientation), full image, 0 outside camera_roi
   bool camera_dirty = true;  // camera_edges lags behind the frame or the coarseness
-  cv::Rect camera_roi;     // empty: no camera edges
-  cv::Rect strength_roi;   // region of camera_edges the last strength pass wrote (rest is 0)
+  cv::Rect camera_roi;       // empty: no camera edges
+  cv::Rect strength_roi;     // region of camera_edges the last strength pass wrote (rest is 0)
 
   // Representative render target: colour RGBA8 (attachment 0) and metric depth R32F (1).
   Target view_colour;
@@ -350,9 +349,8 @@ void GlLikelihood::Impl::restoreState() const {
 // Grey -> Gaussian (rows, then columns) -> Sobel -> NMS. The source holds the padded region at
 // texel (0,0); the thin edges land in `thin` in ROI coordinates.
 void GlLikelihood::Impl::extractThinEdges(const gl::Program& first_blur, GLuint source,
-                                          cv::Size padded, cv::Point roi_offset,
-                                          cv::Size roi_size, const std::vector<float>& kernel,
-                                          float threshold) {
+                                          cv::Size padded, cv::Point roi_offset, cv::Size roi_size,
+                                          const std::vector<float>& kernel, float threshold) {
   const int radius = static_cast<int>(kernel.size()) / 2;
   for (const gl::Program* p : {&first_blur, static_cast<const gl::Program*>(&blur)}) {
     setInts(gl, *p, "u_size", padded.width, padded.height);
@@ -632,8 +630,8 @@ void GlLikelihood::Impl::drawBatch(const Object& obj, const AtlasLayout& layout,
   setRect(gl, particles, "u_model_roi", obj.roi);
   setInts(gl, particles, "u_image", camera.width(), camera.height());
   particles.set("u_inv_scale", static_cast<float>(1.0 / obj.scale));
-  particles.set("u_bias", Eigen::Vector2f(EdgeVisibilityBias::kAbsoluteM,
-                                          EdgeVisibilityBias::kRelative));
+  particles.set("u_bias",
+                Eigen::Vector2f(EdgeVisibilityBias::kAbsoluteM, EdgeVisibilityBias::kRelative));
   particles.use();
   bindTexture(gl, 0, obj.edges.texture.id());
   bindTexture(gl, 1, camera_edges.texture.id());
@@ -892,7 +890,8 @@ EdgeImage GlLikelihood::cameraEdges() const {
     for (int x = 0; x < texels.cols; ++x) {
       const cv::Vec2f t = texels.at<cv::Vec2f>(y, x);
       if (t[0] < 0) continue;
-      out.distance.at<uint8_t>(y, x) = static_cast<uint8_t>(std::lround(t[0] * kDistanceUnitsPerPixel));
+      out.distance.at<uint8_t>(y, x) =
+          static_cast<uint8_t>(std::lround(t[0] * kDistanceUnitsPerPixel));
       out.orientation.at<uint8_t>(y, x) =
           static_cast<uint8_t>(std::lround(t[1] / M_PI * 256.0) & 255);
       if (t[0] <= p.spread_levels + 0.5f)

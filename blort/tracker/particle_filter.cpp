@@ -78,8 +78,7 @@ Isometry3d ParticleFilter::perturb(const Isometry3d& camera_T_object, double sig
   return applyTwist(camera_T_object, omega * sigma_rotation, delta_t * sigma_translation);
 }
 
-Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& start,
-                                  double n_max) {
+Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& start, double n_max) {
   Isometry3d current = start;
   hypotheses_.assign(1, current);
   evaluate(hypotheses_, scores_, 0.0);
@@ -120,8 +119,8 @@ Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& st
   return current;
 }
 
-double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite_start, int iterations,
-                               double sigma_scale, Particle& best) {
+double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite_start,
+                               int iterations, double sigma_scale, Particle& best) {
   const double sigma_rotation0 = config_.sigma_rotation_deg * M_PI / 180.0 * sigma_scale;
   const double sigma_translation0 = config_.sigma_translation_rel * object_radius_ * sigma_scale;
   double n_max = 0;
@@ -214,15 +213,17 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     const std::vector<Particle> kept = particles_;
     for (Particle& p : particles_) p = Particle{result, 0.0, 1.0};
     Particle wide_best;
-    const double wide_n_max = iterate(evaluate, result, config_.search_iterations, config_.search_scale, wide_best);
+    const double wide_n_max =
+        iterate(evaluate, result, config_.search_iterations, config_.search_scale, wide_best);
     Isometry3d candidate = conclude(evaluate, wide_best, std::max(n_max, wide_n_max));
     if (align) align(candidate);  // as the regular result was
     hypotheses_.assign({result, candidate});
     evaluate(hypotheses_, scores_, 0.0);
-    const double common = std::max({n_max, wide_n_max, static_cast<double>(scores_[0].n),
-                                    static_cast<double>(scores_[1].n)});
+    const double common = std::max(
+        {n_max, wide_n_max, static_cast<double>(scores_[0].n), static_cast<double>(scores_[1].n)});
     out.searched = true;
-    if (edgeConfidence(scores_[1], common) > edgeConfidence(scores_[0], common) + config_.search_margin) {
+    if (edgeConfidence(scores_[1], common) >
+        edgeConfidence(scores_[0], common) + config_.search_margin) {
       result = candidate;
       result_score = scores_[1];
       n_max = common;
@@ -236,7 +237,8 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   out.n_max = n_max;
   out.mean_confidence = edgeConfidence(result_score, out.n_max);
   // The reported pose joins the set as its heaviest member, so the next frame starts from it.
-  particles_.front() = Particle{out.camera_T_object, out.mean_confidence, std::max(max_weight, 1e-300)};
+  particles_.front() =
+      Particle{out.camera_T_object, out.mean_confidence, std::max(max_weight, 1e-300)};
   estimate_ = out.camera_T_object;
   return out;
 }

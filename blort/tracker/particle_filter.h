@@ -38,8 +38,8 @@ class ParticleFilter {
 
   /// Evaluation callback: scores for a set of hypotheses; coarseness 1 for the first iteration
   /// down to 0 for the last one and the refinement (see Likelihood::setCoarseness).
-  using Evaluate =
-      std::function<void(const std::vector<Isometry3d>&, std::vector<EdgeScore>&, double coarseness)>;
+  using Evaluate = std::function<void(const std::vector<Isometry3d>&, std::vector<EdgeScore>&,
+                                      double coarseness)>;
 
   /// R iterations of resampling with replacement (systematic), Gaussian perturbation in se(3)
   /// with sigma scaled by each particle's prior confidence and annealed per iteration, and

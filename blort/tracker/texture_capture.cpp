@@ -7,9 +7,7 @@
 #include "blort/core/error.h"
 
 namespace blort {
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 std::vector<double> faceViewCosines(const Mesh& mesh, const Isometry3d& camera_T_object) {
   std::vector<double> cosine(mesh.faceCount(), -1.0);
@@ -19,7 +17,8 @@ std::vector<double> faceViewCosines(const Mesh& mesh, const Isometry3d& camera_T
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const uint32_t f = mesh.triangle_face[t];
     const auto& tri = mesh.triangles[t];
-    const Eigen::Vector3f a = mesh.vertices[tri[0]], b = mesh.vertices[tri[1]], c = mesh.vertices[tri[2]];
+    const Eigen::Vector3f a = mesh.vertices[tri[0]], b = mesh.vertices[tri[1]],
+                          c = mesh.vertices[tri[2]];
     const double area = 0.5 * (b - a).cross(c - a).norm();
     normal_sum[f] += area * mesh.triangleNormal(t).cast<double>();
     centre_sum[f] += area * ((a + b + c) / 3.0f).cast<double>();
@@ -77,7 +76,8 @@ void buildCaptureAtlas(Mesh& mesh, int atlas_size) {
   }
   for (size_t f = 0; f < faces; ++f) {
     Eigen::Vector3d n = normal[f].norm() > 0 ? normal[f].normalized() : Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d helper = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    const Eigen::Vector3d helper =
+        std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
     charts[f].axis_u = n.cross(helper).normalized();
     charts[f].axis_v = n.cross(charts[f].axis_u);
   }
@@ -103,8 +103,12 @@ void buildCaptureAtlas(Mesh& mesh, int atlas_size) {
     int x = 0, y = 0, shelf = 0;
     bool fits = true;
     for (size_t f = 0; f < faces && fits; ++f) {
-      const int w = std::max(2, static_cast<int>(std::ceil((charts[f].max_u - charts[f].min_u) * scale))) + 2 * padding;
-      const int h = std::max(2, static_cast<int>(std::ceil((charts[f].max_v - charts[f].min_v) * scale))) + 2 * padding;
+      const int w =
+          std::max(2, static_cast<int>(std::ceil((charts[f].max_u - charts[f].min_u) * scale))) +
+          2 * padding;
+      const int h =
+          std::max(2, static_cast<int>(std::ceil((charts[f].max_v - charts[f].min_v) * scale))) +
+          2 * padding;
       if (x + w > atlas_size) {
         x = 0;
         y += shelf;
@@ -125,8 +129,8 @@ void buildCaptureAtlas(Mesh& mesh, int atlas_size) {
       const Eigen::Vector3d d = mesh.vertices[mesh.triangles[t][k]].cast<double>() - c.origin;
       const double tu = rects[f].x + padding + (d.dot(c.axis_u) - c.min_u) * scale;
       const double tv = rects[f].y + padding + (d.dot(c.axis_v) - c.min_v) * scale;
-      mesh.triangle_uvs[t][k] = Eigen::Vector2f(static_cast<float>(tu / atlas_size),
-                                                static_cast<float>(tv / atlas_size));
+      mesh.triangle_uvs[t][k] =
+          Eigen::Vector2f(static_cast<float>(tu / atlas_size), static_cast<float>(tv / atlas_size));
     }
   }
   mesh.texture = cv::Mat::zeros(atlas_size, atlas_size, CV_8UC3);
@@ -138,7 +142,8 @@ int captureTexture(Mesh& mesh, CaptureState& state, const cv::Mat& frame, const 
   if (frame.type() != CV_8UC3) throw Error("texture capture needs an 8-bit BGR frame");
   if (face_id.size() != frame.size() || face_id.type() != CV_32S)
     throw Error("texture capture: face id image must match the frame");
-  if (mesh.texture.empty()) throw Error("model '" + mesh.name + "': no texture atlas to capture into");
+  if (mesh.texture.empty())
+    throw Error("model '" + mesh.name + "': no texture atlas to capture into");
   state.best_cosine.resize(mesh.faceCount(), 0.0);
   const std::vector<double> cosine = faceViewCosines(mesh, camera_T_object);
   const double min_cosine = std::cos(max_angle_rad);
@@ -158,25 +163,33 @@ int captureTexture(Mesh& mesh, CaptureState& state, const cv::Mat& frame, const 
       p[k] = Eigen::Vector2d(uv[k].x() * W, uv[k].y() * H);
       X[k] = camera_T_object * mesh.vertices[mesh.triangles[t][k]].cast<double>();
     }
-    const double area = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
+    const double area =
+        (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
     if (std::abs(area) < 1e-9) continue;
-    const int x0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}))) - 1);
-    const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}))) + 1);
-    const int y0 = std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}))) - 1);
-    const int y1 = std::min(H - 1, static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))) + 1);
+    const int x0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].x(), p[1].x(), p[2].x()}))) - 1);
+    const int x1 =
+        std::min(W - 1, static_cast<int>(std::ceil(std::max({p[0].x(), p[1].x(), p[2].x()}))) + 1);
+    const int y0 =
+        std::max(0, static_cast<int>(std::floor(std::min({p[0].y(), p[1].y(), p[2].y()}))) - 1);
+    const int y1 =
+        std::min(H - 1, static_cast<int>(std::ceil(std::max({p[0].y(), p[1].y(), p[2].y()}))) + 1);
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         // Barycentric coordinates of the texel centre; a small tolerance fills chart seams.
         const Eigen::Vector2d q(x + 0.5, y + 0.5);
-        const double b1 = ((q - p[0]).x() * (p[2] - p[0]).y() - (q - p[0]).y() * (p[2] - p[0]).x()) / area;
-        const double b2 = ((p[1] - p[0]).x() * (q - p[0]).y() - (p[1] - p[0]).y() * (q - p[0]).x()) / area;
+        const double b1 =
+            ((q - p[0]).x() * (p[2] - p[0]).y() - (q - p[0]).y() * (p[2] - p[0]).x()) / area;
+        const double b2 =
+            ((p[1] - p[0]).x() * (q - p[0]).y() - (p[1] - p[0]).y() * (q - p[0]).x()) / area;
         const double b0 = 1 - b1 - b2;
         const double tol = -1.5 / std::sqrt(std::abs(area));
         if (b0 < tol || b1 < tol || b2 < tol) continue;
         const Eigen::Vector3d Xc = b0 * X[0] + b1 * X[1] + b2 * X[2];
         if (Xc.z() <= 0) continue;
         const Eigen::Vector2d img = camera.project(Xc);
-        const int u = static_cast<int>(std::lround(img.x())), v = static_cast<int>(std::lround(img.y()));
+        const int u = static_cast<int>(std::lround(img.x())),
+                  v = static_cast<int>(std::lround(img.y()));
         if (img.x() < 0 || img.y() < 0 || u >= frame.cols - 1 || v >= frame.rows - 1) continue;
         if (face_id.at<int>(v, u) != static_cast<int>(f)) continue;  // occluded or off the face
         mesh.texture.at<cv::Vec3b>(y, x) = sampleBilinear(frame, img.x(), img.y());

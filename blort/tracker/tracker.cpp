@@ -18,18 +18,24 @@ namespace blort {
 
 const char* toString(Quality quality) {
   switch (quality) {
-    case Quality::Good: return "GOOD";
-    case Quality::Fair: return "FAIR";
-    case Quality::Bad: return "BAD";
+    case Quality::Good:
+      return "GOOD";
+    case Quality::Fair:
+      return "FAIR";
+    case Quality::Bad:
+      return "BAD";
   }
   return "?";
 }
 
 const char* toString(TrackState state) {
   switch (state) {
-    case TrackState::Ok: return "OK";
-    case TrackState::Occluded: return "OCCLUDED";
-    case TrackState::Lost: return "LOST";
+    case TrackState::Ok:
+      return "OK";
+    case TrackState::Occluded:
+      return "OCCLUDED";
+    case TrackState::Lost:
+      return "LOST";
   }
   return "?";
 }
@@ -51,7 +57,8 @@ double evaluationsPerStep(const ParticleFilterConfig& filter, int particles) {
 
 /// Everything the tracker knows about one object.
 struct TrackedModel {
-  TrackedModel(const Mesh& m, const ParticleFilter& f) : mesh(m), filter(f), radius(m.boundingRadius()) {}
+  TrackedModel(const Mesh& m, const ParticleFilter& f)
+      : mesh(m), filter(f), radius(m.boundingRadius()) {}
   Mesh mesh;
   std::unique_ptr<gl::MeshRenderer> renderer;
   ParticleFilter filter;
@@ -61,13 +68,13 @@ struct TrackedModel {
   bool has_previous = false;
   int likelihood_id = -1;
   double radius = 0;
-  double good_level = 0;   // running confidence level while GOOD, reference for OCCLUDED
-  int low_frames = 0;      // consecutive frames under the LOST confidence
+  double good_level = 0;  // running confidence level while GOOD, reference for OCCLUDED
+  int low_frames = 0;     // consecutive frames under the LOST confidence
   bool has_pose = false;
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
   std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
-  double ms_per_evaluation = 0;  // measured filter cost per pose evaluation (scheduling)
-  int search_cooldown = 0;       // frames until the next wide re-search may run
+  double ms_per_evaluation = 0;         // measured filter cost per pose evaluation (scheduling)
+  int search_cooldown = 0;              // frames until the next wide re-search may run
 };
 
 struct Tracker::Impl {
@@ -94,10 +101,12 @@ struct Tracker::Impl {
       double motion = 0;
       if (m.has_previous) {
         const Eigen::Vector3d c = m.mesh.boundingCenter().cast<double>();
-        motion = (m.estimate.camera_T_object * c - m.previous_camera_T_object * c).norm() / m.radius +
-                 rotationDistance(m.estimate.camera_T_object, m.previous_camera_T_object);
+        motion =
+            (m.estimate.camera_T_object * c - m.previous_camera_T_object * c).norm() / m.radius +
+            rotationDistance(m.estimate.camera_T_object, m.previous_camera_T_object);
       }
-      const double uncertainty = m.fresh_pose ? 1.0 : 1.0 - std::clamp(m.estimate.confidence, 0.0, 1.0);
+      const double uncertainty =
+          m.fresh_pose ? 1.0 : 1.0 - std::clamp(m.estimate.confidence, 0.0, 1.0);
       priority[i] = s.base_priority + uncertainty + s.motion_weight * motion;
       priority_sum += priority[i];
     }
@@ -108,22 +117,23 @@ struct Tracker::Impl {
       const double share_ms = available * priority[i] / priority_sum;
       ParticleFilterConfig filter = m.filter.config();
       const double evaluations = share_ms / m.ms_per_evaluation - evaluationsPerStep(filter, 0);
-      filter.particles = std::clamp(static_cast<int>(evaluations / filter.iterations), s.min_particles,
-                                    s.max_particles);
+      filter.particles = std::clamp(static_cast<int>(evaluations / filter.iterations),
+                                    s.min_particles, s.max_particles);
       m.filter.setConfig(filter);
     }
   }
 
-  Impl(const Camera& cam, const TrackerConfig& cfg)
-      : camera(cam), config(cfg), undistorter(cam) {
+  Impl(const Camera& cam, const TrackerConfig& cfg) : camera(cam), config(cfg), undistorter(cam) {
     config.validate();
     context = gl::Context::create(gl::parseBackend(config.gl_backend));
     // The GL likelihood is the reference and GPU path; on software rasterisers (llvmpipe) the
     // native CPU evaluation of the same likelihood is several times faster.
-    const bool use_gl = config.backend == "gl" || (config.backend == "auto" && !context->isSoftware());
+    const bool use_gl =
+        config.backend == "gl" || (config.backend == "auto" && !context->isSoftware());
     if (use_gl) {
       gl::ScopedCurrent current(*context);
-      likelihood = std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges);
+      likelihood =
+          std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges);
     } else {
       likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
                                                    config.max_model_edge_points,
@@ -141,7 +151,8 @@ struct Tracker::Impl {
     cv::Rect roi;
     for (const auto& m : models) {
       if (!m->has_pose) continue;
-      const cv::Rect r = gl::MeshRenderer::projectedBounds(m->mesh, camera, m->estimate.camera_T_object, 0);
+      const cv::Rect r =
+          gl::MeshRenderer::projectedBounds(m->mesh, camera, m->estimate.camera_T_object, 0);
       // Room for the particles' spread: a good fraction of the object's size plus a few pixels.
       const int margin = static_cast<int>(0.4 * std::max(r.width, r.height)) + 24;
       const cv::Rect grown(r.x - margin, r.y - margin, r.width + 2 * margin, r.height + 2 * margin);
@@ -177,18 +188,20 @@ struct Tracker::Impl {
     history.object_centre = m.mesh.boundingCenter().cast<double>();
     const Isometry3d delta = m.motion->predict(history);
     if (!isValidTransform(delta))
-      throw Error("motion model '" + m.motion->name() + "' returned an invalid transform for object " +
-                  std::to_string(m.estimate.id));
+      throw Error("motion model '" + m.motion->name() +
+                  "' returned an invalid transform for object " + std::to_string(m.estimate.id));
     return delta;
   }
 
   void updateState(TrackedModel& m, const FilterStep& step) {
     const QualityConfig& q = config.quality;
     ObjectEstimate& e = m.estimate;
-    const double jump = (step.camera_T_object.translation() - e.camera_T_object.translation()).norm();
+    const double jump =
+        (step.camera_T_object.translation() - e.camera_T_object.translation()).norm();
     e.raw_confidence = step.mean_confidence;
-    e.confidence = m.fresh_pose ? step.mean_confidence
-                                : q.smoothing * step.mean_confidence + (1 - q.smoothing) * e.confidence;
+    e.confidence = m.fresh_pose
+                       ? step.mean_confidence
+                       : q.smoothing * step.mean_confidence + (1 - q.smoothing) * e.confidence;
     m.previous_camera_T_object = e.camera_T_object;
     m.has_previous = !m.fresh_pose || m.has_previous;
     e.camera_T_object = step.camera_T_object;
@@ -196,7 +209,8 @@ struct Tracker::Impl {
                 : e.confidence >= q.fair_confidence ? Quality::Fair
                                                     : Quality::Bad;
     if (e.quality == Quality::Good)
-      m.good_level = m.good_level > 0 ? 0.95 * m.good_level + 0.05 * e.raw_confidence : e.raw_confidence;
+      m.good_level =
+          m.good_level > 0 ? 0.95 * m.good_level + 0.05 * e.raw_confidence : e.raw_confidence;
     const double lost_below = std::max(q.lost_confidence, q.lost_drop * m.good_level);
     m.low_frames = e.raw_confidence < lost_below ? m.low_frames + 1 : 0;
     const bool jumped = !m.fresh_pose && jump > q.lost_motion_rel * m.radius;
@@ -233,7 +247,8 @@ int Tracker::addModel(const Mesh& mesh) {
   bool any_textured = false;
   for (bool t : m->mesh.face_textured) any_textured = any_textured || t;
   if (!any_textured) buildCaptureAtlas(m->mesh, impl_->config.edge_source.capture_atlas_size);
-  m->motion = makeMotionModel(impl_->config.filter.motion_model, impl_->config.filter.velocity_damping);
+  m->motion =
+      makeMotionModel(impl_->config.filter.motion_model, impl_->config.filter.velocity_damping);
   m->renderer = std::make_unique<gl::MeshRenderer>(*impl_->context, m->mesh);
   m->likelihood_id = impl_->likelihood->addObject(*m->renderer);
   m->estimate.id = static_cast<int>(impl_->models.size());
@@ -301,13 +316,15 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     const int id = m.likelihood_id;
     Likelihood& likelihood = *d.likelihood;
     const FilterStep step = m.filter.step(
-        [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores, double coarseness) {
+        [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores,
+            double coarseness) {
           const auto t_eval = Clock::now();
           likelihood.setCoarseness(coarseness);
           likelihood.evaluate(id, poses, scores);
           d.times.evaluate += msSince(t_eval);
         },
-        prediction, m.fresh_pose || m.search_cooldown > 0 ? 0.0 : d.config.filter.search_drop * m.good_level,
+        prediction,
+        m.fresh_pose || m.search_cooldown > 0 ? 0.0 : d.config.filter.search_drop * m.good_level,
         [&](Isometry3d& camera_T_object) {
           if (d.config.alignment.iterations <= 0) return false;
           return likelihood.align(id, camera_T_object, m.mesh.boundingCenter().cast<double>(),
@@ -315,7 +332,8 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
         });
     if (m.search_cooldown > 0) --m.search_cooldown;
     if (step.searched && step.mean_confidence < d.config.filter.search_drop * m.good_level)
-      m.search_cooldown = d.config.filter.search_cooldown_frames;  // still low: do not search every frame
+      m.search_cooldown =
+          d.config.filter.search_cooldown_frames;  // still low: do not search every frame
     const double step_ms = msSince(t);
     d.times.particles += step_ms;
     const ParticleFilterConfig& used = m.filter.config();
@@ -333,7 +351,8 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
 }
 
 void Tracker::setMotionModel(int id, std::shared_ptr<MotionModel> motion_model) {
-  if (!motion_model) throw Error("object " + std::to_string(id) + ": motion model must not be null");
+  if (!motion_model)
+    throw Error("object " + std::to_string(id) + ": motion model must not be null");
   impl_->model(id).motion = std::move(motion_model);
 }
 
@@ -343,25 +362,26 @@ int Tracker::captureTexture(int id) {
   if (d.last_frame.empty()) throw Error("captureTexture: no frame tracked yet");
   if (!m.has_pose) throw Error("captureTexture: object " + std::to_string(id) + " has no pose");
   gl::ScopedCurrent current(*d.context);
-  const cv::Rect roi = gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
+  const cv::Rect roi =
+      gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
   if (roi.area() == 0) return 0;
   gl::ShadingOptions flat;
   flat.use_texture.assign(m.mesh.faceCount(), false);
   const gl::RenderedView view = m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
   cv::Mat face_id(d.last_frame.size(), CV_32S, cv::Scalar(-1));
   view.face_id.copyTo(face_id(roi));
-  const int updated = blort::captureTexture(m.mesh, m.capture, d.last_frame, face_id, d.camera,
-                                            m.estimate.camera_T_object,
-                                            d.config.edge_source.capture_max_angle_deg * M_PI / 180.0);
+  const int updated = blort::captureTexture(
+      m.mesh, m.capture, d.last_frame, face_id, d.camera, m.estimate.camera_T_object,
+      d.config.edge_source.capture_max_angle_deg * M_PI / 180.0);
   if (updated > 0) m.renderer->setTexture(m.mesh.texture);
   return updated;
 }
 
 bool Tracker::wantsTextureCapture(int id) const {
   const TrackedModel& m = impl_->model(id);
-  return m.has_pose && hasUncapturedVisibleFace(m.mesh, m.capture, impl_->camera,
-                                                m.estimate.camera_T_object,
-                                                impl_->config.edge_source.capture_max_angle_deg * M_PI / 180.0);
+  return m.has_pose &&
+         hasUncapturedVisibleFace(m.mesh, m.capture, impl_->camera, m.estimate.camera_T_object,
+                                  impl_->config.edge_source.capture_max_angle_deg * M_PI / 180.0);
 }
 
 const Mesh& Tracker::model(int id) const { return impl_->model(id).mesh; }
@@ -385,11 +405,13 @@ cv::Mat Tracker::drawOverlay(const cv::Mat& frame) const {
   for (const auto& mp : d.models) {
     const TrackedModel& m = *mp;
     if (!m.has_pose) continue;
-    const cv::Rect roi = gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
+    const cv::Rect roi =
+        gl::MeshRenderer::projectedBounds(m.mesh, d.camera, m.estimate.camera_T_object, 2);
     if (roi.area() == 0) continue;
     gl::ShadingOptions flat;
     flat.use_texture.assign(m.mesh.faceCount(), false);
-    const gl::RenderedView view = m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
+    const gl::RenderedView view =
+        m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
     const cv::Scalar colour = m.estimate.state == TrackState::Ok         ? cv::Scalar(0, 255, 0)
                               : m.estimate.state == TrackState::Occluded ? cv::Scalar(0, 220, 255)
                                                                          : cv::Scalar(0, 0, 255);
@@ -401,13 +423,15 @@ cv::Mat Tracker::drawOverlay(const cv::Mat& frame) const {
         const int a = ids.at<int>(y, x), b = ids.at<int>(y, x + 1), c = ids.at<int>(y + 1, x);
         if (a != b || a != c) {
           const cv::Point p(x + roi.x, y + roi.y);
-          if (p.x < canvas.cols && p.y < canvas.rows) canvas.at<cv::Vec3b>(p) = cv::Vec3b(colour[0], colour[1], colour[2]);
+          if (p.x < canvas.cols && p.y < canvas.rows)
+            canvas.at<cv::Vec3b>(p) = cv::Vec3b(colour[0], colour[1], colour[2]);
         }
       }
     char label[96];
     std::snprintf(label, sizeof(label), "#%d c=%.2f %s %s", m.estimate.id, m.estimate.confidence,
                   toString(m.estimate.quality), toString(m.estimate.state));
-    cv::putText(canvas, label, cv::Point(roi.x, std::max(12, roi.y - 4)), cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv::LINE_AA);
+    cv::putText(canvas, label, cv::Point(roi.x, std::max(12, roi.y - 4)), cv::FONT_HERSHEY_SIMPLEX,
+                0.45, colour, 1, cv::LINE_AA);
   }
   return canvas;
 }

@@ -24,22 +24,23 @@ const char* toString(TrackState state);
 struct ObjectEstimate {
   int id = -1;
   Isometry3d camera_T_object = Isometry3d::Identity();
-  double confidence = 0;           ///< smoothed edge confidence c at the mean pose, [0,1]
-  double raw_confidence = 0;       ///< this frame's unsmoothed confidence
+  double confidence = 0;      ///< smoothed edge confidence c at the mean pose, [0,1]
+  double raw_confidence = 0;  ///< this frame's unsmoothed confidence
   Quality quality = Quality::Bad;
   TrackState state = TrackState::Lost;
-  int particles = 0;               ///< particles per iteration used for this frame
+  int particles = 0;  ///< particles per iteration used for this frame
 };
 
 /// Time spent in each stage of the last track() call (milliseconds), summed over objects.
 struct StageTimes {
-  double undistort = 0;     ///< frame conversion + undistortion ("frame upload" on the CPU path)
-  double camera_edges = 0;  ///< camera image processing: grey, Gaussian, gradient, thinning, spreading
-  double model_edges = 0;   ///< edge-texture re-projection at the representative pose
-  double particles = 0;     ///< the whole particle filter step (includes `evaluate`)
-  double evaluate = 0;      ///< likelihood evaluation of all hypotheses (particle rendering or
-                            ///< projection, reduction, readback); particles - evaluate is the
-                            ///< filter's own work (resampling, perturbation, mean, refinement)
+  double undistort = 0;  ///< frame conversion + undistortion ("frame upload" on the CPU path)
+  double camera_edges =
+      0;  ///< camera image processing: grey, Gaussian, gradient, thinning, spreading
+  double model_edges = 0;  ///< edge-texture re-projection at the representative pose
+  double particles = 0;    ///< the whole particle filter step (includes `evaluate`)
+  double evaluate = 0;     ///< likelihood evaluation of all hypotheses (particle rendering or
+                           ///< projection, reduction, readback); particles - evaluate is the
+                           ///< filter's own work (resampling, perturbation, mean, refinement)
   double total = 0;
 };
 

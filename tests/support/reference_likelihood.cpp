@@ -54,11 +54,11 @@ struct ReferenceLikelihood::Object {
   double scale = 1;
   std::optional<Camera> working;
   Isometry3d representative = Isometry3d::Identity();
-  cv::Rect roi;             // working pixels
-  cv::Mat depth;            // CV_32F representative depth
-  cv::Mat has_edge;         // CV_8U attached edge texel
-  cv::Mat orientation;      // CV_8U code of the attached edge
-  cv::Mat offset;           // CV_8SC2 (dx, dy) back to where the edge was detected
+  cv::Rect roi;         // working pixels
+  cv::Mat depth;        // CV_32F representative depth
+  cv::Mat has_edge;     // CV_8U attached edge texel
+  cv::Mat orientation;  // CV_8U code of the attached edge
+  cv::Mat offset;       // CV_8SC2 (dx, dy) back to where the edge was detected
 };
 
 ReferenceLikelihood::ReferenceLikelihood(const Camera& camera, const EdgeParams& camera_edges,
@@ -90,10 +90,9 @@ int ReferenceLikelihood::addObject(const gl::MeshRenderer& renderer) {
   const Mesh& mesh = renderer.mesh();
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const auto& tri = mesh.triangles[t];
-    obj->triangles.push_back({mesh.vertices[tri[0]].cast<double>(),
-                              mesh.vertices[tri[1]].cast<double>(),
-                              mesh.vertices[tri[2]].cast<double>(),
-                              mesh.triangleNormal(t).cast<double>()});
+    obj->triangles.push_back(
+        {mesh.vertices[tri[0]].cast<double>(), mesh.vertices[tri[1]].cast<double>(),
+         mesh.vertices[tri[2]].cast<double>(), mesh.triangleNormal(t).cast<double>()});
   }
   objects_.push_back(std::move(obj));
   return static_cast<int>(objects_.size()) - 1;
@@ -113,7 +112,8 @@ void ReferenceLikelihood::setRepresentative(int object, const Isometry3d& camera
   obj.working = scale_ == 1.0 ? camera_ : camera_.scaled(scale_);
   obj.roi = gl::MeshRenderer::projectedBounds(mesh, *obj.working, camera_T_object, 4);
   if (obj.roi.width < 4 || obj.roi.height < 4) return;
-  const gl::RenderedView view = obj.renderer->render(*obj.working, camera_T_object, shading, obj.roi);
+  const gl::RenderedView view =
+      obj.renderer->render(*obj.working, camera_T_object, shading, obj.roi);
   const cv::Mat grey = toGreyFloat(view.colour);
   const EdgeImage thin = thinEdges(grey, cv::Rect(0, 0, grey.cols, grey.rows), model_params_);
   obj.depth = view.depth;
@@ -190,8 +190,9 @@ EdgeScore ReferenceLikelihood::score(const Object& obj, const Isometry3d& pose) 
         u1 = std::max(u1, uv.x());
         v1 = std::max(v1, uv.y());
       }
-      const cv::Rect tri(cv::Point(static_cast<int>(std::floor(u0)) - 1, static_cast<int>(std::floor(v0)) - 1),
-                         cv::Point(static_cast<int>(std::ceil(u1)) + 2, static_cast<int>(std::ceil(v1)) + 2));
+      const cv::Rect tri(
+          cv::Point(static_cast<int>(std::floor(u0)) - 1, static_cast<int>(std::floor(v0)) - 1),
+          cv::Point(static_cast<int>(std::ceil(u1)) + 2, static_cast<int>(std::ceil(v1)) + 2));
       box &= tri;
     }
     for (int y = box.y; y < box.y + box.height; ++y)
@@ -230,8 +231,7 @@ EdgeScore ReferenceLikelihood::score(const Object& obj, const Isometry3d& pose) 
       const float inv_scale = static_cast<float>(1.0 / obj.scale);
       const cv::Point c(static_cast<int>(std::floor((wx + 0.5f) * inv_scale)) - camera_roi.x,
                         static_cast<int>(std::floor((wy + 0.5f) * inv_scale)) - camera_roi.y);
-      if (camera_edges_.strength.empty() ||
-          !cv::Rect(cv::Point(), camera_roi.size()).contains(c))
+      if (camera_edges_.strength.empty() || !cv::Rect(cv::Point(), camera_roi.size()).contains(c))
         continue;
       const float strength = strength_of_distance_[camera_edges_.distance.at<uint8_t>(c)];
       const uint8_t code = static_cast<uint8_t>(obj.orientation.at<uint8_t>(texel) -

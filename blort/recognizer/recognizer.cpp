@@ -82,9 +82,6 @@ struct KnownObject {
 };
 
 struct Recognizer::Impl {
-  /// Neighbours fetched per feature for the ratio test (see match()).
-  static constexpr int kNeighbours = 6;
-
   Camera camera;
   RecognizerConfig config;
   Undistorter undistorter;
@@ -97,69 +94,38 @@ struct Recognizer::Impl {
     config.validate();
   }
 
-  /// Whether two entries hold a common surface point (a location within kSamePointM).
-  static bool sharePoint(const std::vector<Eigen::Vector3d>& a,
-                         const std::vector<Eigen::Vector3d>& b) {
-    constexpr double kSamePointM = 0.004;
-    for (const Eigen::Vector3d& p : a)
-      for (const Eigen::Vector3d& q : b)
-        if ((p - q).squaredNorm() < kSamePointM * kSamePointM) return true;
-    return false;
-  }
-
   /// Ratio-test matches of the image features against one object's entries.
-  ///
-  /// Lowe's test asks whether the nearest descriptor is clearly better than the second
-  /// nearest. Here the second nearest is often the same surface point learned from another
-  /// keyframe (keyframes 25 deg apart give descriptors 0.1-0.25 apart, and the mean shift
-  /// merges only those within its bandwidth), which made the plain test reject good matches.
-  /// So neighbours sharing a 3D location with the nearest entry are skipped and the ratio is
-  /// taken to the nearest entry of another point. (Adding the skipped entries' other
-  /// locations as candidates was tried: more chance inliers, and a box's symmetric print then
-  /// won RANSAC with a 30 deg wrong pose.)
   std::vector<Match> match(const ImageFeatures& features, const KnownObject& object,
                            const std::vector<bool>& available) const {
     std::vector<Match> out;
     if (features.size() == 0 || object.means.rows < 2) return out;
-    const int k = std::min(kNeighbours, object.means.rows);
     cv::Mat indices, dists;
     if (config.matcher == "flann") {
-      object.index->knnSearch(features.descriptors, indices, dists, k,
+      object.index->knnSearch(features.descriptors, indices, dists, 2,
                               cv::flann::SearchParams(config.flann_checks));
     } else {
       std::vector<std::vector<cv::DMatch>> knn;
-      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, k);
-      indices = cv::Mat(static_cast<int>(knn.size()), k, CV_32S, cv::Scalar(-1));
-      dists = cv::Mat(static_cast<int>(knn.size()), k, CV_32F, cv::Scalar(0));
+      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, 2);
+      indices.create(static_cast<int>(knn.size()), 2, CV_32S);
+      dists.create(static_cast<int>(knn.size()), 2, CV_32F);
       for (size_t i = 0; i < knn.size(); ++i)
-        for (size_t j = 0; j < knn[i].size() && j < static_cast<size_t>(k); ++j) {
-          indices.at<int>(static_cast<int>(i), static_cast<int>(j)) = knn[i][j].trainIdx;
-          dists.at<float>(static_cast<int>(i), static_cast<int>(j)) =
-              knn[i][j].distance * knn[i][j].distance;
+        for (int k = 0; k < 2; ++k) {
+          indices.at<int>(static_cast<int>(i), k) = knn[i][k].trainIdx;
+          dists.at<float>(static_cast<int>(i), k) = knn[i][k].distance * knn[i][k].distance;
         }
     }
     const float ratio2 = static_cast<float>(config.ratio * config.ratio);
     for (int i = 0; i < indices.rows; ++i) {
       if (!available[i]) continue;
       const int best = indices.at<int>(i, 0);
-      if (best < 0) continue;
-      const auto& best_locations = object.locations[best];
+      if (best < 0 || !(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, 1))) continue;
       Match m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
-      m.candidates.assign(
-          best_locations.begin(),
-          best_locations.begin() + std::min<size_t>(best_locations.size(), config.max_candidates));
-      bool distinctive = true;  // no other point in the neighbourhood: nothing to confuse it with
-      for (int j = 1; j < k; ++j) {
-        const int other = indices.at<int>(i, j);
-        if (other < 0) break;
-        if (!sharePoint(best_locations, object.locations[other])) {
-          distinctive = dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, j);
-          break;
-        }
-      }
-      if (distinctive) out.push_back(std::move(m));
+      const auto& locs = object.locations[best];
+      m.candidates.assign(locs.begin(),
+                          locs.begin() + std::min<size_t>(locs.size(), config.max_candidates));
+      out.push_back(std::move(m));
     }
     return out;
   }

@@ -257,6 +257,32 @@ TEST_F(LearnedBox, OverlappingDetectionsOfDifferentObjectsKeepTheStronger) {
   }
 }
 
+// The ratio test against another surface point keeps features whose second-nearest entry is
+// the same point learned from another keyframe, so it passes more matches.
+TEST_F(LearnedBox, RatioToAnotherPointPassesMoreMatches) {
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(53));
+  int plain_matches = 0, point_matches = 0;
+  for (int i = 0; i < 3; ++i) {
+    const Isometry3d truth = viewPose(mesh_, 20 + 110 * i, 15 - 10 * i, 30 * i, 0.5);
+    const cv::Mat frame = other.renderFrame(5 * i, truth);
+    for (bool to_other_point : {false, true}) {
+      RecognizerConfig config;
+      config.ratio_to_other_point = to_other_point;
+      Recognizer recognizer(renderSpec(5).camera(), config);
+      recognizer.addObject(*object_);
+      const std::vector<Detection> found = recognizer.recognize(frame);
+      ASSERT_FALSE(found.empty()) << "view " << i << (to_other_point ? " (other point)" : "");
+      // Not garbage (the 1 cm / 5 deg rate is what the Table I bench measures).
+      EXPECT_LT(translationError(found.front().camera_T_object, truth), 0.02) << i;
+      EXPECT_LT(rotationDistance(found.front().camera_T_object, truth) / kDeg, 5.0) << i;
+      (to_other_point ? point_matches : plain_matches) += found.front().matches;
+    }
+  }
+  std::printf("matches over 3 views: plain ratio test %d, to another point %d\n", plain_matches,
+              point_matches);
+  EXPECT_GT(point_matches, plain_matches * 1.05);
+}
+
 TEST_F(LearnedBox, FindsNothingInAnEmptyScene) {
   Recognizer recognizer(renderSpec(5).camera());
   recognizer.addObject(*object_);

@@ -94,22 +94,34 @@ struct Recognizer::Impl {
     config.validate();
   }
 
-  /// Ratio-test matches of the image features against one object's entries.
+  /// Whether two entries hold a common surface point (locations within kSamePointM).
+  static bool sharePoint(const std::vector<Eigen::Vector3d>& a,
+                         const std::vector<Eigen::Vector3d>& b) {
+    constexpr double kSamePointM = 0.004;
+    for (const Eigen::Vector3d& p : a)
+      for (const Eigen::Vector3d& q : b)
+        if ((p - q).squaredNorm() < kSamePointM * kSamePointM) return true;
+    return false;
+  }
+
+  /// Ratio-test matches of the image features against one object's entries (the second
+  /// neighbour as set by RecognizerConfig::ratio_to_other_point).
   std::vector<Match> match(const ImageFeatures& features, const KnownObject& object,
                            const std::vector<bool>& available) const {
     std::vector<Match> out;
     if (features.size() == 0 || object.means.rows < 2) return out;
+    const int neighbours = config.ratio_to_other_point ? std::min(6, object.means.rows) : 2;
     cv::Mat indices, dists;
     if (config.matcher == "flann") {
-      object.index->knnSearch(features.descriptors, indices, dists, 2,
+      object.index->knnSearch(features.descriptors, indices, dists, neighbours,
                               cv::flann::SearchParams(config.flann_checks));
     } else {
       std::vector<std::vector<cv::DMatch>> knn;
-      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, 2);
-      indices.create(static_cast<int>(knn.size()), 2, CV_32S);
-      dists.create(static_cast<int>(knn.size()), 2, CV_32F);
+      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, neighbours);
+      indices.create(static_cast<int>(knn.size()), neighbours, CV_32S);
+      dists.create(static_cast<int>(knn.size()), neighbours, CV_32F);
       for (size_t i = 0; i < knn.size(); ++i)
-        for (int k = 0; k < 2; ++k) {
+        for (int k = 0; k < neighbours; ++k) {
           indices.at<int>(static_cast<int>(i), k) = knn[i][k].trainIdx;
           dists.at<float>(static_cast<int>(i), k) = knn[i][k].distance * knn[i][k].distance;
         }
@@ -118,7 +130,13 @@ struct Recognizer::Impl {
     for (int i = 0; i < indices.rows; ++i) {
       if (!available[i]) continue;
       const int best = indices.at<int>(i, 0);
-      if (best < 0 || !(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, 1))) continue;
+      if (best < 0) continue;
+      int second = 1;
+      while (config.ratio_to_other_point && second + 1 < neighbours &&
+             indices.at<int>(i, second) >= 0 &&
+             sharePoint(object.locations[best], object.locations[indices.at<int>(i, second)]))
+        ++second;
+      if (!(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, second))) continue;
       Match m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);

@@ -18,8 +18,15 @@ struct RecognizerConfig {
   FeatureConfig features;
   std::string matcher = "flann";  ///< "flann" (randomised kd-trees) or "brute" (exact)
   double ratio = 0.8;             ///< Lowe's ratio test: nearest / second-nearest entry distance
-  int flann_trees = 4;            ///< kd-trees of the FLANN index
-  int flann_checks = 64;          ///< leaves visited per FLANN query
+  /// Take the ratio to the nearest entry of *another surface point*: of the 6 nearest entries,
+  /// those sharing a 3D location (within 4 mm) with the nearest are skipped. The mean shift
+  /// leaves one point seen from two keyframes as two entries 0.1-0.25 apart, which the plain
+  /// test rejects. Table I at 0.5 m rose by ~5 points with it, but it is off by default: the
+  /// recovery test then started from a slightly different pose and the tracker latched onto
+  /// clutter during the cut (README, "Learning and recognition").
+  bool ratio_to_other_point = false;
+  int flann_trees = 4;          ///< kd-trees of the FLANN index
+  int flann_checks = 64;        ///< leaves visited per FLANN query
   int max_candidates = 8;       ///< 3D locations tried per match (entries with more keep the first)
   double inlier_px = 4.0;       ///< reprojection error bound of a RANSAC inlier (pixels)
   double eta0 = 0.01;           ///< RANSAC: accepted probability of missing the best pose

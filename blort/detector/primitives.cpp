@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/imgproc/edges.h"
 
 namespace blort::detector {
 namespace {
@@ -212,27 +213,11 @@ Primitives extractPrimitives(const cv::Mat& gray, const PrimitiveOptions& o) {
   if (gray.empty()) throw Error("detector: empty image");
   if (gray.type() != CV_8UC1) throw Error("detector: image must be 8-bit single channel");
   Primitives out;
-  cv::Mat smooth, dx, dy;
-  cv::GaussianBlur(gray, smooth, cv::Size(), o.blur_sigma);
-  cv::Sobel(smooth, dx, CV_16S, 1, 0, 3);
-  cv::Sobel(smooth, dy, CV_16S, 0, 1, 3);
-  // Self-adjusting hysteresis: the high threshold follows the magnitude histogram.
-  std::vector<int> hist(2048, 0);
-  for (int y = 0; y < gray.rows; ++y) {
-    const int16_t* px = dx.ptr<int16_t>(y);
-    const int16_t* py = dy.ptr<int16_t>(y);
-    for (int x = 0; x < gray.cols; ++x) {
-      const int m = int(std::sqrt(double(px[x]) * px[x] + double(py[x]) * py[x]));
-      ++hist[std::min(m, 2047)];
-    }
-  }
-  const double target = o.high_quantile * double(gray.total());
-  double acc = 0;
-  int q = 0;
-  while (q < 2047 && acc + hist[q] < target) acc += hist[q++];
-  out.high_threshold = std::max(o.min_high_threshold, double(q));
-  out.low_threshold = o.low_ratio * out.high_threshold;
-  cv::Canny(dx, dy, out.edges, out.low_threshold, out.high_threshold, true);
+  AdaptiveCanny canny =
+      adaptiveCanny(gray, o.blur_sigma, o.high_quantile, o.low_ratio, o.min_high_threshold);
+  out.edges = std::move(canny.edges);
+  out.high_threshold = canny.high_threshold;
+  out.low_threshold = canny.low_threshold;
   removeStaircases(out.edges);
   out.chains = traceChains(out.edges, o.min_chain_length);
   for (const auto& c : out.chains) segmentChain(c, o, out);

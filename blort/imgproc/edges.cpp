@@ -201,4 +201,33 @@ const float* edgeCorrelationTable() {
   return table.data();
 }
 
+AdaptiveCanny adaptiveCanny(const cv::Mat& grey, double blur_sigma, double high_quantile,
+                            double low_ratio, double min_high) {
+  if (grey.empty()) throw Error("adaptiveCanny: empty image");
+  if (grey.type() != CV_8UC1) throw Error("adaptiveCanny: image must be 8-bit single channel");
+  cv::Mat smooth, dx, dy;
+  cv::GaussianBlur(grey, smooth, cv::Size(), blur_sigma);
+  cv::Sobel(smooth, dx, CV_16S, 1, 0, 3);
+  cv::Sobel(smooth, dy, CV_16S, 0, 1, 3);
+  // The high threshold follows the magnitude histogram, so contrast and texture set it.
+  std::vector<int> hist(2048, 0);
+  for (int y = 0; y < grey.rows; ++y) {
+    const int16_t* px = dx.ptr<int16_t>(y);
+    const int16_t* py = dy.ptr<int16_t>(y);
+    for (int x = 0; x < grey.cols; ++x) {
+      const int m = int(std::sqrt(double(px[x]) * px[x] + double(py[x]) * py[x]));
+      ++hist[std::min(m, 2047)];
+    }
+  }
+  const double target = high_quantile * double(grey.total());
+  double acc = 0;
+  int q = 0;
+  while (q < 2047 && acc + hist[q] < target) acc += hist[q++];
+  AdaptiveCanny out;
+  out.high_threshold = std::max(min_high, double(q));
+  out.low_threshold = low_ratio * out.high_threshold;
+  cv::Canny(dx, dy, out.edges, out.low_threshold, out.high_threshold, true);
+  return out;
+}
+
 }  // namespace blort

@@ -75,6 +75,17 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
 /// `distance` reach max(spread_levels, coarse_spread_levels) px.
 EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params);
 
+/// Canny edges whose hysteresis thresholds adjust to the image ("Taking in Shape" §3 uses
+/// Deriche with self-adjusting thresholds): Gaussian blur_sigma, Sobel, high threshold = the
+/// high_quantile of the L2 gradient magnitudes (at least min_high), low = low_ratio * high.
+struct AdaptiveCanny {
+  cv::Mat edges;                                 ///< CV_8U, 255 on edgels
+  double high_threshold = 0, low_threshold = 0;  ///< chosen for this image (Sobel L2 units)
+};
+/// grey: CV_8U single channel; throws blort::Error otherwise.
+AdaptiveCanny adaptiveCanny(const cv::Mat& grey, double blur_sigma, double high_quantile,
+                            double low_ratio, double min_high);
+
 /// Phi of the paper as 8-bit lookup: 1 - 2*delta/pi with delta the orientation difference
 /// folded into [0, pi/2]; index by (code_a - code_b) & 255.
 const float* edgeCorrelationTable();

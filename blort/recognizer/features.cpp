@@ -1,11 +1,11 @@
 #include "blort/recognizer/features.h"
 
-#include <algorithm>
 #include <cmath>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/imgproc/edges.h"
 
 namespace blort {
 
@@ -90,18 +90,7 @@ cv::Mat edgeMap(const cv::Mat& image) {
   else
     grey = image;
   if (grey.type() != CV_8U) throw Error("edgeMap: image must be 8-bit grey or BGR");
-  cv::Mat blurred, dx, dy, magnitude;
-  cv::GaussianBlur(grey, blurred, cv::Size(5, 5), 1.0);
-  cv::Sobel(blurred, dx, CV_16S, 1, 0);
-  cv::Sobel(blurred, dy, CV_16S, 0, 1);
-  magnitude = cv::abs(dx) + cv::abs(dy);  // Canny's default L1 norm
-  cv::Mat values;
-  magnitude.reshape(1, 1).convertTo(values, CV_32F);
-  const int k = static_cast<int>(0.85 * (values.cols - 1));
-  std::nth_element(values.ptr<float>(), values.ptr<float>() + k, values.ptr<float>() + values.cols);
-  const double high = std::max(8.0, static_cast<double>(values.at<float>(k)));
-  cv::Mat edges;
-  cv::Canny(dx, dy, edges, 0.4 * high, high);
+  cv::Mat edges = adaptiveCanny(grey, 1.0, 0.85, 0.4, 8.0).edges;
   cv::dilate(edges, edges, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   return edges;
 }

@@ -41,9 +41,9 @@ struct ImageFeatures {
 ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
                              const cv::Mat& mask = cv::Mat());
 
-/// Canny edges of a BGR or grey 8-bit image with thresholds from its own gradient statistics
-/// (high = 85% quantile of the L1 gradient magnitude, low = 0.4 high, so dim images keep their
-/// outlines), dilated by 2 px: CV_8U, 255 near an edge.
+/// adaptiveCanny() edges of a BGR or grey 8-bit image (blur 1 px, high = 85% quantile of the
+/// gradient magnitudes, low = 0.4 high, so dim images keep their outlines), dilated by 2 px:
+/// CV_8U, 255 near an edge.
 cv::Mat edgeMap(const cv::Mat& image);
 
 /// Variance of the Laplacian of the grey image inside roi: a standard focus/sharpness measure

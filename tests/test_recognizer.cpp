@@ -283,6 +283,29 @@ TEST_F(LearnedBox, RatioToAnotherPointPassesMoreMatches) {
   EXPECT_GT(point_matches, plain_matches * 1.05);
 }
 
+TEST_F(LearnedBox, RootSiftMatchingFindsMoreInliers) {
+  // The Hellinger comparison (RootSIFT) separates correct from wrong nearest entries better, so
+  // more matches pass the ratio test that are consistent with the true pose.
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(57));
+  int plain_inliers = 0, root_inliers = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Isometry3d truth = viewPose(mesh_, 60 + 85 * i, 20 - 12 * i, 25 * i, 0.5);
+    const cv::Mat frame = other.renderFrame(3 * i, truth);
+    for (bool root : {false, true}) {
+      RecognizerConfig config;
+      config.root_sift = root;
+      Recognizer recognizer(renderSpec(5).camera(), config);
+      recognizer.addObject(*object_);
+      const std::vector<Detection> found = recognizer.recognize(frame);
+      ASSERT_FALSE(found.empty()) << "view " << i << (root ? " (RootSIFT)" : "");
+      EXPECT_LT(translationError(found.front().camera_T_object, truth), 0.02) << i;
+      (root ? root_inliers : plain_inliers) += found.front().inliers;
+    }
+  }
+  std::printf("inliers over 4 views: SIFT %d, RootSIFT %d\n", plain_inliers, root_inliers);
+  EXPECT_GT(root_inliers, plain_inliers);
+}
+
 TEST_F(LearnedBox, FindsNothingInAnEmptyScene) {
   Recognizer recognizer(renderSpec(5).camera());
   recognizer.addObject(*object_);
@@ -362,7 +385,7 @@ TEST_F(LearnedBox, RejectsBadFrames) {
   EXPECT_THROW(learner.addView(cv::Mat::zeros(480, 640, CV_8UC3), nan, 0), Error);
   EXPECT_THROW(learner.addView(cv::Mat(), Isometry3d::Identity(), 0), Error);
   RecognizerConfig bad;
-  bad.eta0 = 0;
+  bad.ransac.eta0 = 0;
   EXPECT_THROW(Recognizer(renderSpec(5).camera(), bad), Error);
 }
 

@@ -55,7 +55,7 @@ int runRecognize(int argc, char** argv) {
   RecognizerConfig config;
   config.min_confidence = args.number("min-confidence", config.min_confidence);
   config.max_instances = args.integer("max-instances", config.max_instances);
-  config.eta0 = args.number("eta0", config.eta0);
+  config.ransac.eta0 = args.number("eta0", config.ransac.eta0);
   config.matcher = args.get("matcher", config.matcher);
   config.validate();
   const std::vector<ObjectModel> objects = loadObjects(splitList(args.require("objects")));

@@ -1,12 +1,8 @@
 #include "blort/recognizer/recognizer.h"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core/eigen.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
 #include <opencv2/imgproc.hpp>
@@ -23,31 +19,18 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-/// One image feature that matched a codebook entry, with the entry's 3D candidates.
-struct Match {
-  int keypoint = 0;
-  Eigen::Vector2d pixel;
-  std::vector<Eigen::Vector3d> candidates;  // object frame
-};
-
-/// A pose hypothesis and, per match, the index of its inlying candidate (-1: outlier).
-struct Hypothesis {
-  Isometry3d camera_T_object = Isometry3d::Identity();
-  int inliers = 0;
-  double cost = 0;  // truncated squared reprojection error summed over all matches (pixels^2)
-  std::vector<int> chosen;
-};
-
-Isometry3d toIsometry(const cv::Mat& rvec, const cv::Mat& tvec) {
-  cv::Mat R;
-  cv::Rodrigues(rvec, R);
-  Eigen::Matrix3d r;
-  Eigen::Vector3d t;
-  cv::cv2eigen(R, r);
-  cv::cv2eigen(tvec.reshape(1, 3), t);
-  Isometry3d out = Isometry3d::Identity();
-  out.linear() = r;
-  out.translation() = t;
+/// RootSIFT of unit-L2 SIFT rows (RecognizerConfig::root_sift); the result is unit-L2 again.
+cv::Mat rootSift(const cv::Mat& descriptors) {
+  cv::Mat out(descriptors.size(), CV_32F);
+  for (int r = 0; r < descriptors.rows; ++r) {
+    const float* in = descriptors.ptr<float>(r);
+    float* o = out.ptr<float>(r);
+    double l1 = 0;
+    for (int c = 0; c < descriptors.cols; ++c) l1 += std::abs(in[c]);
+    const double scale = l1 > 0 ? 1.0 / l1 : 0.0;
+    for (int c = 0; c < descriptors.cols; ++c)
+      o[c] = static_cast<float>(std::sqrt(std::abs(in[c]) * scale));
+  }
   return out;
 }
 
@@ -61,9 +44,7 @@ void RecognizerConfig::validate() const {
   if (flann_trees < 1 || flann_checks < 1)
     throw Error("recognizer.flann_trees/checks must be >= 1");
   if (max_candidates < 1) throw Error("recognizer.max_candidates must be >= 1");
-  if (!(inlier_px > 0)) throw Error("recognizer.inlier_px must be > 0");
-  if (!(eta0 > 0 && eta0 < 1)) throw Error("recognizer.eta0 must be in (0, 1)");
-  if (max_iterations < 1) throw Error("recognizer.max_iterations must be >= 1");
+  ransac.validate();
   if (min_inliers < 4) throw Error("recognizer.min_inliers must be >= 4");
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
@@ -88,9 +69,10 @@ struct Recognizer::Impl {
   std::vector<std::unique_ptr<KnownObject>> objects;
   RecognitionTimes times;
   std::mt19937 rng;
+  PoseRansac ransac;
 
   Impl(const Camera& cam, const RecognizerConfig& cfg)
-      : camera(cam), config(cfg), undistorter(cam), rng(cfg.seed) {
+      : camera(cam), config(cfg), undistorter(cam), rng(cfg.seed), ransac(cam, config.ransac) {
     config.validate();
   }
 
@@ -106,18 +88,19 @@ struct Recognizer::Impl {
 
   /// Ratio-test matches of the image features against one object's entries (the second
   /// neighbour as set by RecognizerConfig::ratio_to_other_point).
-  std::vector<Match> match(const ImageFeatures& features, const KnownObject& object,
-                           const std::vector<bool>& available) const {
-    std::vector<Match> out;
+  std::vector<CandidateMatch> match(const ImageFeatures& features, const KnownObject& object,
+                                    const std::vector<bool>& available) const {
+    std::vector<CandidateMatch> out;
     if (features.size() == 0 || object.means.rows < 2) return out;
     const int neighbours = config.ratio_to_other_point ? std::min(6, object.means.rows) : 2;
     cv::Mat indices, dists;
+    const cv::Mat query = config.root_sift ? rootSift(features.descriptors) : features.descriptors;
     if (config.matcher == "flann") {
-      object.index->knnSearch(features.descriptors, indices, dists, neighbours,
+      object.index->knnSearch(query, indices, dists, neighbours,
                               cv::flann::SearchParams(config.flann_checks));
     } else {
       std::vector<std::vector<cv::DMatch>> knn;
-      cv::BFMatcher(cv::NORM_L2).knnMatch(features.descriptors, object.means, knn, neighbours);
+      cv::BFMatcher(cv::NORM_L2).knnMatch(query, object.means, knn, neighbours);
       indices.create(static_cast<int>(knn.size()), neighbours, CV_32S);
       dists.create(static_cast<int>(knn.size()), neighbours, CV_32F);
       for (size_t i = 0; i < knn.size(); ++i)
@@ -137,7 +120,7 @@ struct Recognizer::Impl {
              sharePoint(object.locations[best], object.locations[indices.at<int>(i, second)]))
         ++second;
       if (!(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, second))) continue;
-      Match m;
+      CandidateMatch m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
       const auto& locs = object.locations[best];
@@ -146,176 +129,6 @@ struct Recognizer::Impl {
       out.push_back(std::move(m));
     }
     return out;
-  }
-
-  /// Scores a pose MSAC-style: each match costs its smallest squared reprojection error over its
-  /// candidates, truncated at inlier_px^2; matches under the bound are inliers (closest candidate
-  /// chosen). The truncated cost, unlike a plain inlier count, prefers the exact pose over a
-  /// nearly-as-consistent one, e.g. the mirrored tilt of a single planar face.
-  Hypothesis score(const std::vector<Match>& matches, const Isometry3d& camera_T_object) const {
-    Hypothesis h;
-    h.camera_T_object = camera_T_object;
-    h.chosen.assign(matches.size(), -1);
-    const double bound2 = config.inlier_px * config.inlier_px;
-    for (size_t i = 0; i < matches.size(); ++i) {
-      double best = bound2;
-      for (size_t c = 0; c < matches[i].candidates.size(); ++c) {
-        const Eigen::Vector3d p = camera_T_object * matches[i].candidates[c];
-        if (p.z() <= 0) continue;
-        const double e2 = (camera.project(p) - matches[i].pixel).squaredNorm();
-        if (e2 < best) {
-          best = e2;
-          h.chosen[i] = static_cast<int>(c);
-        }
-      }
-      h.inliers += h.chosen[i] >= 0;
-      h.cost += best;
-    }
-    return h;
-  }
-
-  /// Probability that one random (feature, candidate) draw is a correct pair under h.
-  static double drawInlierProbability(const std::vector<Match>& matches, const Hypothesis& h) {
-    double p = 0;
-    for (size_t i = 0; i < matches.size(); ++i)
-      if (h.chosen[i] >= 0) p += 1.0 / matches[i].candidates.size();
-    return p / matches.size();
-  }
-
-  /// RANSAC over P3P (AP3P) minimal samples with the adaptive iteration count of BLORT §V:
-  /// after each improvement the number of iterations needed to draw one all-inlier sample with
-  /// probability 1 - eta0 is recomputed from the best hypothesis' inlier ratio. Returns the best
-  /// hypotheses (lowest cost first) that differ by more than 2 deg, for refinement.
-  std::vector<Hypothesis> ransac(const std::vector<Match>& matches, int& iterations) {
-    std::vector<Hypothesis> best;  // at most kKeep, sorted by cost
-    constexpr size_t kKeep = 4;
-    iterations = 0;
-    const int n = static_cast<int>(matches.size());
-    if (n < 4) return best;
-    cv::Mat K;
-    cv::eigen2cv(camera.K(), K);
-    std::uniform_int_distribution<int> pick(0, n - 1);
-    double needed = config.max_iterations;
-    const double log_eta = std::log(config.eta0);
-    while (iterations < config.max_iterations && iterations < needed) {
-      ++iterations;
-      int idx[3] = {pick(rng), pick(rng), pick(rng)};
-      if (idx[0] == idx[1] || idx[0] == idx[2] || idx[1] == idx[2]) continue;
-      std::vector<cv::Point3f> object_points;
-      std::vector<cv::Point2f> image_points;
-      for (int k : idx) {
-        const Match& m = matches[k];
-        const Eigen::Vector3d& X =
-            m.candidates[std::uniform_int_distribution<size_t>(0, m.candidates.size() - 1)(rng)];
-        object_points.emplace_back(static_cast<float>(X.x()), static_cast<float>(X.y()),
-                                   static_cast<float>(X.z()));
-        image_points.emplace_back(static_cast<float>(m.pixel.x()), static_cast<float>(m.pixel.y()));
-      }
-      if (cv::norm(image_points[0] - image_points[1]) < 2 ||
-          cv::norm(image_points[0] - image_points[2]) < 2 ||
-          cv::norm(image_points[1] - image_points[2]) < 2)
-        continue;
-      std::vector<cv::Mat> rvecs, tvecs;
-      int solutions = 0;
-      try {
-        solutions = cv::solveP3P(object_points, image_points, K, cv::noArray(), rvecs, tvecs,
-                                 cv::SOLVEPNP_AP3P);
-      } catch (const cv::Exception&) {
-        continue;  // degenerate sample (collinear points)
-      }
-      for (int s = 0; s < solutions; ++s) {
-        const Isometry3d pose = toIsometry(rvecs[s], tvecs[s]);
-        if (!pose.matrix().allFinite()) continue;
-        Hypothesis h = score(matches, pose);
-        if (h.inliers < 4 || (best.size() == kKeep && h.cost >= best.back().cost)) continue;
-        const bool improved = best.empty() || h.cost < best.front().cost;
-        keepDistinct(best, std::move(h), kKeep);
-        if (!improved) continue;
-        const double w = drawInlierProbability(matches, best.front());
-        const double miss = 1.0 - w * w * w;
-        needed = miss <= 1e-12 ? 1 : (miss >= 1 ? config.max_iterations : log_eta / std::log(miss));
-      }
-    }
-    return best;
-  }
-
-  /// Inserts h into the cost-sorted list unless a cheaper entry has nearly the same rotation.
-  static void keepDistinct(std::vector<Hypothesis>& list, Hypothesis h, size_t keep) {
-    for (auto it = list.begin(); it != list.end(); ++it) {
-      if (rotationDistance(it->camera_T_object, h.camera_T_object) > 2 * M_PI / 180) continue;
-      if (it->cost <= h.cost) return;
-      list.erase(it);
-      break;
-    }
-    auto at = std::find_if(list.begin(), list.end(),
-                           [&](const Hypothesis& o) { return o.cost > h.cost; });
-    list.insert(at, std::move(h));
-    if (list.size() > keep) list.pop_back();
-  }
-
-  /// The other pose of a planar inlier set (IPPE's two solutions) when the inliers are coplanar.
-  std::vector<Isometry3d> planarAlternatives(const std::vector<Match>& matches,
-                                             const Hypothesis& h) const {
-    std::vector<cv::Point3d> object_points;
-    std::vector<cv::Point2d> image_points;
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (size_t i = 0; i < matches.size(); ++i) {
-      if (h.chosen[i] < 0) continue;
-      const Eigen::Vector3d& X = matches[i].candidates[h.chosen[i]];
-      object_points.emplace_back(X.x(), X.y(), X.z());
-      image_points.emplace_back(matches[i].pixel.x(), matches[i].pixel.y());
-      mean += X;
-    }
-    if (object_points.size() < 4) return {};
-    mean /= static_cast<double>(object_points.size());
-    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-    for (const auto& p : object_points) {
-      const Eigen::Vector3d d = Eigen::Vector3d(p.x, p.y, p.z) - mean;
-      scatter += d * d.transpose();
-    }
-    const Eigen::Vector3d ev =
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvalues();
-    if (ev(0) > 1e-6 * ev(2)) return {};  // not coplanar (thickness above 0.1% of the extent)
-    cv::Mat K;
-    cv::eigen2cv(camera.K(), K);
-    std::vector<cv::Mat> rvecs, tvecs;
-    try {
-      cv::solvePnPGeneric(object_points, image_points, K, cv::noArray(), rvecs, tvecs, false,
-                          cv::SOLVEPNP_IPPE);
-    } catch (const cv::Exception&) {
-      return {};
-    }
-    std::vector<Isometry3d> out;
-    for (size_t s = 0; s < rvecs.size(); ++s) out.push_back(toIsometry(rvecs[s], tvecs[s]));
-    return out;
-  }
-
-  /// Least-squares refinement (Levenberg-Marquardt) on the inliers, re-scored; twice, so that
-  /// matches that become consistent at the better pose join.
-  Hypothesis refine(const std::vector<Match>& matches, Hypothesis h) const {
-    cv::Mat K;
-    cv::eigen2cv(camera.K(), K);
-    for (int round = 0; round < 3 && h.inliers >= 4; ++round) {
-      std::vector<cv::Point3d> object_points;
-      std::vector<cv::Point2d> image_points;
-      for (size_t i = 0; i < matches.size(); ++i) {
-        if (h.chosen[i] < 0) continue;
-        const Eigen::Vector3d& X = matches[i].candidates[h.chosen[i]];
-        object_points.emplace_back(X.x(), X.y(), X.z());
-        image_points.emplace_back(matches[i].pixel.x(), matches[i].pixel.y());
-      }
-      cv::Mat R, rvec, tvec;
-      cv::eigen2cv(Eigen::Matrix3d(h.camera_T_object.linear()), R);
-      cv::Rodrigues(R, rvec);
-      cv::eigen2cv(Eigen::Vector3d(h.camera_T_object.translation()), tvec);
-      cv::solvePnPRefineLM(object_points, image_points, K, cv::noArray(), rvec, tvec);
-      const Isometry3d pose = toIsometry(rvec, tvec);
-      if (!pose.matrix().allFinite()) break;
-      Hypothesis refined = score(matches, orthonormalized(pose));
-      if (refined.cost >= h.cost) break;
-      h = std::move(refined);
-    }
-    return h;
   }
 
   /// Share of the pose's projected outline (silhouette boundary pixels) that lies on image
@@ -340,11 +153,11 @@ struct Recognizer::Impl {
   /// noise (observed: 1552 vs 1558 px^2 for poses 30 deg apart, outline support 0.58 vs 0.91).
   /// The margin is there because printed texture also lies on the edge map: supports within a
   /// few percent say nothing.
-  Hypothesis chooseAmongTies(std::vector<Hypothesis> refined, const KnownObject& object,
-                             const cv::Mat& edges) const {
+  PoseHypothesis chooseAmongTies(std::vector<PoseHypothesis> refined, const KnownObject& object,
+                                 const cv::Mat& edges) const {
     constexpr double kTieCost = 1.15, kSupportMargin = 0.15;
     std::sort(refined.begin(), refined.end(),
-              [](const Hypothesis& a, const Hypothesis& b) { return a.cost < b.cost; });
+              [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.cost < b.cost; });
     if (edges.empty() || edges.size() != cv::Size(camera.width(), camera.height()))
       return std::move(refined.front());
     size_t best = 0;
@@ -407,23 +220,23 @@ struct Recognizer::Impl {
     std::vector<Detection> out;
     std::vector<bool> available(features.size(), true);
     for (int instance = 0; instance < config.max_instances; ++instance) {
-      const std::vector<Match> matches = match(features, object, available);
+      const std::vector<CandidateMatch> matches = match(features, object, available);
       int iterations = 0;
-      const std::vector<Hypothesis> hypotheses = ransac(matches, iterations);
+      const std::vector<PoseHypothesis> hypotheses = ransac.run(matches, rng, iterations);
       if (hypotheses.empty() || hypotheses.front().inliers < config.min_inliers) break;
       // Refine the best few distinct hypotheses and the planar twin of each; keep the cheapest,
       // or among near-ties the one whose outline the image's edges support best.
-      std::vector<Hypothesis> refined;
-      for (const Hypothesis& start : hypotheses) {
-        std::vector<Hypothesis> starts{start};
-        for (const Isometry3d& alt : planarAlternatives(matches, start))
+      std::vector<PoseHypothesis> refined;
+      for (const PoseHypothesis& start : hypotheses) {
+        std::vector<PoseHypothesis> starts{start};
+        for (const Isometry3d& alt : ransac.planarAlternatives(matches, start))
           if (alt.matrix().allFinite() && alt.translation().z() > 0)
-            starts.push_back(score(matches, orthonormalized(alt)));
-        for (Hypothesis& s : starts)
-          if (s.inliers >= 4) refined.push_back(refine(matches, std::move(s)));
+            starts.push_back(ransac.score(matches, orthonormalized(alt)));
+        for (PoseHypothesis& s : starts)
+          if (s.inliers >= 4) refined.push_back(ransac.refine(matches, std::move(s)));
       }
       if (refined.empty()) break;
-      Hypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
+      PoseHypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;
       const cv::Mat silhouette = projectSilhouette(object.mesh, camera, h.camera_T_object);
@@ -460,7 +273,8 @@ int Recognizer::addObject(const ObjectModel& object) {
   auto known = std::make_unique<KnownObject>();
   known->name = object.name;
   known->mesh = object.mesh;
-  known->means = object.codebook.means().clone();
+  known->means =
+      impl_->config.root_sift ? rootSift(object.codebook.means()) : object.codebook.means().clone();
   if (known->means.rows < 2)
     throw Error("object '" + object.name + "': codebook has fewer than 2 entries");
   for (size_t e = 0; e < object.codebook.entryCount(); ++e) {

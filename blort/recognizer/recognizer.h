@@ -10,6 +10,7 @@
 #include "blort/core/se3.h"
 #include "blort/recognizer/features.h"
 #include "blort/recognizer/object_model.h"
+#include "blort/recognizer/pose_ransac.h"
 
 namespace blort {
 
@@ -21,16 +22,17 @@ struct RecognizerConfig {
   /// Take the ratio to the nearest entry of *another surface point*: of the 6 nearest entries,
   /// those sharing a 3D location (within 4 mm) with the nearest are skipped. The mean shift
   /// leaves one point seen from two keyframes as two entries 0.1-0.25 apart, which the plain
-  /// test rejects. Table I at 0.5 m rose by ~5 points with it, but it is off by default: the
-  /// recovery test then started from a slightly different pose and the tracker latched onto
-  /// clutter during the cut (README, "Learning and recognition").
-  bool ratio_to_other_point = false;
+  /// test rejects although the match is unambiguous in 3D (Table I: README).
+  bool ratio_to_other_point = true;
+  /// Match in RootSIFT space (Arandjelovic & Zisserman 2012): each descriptor is L1-normalised
+  /// and square-rooted, so Euclidean distance compares like the Hellinger kernel, which
+  /// weights the many small histogram bins against the few large ones better than L2 on SIFT.
+  /// Applied to the codebook means when an object is added and to the image's descriptors.
+  bool root_sift = true;
   int flann_trees = 4;          ///< kd-trees of the FLANN index
   int flann_checks = 64;        ///< leaves visited per FLANN query
   int max_candidates = 8;       ///< 3D locations tried per match (entries with more keep the first)
-  double inlier_px = 4.0;       ///< reprojection error bound of a RANSAC inlier (pixels)
-  double eta0 = 0.01;           ///< RANSAC: accepted probability of missing the best pose
-  int max_iterations = 2000;    ///< RANSAC iteration cap (cost bound when nothing is there)
+  PoseRansacConfig ransac;      ///< RANSAC over P3P with BLORT's termination (pose_ransac.h)
   int min_inliers = 12;         ///< fewer inliers: no detection
   double min_confidence = 0.1;  ///< p(o|m,f) = n_inlier / n_detected below this: no detection
   int max_instances = 3;        ///< detections per object and image (found one after another)

@@ -475,7 +475,8 @@ TEST_F(LearnedBox, LearnsFromATrackedTurntableVideoWithAutoKeyframes) {
   EXPECT_GE(accurate, static_cast<int>(0.8 * object.info.keyframes.size()));
   // Held-out views from the part of the view sphere the video showed (above the box). The
   // tracker's keyframe errors (up to ~1.5 cm here) limit this well below the 10/10 of the
-  // ground-truth-learned model (RecognisesHeldOutViews...): measured 5/10 found, 4 within 1 cm.
+  // ground-truth-learned model (RecognisesHeldOutViews...): measured 6/10 found, 4 within 1 cm,
+  // 5 within 2 cm.
   EXPECT_GE(recogniseHeldOut(*context_, mesh_, object, 10, 63, 0.02, 5, 60), 4);
 }
 
@@ -508,7 +509,8 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
     if (r.first_found && first_found < 0) first_found = static_cast<int>(i);
     if (!visible[i]) {
       lost_in_gap += r.estimate.state == TrackState::Lost;
-      flagged_in_gap += r.estimate.state != TrackState::Ok && r.estimate.quality == Quality::Bad;
+      // Recognition runs for LOST tracks and for BAD ones (RecoveryConfig::recognise_when_bad).
+      flagged_in_gap += r.estimate.state == TrackState::Lost || r.estimate.quality == Quality::Bad;
       hallucinated += r.recovered;
     } else if (i >= 32 && r.recovered && recovered_at < 0) {
       recovered_at = static_cast<int>(i);
@@ -521,13 +523,13 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
     }
   }
   std::printf(
-      "recovery: found at %d, LOST in %d gap frames (OCCLUDED+BAD in %d), recovered at %d, worst "
+      "recovery: found at %d, LOST in %d gap frames (LOST or BAD in %d), recovered at %d, worst "
       "%.1f mm %.2f deg, "
       "%d recognitions (%.0f ms each)\n",
       first_found, lost_in_gap, flagged_in_gap, recovered_at, worst_t * 1e3, worst_r,
       tracker.recognitionsRun(), tracker.meanRecognitionMs());
   EXPECT_EQ(first_found, 0);
-  EXPECT_GE(flagged_in_gap, 6);  // OCCLUDED/LOST with BAD quality: recognition is running
+  EXPECT_GE(flagged_in_gap, 6);  // LOST or BAD: recognition is running
   EXPECT_GE(lost_in_gap, 3);  // 8 frames under 0.4x the GOOD level: LOST before the object returns
   EXPECT_EQ(hallucinated, 0);
   EXPECT_GE(recovered_at, 32);

@@ -194,6 +194,93 @@ TEST(TrackerStates, BlankFramesAfterACutMakeTheTrackLost) {
   EXPECT_LE(lost_at, tracker.config().quality.lost_frames + 2);
 }
 
+/// Pushes the estimate sideways by `step_m` per frame on frames [from, to) (camera x).
+class SidewaysPush : public MotionModel {
+ public:
+  SidewaysPush(long from, long to, double step_m) : from_(from), to_(to), step_(step_m) {}
+  std::string name() const override { return "sideways-push"; }
+  Isometry3d predict(const MotionHistory& history) override {
+    Isometry3d delta = Isometry3d::Identity();
+    if (history.frame >= from_ && history.frame < to_) delta.translation().x() = step_;
+    return delta;
+  }
+
+ private:
+  long from_, to_;
+  double step_;
+};
+
+TEST(TrackerStates, ATrackThatWandersOffWhileUnsureIsLostAndStaysLostElsewhere) {
+  // The object vanishes (blank frames) while a predictor drags the track sideways, as clutter
+  // can: LOST once the mean is quality_lost_drift_rel radii from the last OK, not BAD pose, before
+  // the low-confidence count would say so. The object then shows up where the track ended: a
+  // GOOD match far from where it was lost leaves LOST only after quality_lost_frames GOOD frames.
+  const Mesh box = texturedBox(33);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 33);
+  spec.frames = 20;
+  const synth::Sequence truth = synth::makeTrajectory(spec, box);
+  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
+  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  const double radius = box.boundingRadius();
+  auto run = [&](double drift_rel, int& lost_at, int& left_lost_after) {
+    TrackerConfig config;
+    config.quality.lost_drift_rel = drift_rel;
+    Tracker tracker(truth.camera, config);
+    const int id = tracker.addModel(box);
+    tracker.setMotionModel(id, std::make_shared<SidewaysPush>(20, 24, 1.2 * radius));
+    tracker.setPose(id, truth.camera_T_object[0]);
+    for (const cv::Mat& f : frames) ASSERT_NE(tracker.track(f).at(id).state, TrackState::Lost);
+    lost_at = -1;
+    for (int i = 0; i < 4; ++i)
+      if (tracker.track(blank).at(id).state == TrackState::Lost && lost_at < 0) lost_at = i;
+    const Isometry3d there = tracker.estimate(id).camera_T_object;
+    auto context = gl::Context::create();
+    synth::SequenceRenderer renderer(*context, box, spec);
+    left_lost_after = -1;
+    for (int i = 0; i < 20 && left_lost_after < 0; ++i)
+      if (tracker.track(renderer.renderFrame(24 + i, there)).at(id).state != TrackState::Lost)
+        left_lost_after = i;
+  };
+  int lost_at = -1, left_after = -1, plain_lost_at = -1, plain_left_after = -1;
+  run(TrackerConfig{}.quality.lost_drift_rel, lost_at, left_after);
+  run(0.0, plain_lost_at, plain_left_after);
+  std::printf("drift rule: LOST at blank frame %d, left LOST after %d frames; without: %d, %d\n",
+              lost_at, left_after, plain_lost_at, plain_left_after);
+  const int lost_frames = TrackerConfig{}.quality.lost_frames;
+  EXPECT_GE(lost_at, 0);  // 1.2 radii per frame: 2 radii passed on the second blank frame
+  EXPECT_LE(lost_at, 2);
+  EXPECT_EQ(plain_lost_at, -1);  // 4 frames are not enough for the low-confidence rule
+  EXPECT_GE(left_after, lost_frames - 1);
+  EXPECT_LE(left_after, lost_frames + 6);
+}
+
+TEST(TrackerStates, ALostTrackLeavesLostWhenTheObjectReturnsWhereItWasLost) {
+  const Mesh box = texturedBox(34);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 34);
+  spec.frames = 20;
+  const synth::Sequence truth = synth::makeTrajectory(spec, box);
+  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
+  Tracker tracker(truth.camera);
+  const int id = tracker.addModel(box);
+  tracker.setPose(id, truth.camera_T_object[0]);
+  for (const cv::Mat& f : frames) tracker.track(f);
+  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  bool lost = false;
+  for (int i = 0; i < 20 && !lost; ++i)
+    lost = tracker.track(blank).at(id).state == TrackState::Lost;
+  ASSERT_TRUE(lost);
+  auto context = gl::Context::create();
+  synth::SequenceRenderer renderer(*context, box, spec);
+  int left_after = -1;
+  for (int i = 0; i < 20 && left_after < 0; ++i)
+    if (tracker.track(renderer.renderFrame(40 + i, truth.camera_T_object.back())).at(id).state !=
+        TrackState::Lost)
+      left_after = i;
+  std::printf("left LOST after %d frames of the object back in place\n", left_after);
+  EXPECT_GE(left_after, 0);
+  EXPECT_LT(left_after, TrackerConfig{}.quality.lost_frames - 1);  // no wait where it was lost
+}
+
 TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
   const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
   const cv::Mat texture = synth::makeBoxTexture(extents, 41);

@@ -44,6 +44,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("quality_lost_drop", c.quality.lost_drop);
   v("quality_lost_frames", c.quality.lost_frames);
   v("quality_lost_motion_rel", c.quality.lost_motion_rel);
+  v("quality_lost_drift_rel", c.quality.lost_drift_rel);
   v("edges_texture_max_angle_deg", c.edge_source.texture_max_angle_deg);
   v("edges_texture_min_confidence", c.edge_source.texture_min_confidence);
   v("capture_max_angle_deg", c.edge_source.capture_max_angle_deg);
@@ -169,6 +170,7 @@ void TrackerConfig::validate() const {
   check(quality.lost_drop >= 0 && quality.lost_drop < quality.occluded_drop,
         "quality_lost_drop must be in [0, quality_occluded_drop)");
   check(quality.lost_frames >= 1, "quality_lost_frames must be >= 1");
+  check(quality.lost_drift_rel >= 0, "quality_lost_drift_rel must be >= 0");
   check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
   check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");
   check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,

@@ -60,6 +60,12 @@ struct QualityConfig {
   double lost_drop = 0.4;
   int lost_frames = 8;           ///< ... consecutive frames
   double lost_motion_rel = 1.5;  ///< ... or the mean jumps by more than this many object radii
+  /// ... or, while OCCLUDED or BAD, the mean wanders farther than this many object radii from
+  /// the last pose that was OK and not BAD (0 disables). A track that has lost its object drifts
+  /// over the clutter and can settle on it with a GOOD score, never reaching the LOST level. A
+  /// LOST track leaves LOST on a GOOD match within this distance of that pose, or elsewhere only
+  /// after `lost_frames` consecutive GOOD frames: time for a recogniser to re-initialise it.
+  double lost_drift_rel = 2.0;
 };
 
 /// Per-face choice between texture and geometry edges (the paper's Fig. 5 decision).

@@ -70,6 +70,9 @@ struct TrackedModel {
   double radius = 0;
   double good_level = 0;  // running confidence level while GOOD, reference for OCCLUDED
   int low_frames = 0;     // consecutive frames under the LOST confidence
+  int good_frames = 0;    // consecutive frames of quality GOOD
+  Isometry3d confirmed_camera_T_object = Isometry3d::Identity();  // last OK, not BAD estimate
+  bool has_confirmed = false;
   bool has_pose = false;
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
   std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
@@ -213,15 +216,28 @@ struct Tracker::Impl {
           m.good_level > 0 ? 0.95 * m.good_level + 0.05 * e.raw_confidence : e.raw_confidence;
     const double lost_below = std::max(q.lost_confidence, q.lost_drop * m.good_level);
     m.low_frames = e.raw_confidence < lost_below ? m.low_frames + 1 : 0;
+    m.good_frames = e.quality == Quality::Good ? m.good_frames + 1 : 0;
     const bool jumped = !m.fresh_pose && jump > q.lost_motion_rel * m.radius;
+    const bool drifted =
+        q.lost_drift_rel > 0 && m.has_confirmed && !m.fresh_pose &&
+        (e.camera_T_object.translation() - m.confirmed_camera_T_object.translation()).norm() >
+            q.lost_drift_rel * m.radius;
+    const bool occluded = m.good_level > 0 && e.raw_confidence < q.occluded_drop * m.good_level;
     if (m.low_frames >= q.lost_frames || jumped)
       e.state = TrackState::Lost;
-    else if (e.state == TrackState::Lost && e.quality != Quality::Good)
-      e.state = TrackState::Lost;  // leave LOST only on a clearly good match
-    else if (m.good_level > 0 && e.raw_confidence < q.occluded_drop * m.good_level)
+    else if (e.state == TrackState::Lost &&
+             (e.quality != Quality::Good || (drifted && m.good_frames < q.lost_frames)))
+      e.state = TrackState::Lost;  // leave LOST only on a clearly good match, where it was lost
+    else if (drifted && (occluded || e.quality == Quality::Bad))
+      e.state = TrackState::Lost;  // wandered off while unsure: probably following clutter
+    else if (occluded)
       e.state = TrackState::Occluded;
     else
       e.state = TrackState::Ok;
+    if (e.state == TrackState::Ok && e.quality != Quality::Bad) {
+      m.confirmed_camera_T_object = e.camera_T_object;
+      m.has_confirmed = true;
+    }
     m.fresh_pose = false;
   }
 };
@@ -268,6 +284,8 @@ void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
   m.estimate.state = TrackState::Ok;
   m.estimate.quality = Quality::Bad;
   m.low_frames = 0;
+  m.good_frames = 0;
+  m.has_confirmed = false;  // the new pose is confirmed once it tracks OK, not BAD
   m.search_cooldown = 0;
   m.has_pose = true;
   m.has_previous = false;

@@ -2,6 +2,11 @@
 // Table I, plus the ViSP cube experiment (learn from frames 0-99, recognise 100-217).
 //
 //   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--visp-dir D] [--verbose]
+//                           [--cylinder-print distinct|repeated]
+//
+// The cylinders carry distinct labels by default (synth::makeCylinderLabelTexture); `repeated`
+// gives the tracking suites' label, whose band layout, stripes and logos repeat around the
+// cylinder and across objects (the Table I figures before that change were measured with it).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -38,7 +43,7 @@ struct Subject {
 };
 
 /// Eight packaging-like objects with different shapes and textures.
-std::vector<Subject> makeSubjects(int count) {
+std::vector<Subject> makeSubjects(int count, bool distinct_cylinder_print) {
   const Eigen::Vector3f boxes[4] = {
       {0.12f, 0.08f, 0.06f}, {0.16f, 0.10f, 0.05f}, {0.10f, 0.10f, 0.10f}, {0.14f, 0.09f, 0.04f}};
   const float cylinders[4][2] = {{0.035f, 0.12f}, {0.04f, 0.10f}, {0.03f, 0.14f}, {0.045f, 0.09f}};
@@ -46,9 +51,10 @@ std::vector<Subject> makeSubjects(int count) {
   for (int i = 0; i < 4; ++i) {
     out.push_back({"box" + std::to_string(i + 1),
                    makeBox(boxes[i], synth::makeBoxTexture(boxes[i], 100 + i))});
-    out.push_back(
-        {"cylinder" + std::to_string(i + 1),
-         makeCylinder(cylinders[i][0], cylinders[i][1], 32, synth::makeCylinderTexture(200 + i))});
+    out.push_back({"cylinder" + std::to_string(i + 1),
+                   makeCylinder(cylinders[i][0], cylinders[i][1], 32,
+                                distinct_cylinder_print ? synth::makeCylinderLabelTexture(200 + i)
+                                                        : synth::makeCylinderTexture(200 + i))});
   }
   out.resize(std::min<size_t>(out.size(), count));
   return out;
@@ -79,9 +85,12 @@ struct Cell {
   double ms_features = 0, ms_objects = 0;
 };
 
-void tableOne(int images, int count, bool verbose) {
+void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose) {
   auto context = gl::Context::create();
-  const std::vector<Subject> subjects = makeSubjects(count);
+  const std::vector<Subject> subjects = makeSubjects(count, distinct_cylinder_print);
+  std::printf("Cylinder print: %s\n", distinct_cylinder_print
+                                          ? "distinct labels (makeCylinderLabelTexture)"
+                                          : "repeated band (makeCylinderTexture)");
   const Camera camera = spec(1).camera();
   Recognizer recognizer(camera);
   std::printf(
@@ -258,7 +267,7 @@ void vispCube(const std::filesystem::path& visp) {
 
 int main(int argc, char** argv) {
   int images = 10, objects = 8;
-  bool visp = true, verbose = false;
+  bool visp = true, verbose = false, distinct_cylinder_print = true;
   std::filesystem::path visp_dir = "/usr/share/visp-images-data/ViSP-images";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -268,6 +277,10 @@ int main(int argc, char** argv) {
       objects = std::atoi(argv[++i]);
     else if (a == "--no-visp")
       visp = false;
+    else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "repeated")
+      distinct_cylinder_print = false, ++i;
+    else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "distinct")
+      distinct_cylinder_print = true, ++i;
     else if (a == "--verbose")
       verbose = true;
     else if (a == "--visp-dir" && i + 1 < argc)
@@ -275,6 +288,7 @@ int main(int argc, char** argv) {
     else {
       std::fprintf(stderr,
                    "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] "
+                   "[--cylinder-print distinct|repeated] "
                    "[--visp-dir D] [--verbose]\n");
       return 2;
     }
@@ -286,7 +300,7 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines appear while it runs
   try {
-    tableOne(images, objects, verbose);
+    tableOne(images, objects, distinct_cylinder_print, verbose);
     if (visp) vispCube(visp_dir);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());

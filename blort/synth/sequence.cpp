@@ -665,6 +665,19 @@ cv::Mat makeCylinderTexture(unsigned seed, int width_px) {
   return atlas;
 }
 
+cv::Mat makeCylinderLabelTexture(unsigned seed, int width_px) {
+  cv::Mat atlas = makeCylinderTexture(seed, width_px);  // caps (lower half)
+  cv::RNG rng(mixSeed(seed, 6));
+  const double hue = rng.uniform(0.0, 360.0);
+  const int W = width_px, H = width_px / 2;
+  for (int k = 0, x = 0; k < 3; ++k) {
+    const int w = k == 2 ? W - x : W / 3;
+    boxSide(rng, w, H, hue, true, k).copyTo(atlas(cv::Rect(x, 0, w, H)));
+    x += w;
+  }
+  return atlas;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Sequence renderer
 

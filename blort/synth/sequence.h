@@ -111,6 +111,12 @@ cv::Mat makeClutter(int width, int height, unsigned seed, const std::string& pho
 cv::Mat makeBoxTexture(const Eigen::Vector3f& extents, unsigned seed, int cell_px = 256);
 /// Label-like atlas for makeCylinder (side label in the upper half, caps below).
 cv::Mat makeCylinderTexture(unsigned seed, int width_px = 1024);
+/// Like makeCylinderTexture, but the side label is three panels of box-side print (brand word,
+/// logo, small print, one barcode) drawn for this seed: no part of it repeats around the
+/// cylinder or recurs on another seed's label except the brand word "BLORT", as on real cans.
+/// makeCylinderTexture's label repeats its stripes and logos and shares its band layout across
+/// seeds, which is fine for edge tracking but leaves SIFT recognition little to tell apart.
+cv::Mat makeCylinderLabelTexture(unsigned seed, int width_px = 1024);
 
 /// Writes everything the CLI needs under dir (created if missing):
 ///   frames/%04d.png, camera.yaml (Camera::save), groundtruth.csv (formatPose per frame),

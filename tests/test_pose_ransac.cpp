@@ -143,6 +143,39 @@ TEST(PoseRansac, LocalOptimisationEndsSooner) {
   EXPECT_LT(optimised, plain);
 }
 
+TEST(PoseRansac, PolishingOnCloseMatchesRemovesTheBiasOfNearInliers) {
+  // 40 correct matches (0.3 px noise) and 20 that land 3 px to the right of their point (wrong
+  // candidates or neighbouring features): all are inliers at 4 px and pull the refined pose
+  // sideways; polishing on the matches within 1.5 px of it fits the correct ones only.
+  const Camera camera = testCamera();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0, 0.3);
+  std::vector<CandidateMatch> matches;
+  for (int i = 0; i < 60; ++i) {
+    CandidateMatch m;
+    m.candidates.push_back(boxPoint(rng));
+    m.pixel = camera.project(truePose() * m.candidates[0]) +
+              Eigen::Vector2d(noise(rng) + (i >= 40 ? 3.0 : 0.0), noise(rng));
+    matches.push_back(std::move(m));
+  }
+  const PoseRansac ransac(camera, PoseRansacConfig{});
+  const PoseHypothesis refined = ransac.refine(matches, ransac.score(matches, truePose()));
+  ASSERT_EQ(refined.inliers, 60);
+  PoseHypothesis polished = refined;
+  for (int round = 0; round < 2; ++round) polished = ransac.polish(matches, polished, 1.5);
+  auto error = [](const PoseHypothesis& h) {
+    return (h.camera_T_object.translation() - truePose().translation()).norm();
+  };
+  std::printf("translation error: refined at 4 px %.2f mm, polished at 1.5 px %.2f mm\n",
+              error(refined) * 1e3, error(polished) * 1e3);
+  EXPECT_LT(error(polished), 0.5 * error(refined));
+  EXPECT_LT(error(polished), 0.001);
+  EXPECT_EQ(polished.inliers, 60);  // re-scored at inlier_px: the pulled matches still count
+  // Fewer than 6 matches within the bound: unchanged.
+  const PoseHypothesis same = ransac.polish(matches, refined, 0.01);
+  EXPECT_TRUE(same.camera_T_object.isApprox(refined.camera_T_object));
+}
+
 TEST(PoseRansac, TerminatesQuicklyOnCleanMatchesAndRejectsBadInput) {
   const Camera camera = testCamera();
   const std::vector<CandidateMatch> clean = makeMatches(60, 0, 1, 7);

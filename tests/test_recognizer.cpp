@@ -475,8 +475,8 @@ TEST_F(LearnedBox, LearnsFromATrackedTurntableVideoWithAutoKeyframes) {
   EXPECT_GE(accurate, static_cast<int>(0.8 * object.info.keyframes.size()));
   // Held-out views from the part of the view sphere the video showed (above the box). The
   // tracker's keyframe errors (up to ~1.5 cm here) limit this well below the 10/10 of the
-  // ground-truth-learned model (RecognisesHeldOutViews...): measured 6/10 found, 4 within 1 cm,
-  // 5 within 2 cm.
+  // ground-truth-learned model (RecognisesHeldOutViews...): measured 7/10 found, 6 within 1 cm,
+  // all 7 within 2 cm.
   EXPECT_GE(recogniseHeldOut(*context_, mesh_, object, 10, 63, 0.02, 5, 60), 4);
 }
 

@@ -230,6 +230,31 @@ PoseHypothesis PoseRansac::refine(const std::vector<CandidateMatch>& matches,
   return h;
 }
 
+PoseHypothesis PoseRansac::polish(const std::vector<CandidateMatch>& matches,
+                                  const PoseHypothesis& h, double bound_px) const {
+  std::vector<cv::Point3d> object_points;
+  std::vector<cv::Point2d> image_points;
+  const double bound2 = bound_px * bound_px;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (h.chosen[i] < 0) continue;
+    const Eigen::Vector3d& X = matches[i].candidates[h.chosen[i]];
+    const Eigen::Vector3d p = h.camera_T_object * X;
+    if (p.z() <= 0 || (camera_.project(p) - matches[i].pixel).squaredNorm() > bound2) continue;
+    object_points.emplace_back(X.x(), X.y(), X.z());
+    image_points.emplace_back(matches[i].pixel.x(), matches[i].pixel.y());
+  }
+  if (object_points.size() < 6) return h;
+  cv::Mat K, R, rvec, tvec;
+  cv::eigen2cv(camera_.K(), K);
+  cv::eigen2cv(Eigen::Matrix3d(h.camera_T_object.linear()), R);
+  cv::Rodrigues(R, rvec);
+  cv::eigen2cv(Eigen::Vector3d(h.camera_T_object.translation()), tvec);
+  cv::solvePnPRefineLM(object_points, image_points, K, cv::noArray(), rvec, tvec);
+  const Isometry3d pose = toIsometry(rvec, tvec);
+  if (!pose.matrix().allFinite()) return h;
+  return score(matches, orthonormalized(pose));
+}
+
 std::vector<Isometry3d> PoseRansac::planarAlternatives(const std::vector<CandidateMatch>& matches,
                                                        const PoseHypothesis& h) const {
   std::vector<cv::Point3d> object_points;

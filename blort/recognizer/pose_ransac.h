@@ -67,6 +67,11 @@ class PoseRansac {
   /// Levenberg-Marquardt on the inliers, re-scored, up to three rounds (matches that become
   /// consistent at the better pose join); returns h unchanged when nothing improves.
   PoseHypothesis refine(const std::vector<CandidateMatch>& matches, PoseHypothesis h) const;
+  /// Levenberg-Marquardt on the matches within bound_px of h's pose only (their closest
+  /// candidates), re-scored at inlier_px: matches that are inliers by a wrong candidate or a
+  /// wrong match a few pixels off pull a pose fitted at inlier_px; h unchanged with fewer than 6.
+  PoseHypothesis polish(const std::vector<CandidateMatch>& matches, const PoseHypothesis& h,
+                        double bound_px) const;
   /// The poses of the inlier set as a plane (IPPE's two solutions) when the inliers are
   /// coplanar, else none: a single box face has a mirrored-tilt twin nearly as consistent.
   std::vector<Isometry3d> planarAlternatives(const std::vector<CandidateMatch>& matches,

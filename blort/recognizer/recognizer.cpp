@@ -45,6 +45,7 @@ void RecognizerConfig::validate() const {
     throw Error("recognizer.flann_trees/checks must be >= 1");
   if (max_candidates < 1) throw Error("recognizer.max_candidates must be >= 1");
   ransac.validate();
+  if (!(polish_px >= 0)) throw Error("recognizer.polish_px must be >= 0");
   if (min_inliers < 4) throw Error("recognizer.min_inliers must be >= 4");
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
@@ -180,6 +181,18 @@ struct Recognizer::Impl {
     return std::move(refined[best]);
   }
 
+  /// Two rounds of PoseRansac::polish at config.polish_px; a round that would leave fewer than
+  /// min_inliers inliers is not taken (polishing must not lose a detection).
+  PoseHypothesis polish(const std::vector<CandidateMatch>& matches, PoseHypothesis h) const {
+    if (config.polish_px <= 0) return h;
+    for (int round = 0; round < 2; ++round) {
+      PoseHypothesis polished = ransac.polish(matches, h, config.polish_px);
+      if (polished.inliers < config.min_inliers) break;
+      h = std::move(polished);
+    }
+    return h;
+  }
+
   /// Keeps, among detections of different objects whose silhouettes overlap by more than
   /// config.max_overlap of the smaller one, the one with more inliers; order is preserved.
   std::vector<Detection> dropOverlapping(std::vector<Detection> detections) const {
@@ -237,6 +250,7 @@ struct Recognizer::Impl {
       }
       if (refined.empty()) break;
       PoseHypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
+      h = polish(matches, std::move(h));
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;
       const cv::Mat silhouette = projectSilhouette(object.mesh, camera, h.camera_T_object);

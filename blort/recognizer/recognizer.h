@@ -29,10 +29,15 @@ struct RecognizerConfig {
   /// weights the many small histogram bins against the few large ones better than L2 on SIFT.
   /// Applied to the codebook means when an object is added and to the image's descriptors.
   bool root_sift = true;
-  int flann_trees = 4;          ///< kd-trees of the FLANN index
-  int flann_checks = 64;        ///< leaves visited per FLANN query
-  int max_candidates = 8;       ///< 3D locations tried per match (entries with more keep the first)
-  PoseRansacConfig ransac;      ///< RANSAC over P3P with BLORT's termination (pose_ransac.h)
+  int flann_trees = 4;      ///< kd-trees of the FLANN index
+  int flann_checks = 64;    ///< leaves visited per FLANN query
+  int max_candidates = 8;   ///< 3D locations tried per match (entries with more keep the first)
+  PoseRansacConfig ransac;  ///< RANSAC over P3P with BLORT's termination (pose_ransac.h)
+  /// Final polish of the chosen pose: Levenberg-Marquardt on the matches within this many
+  /// pixels of it only (two rounds; 0: off). The pose refined at inlier_px (4 px) is pulled by
+  /// matches that are inliers by a wrong candidate a few pixels off; on small objects that is a
+  /// centimetre of depth. Table I at 0.5 m: 82.5 -> 87.5% (normal), 66.2 -> 67.5% (dim).
+  double polish_px = 1.5;
   int min_inliers = 12;         ///< fewer inliers: no detection
   double min_confidence = 0.1;  ///< p(o|m,f) = n_inlier / n_detected below this: no detection
   int max_instances = 3;        ///< detections per object and image (found one after another)

@@ -63,6 +63,14 @@ std::vector<CandidateMatch> makeMatches(int inliers, int outliers, int max_candi
   return matches;
 }
 
+/// RANSAC with its own random stream seeded by `seed`; `iterations` gets the samples drawn.
+std::vector<PoseHypothesis> runRansac(const PoseRansac& ransac,
+                                      const std::vector<CandidateMatch>& matches, unsigned seed,
+                                      int& iterations) {
+  std::mt19937 rng(seed);
+  return ransac.run(matches, rng, iterations);
+}
+
 }  // namespace
 
 TEST(PoseRansac, FindsThePoseAmongOutliersAndAmbiguousMatches) {
@@ -73,9 +81,8 @@ TEST(PoseRansac, FindsThePoseAmongOutliersAndAmbiguousMatches) {
     PoseRansacConfig config;
     config.max_iterations = 20000;
     const PoseRansac ransac(camera, config);
-    std::mt19937 rng(seed);
     int iterations = 0;
-    const std::vector<PoseHypothesis> found = ransac.run(matches, rng, iterations);
+    const std::vector<PoseHypothesis> found = runRansac(ransac, matches, seed, iterations);
     ASSERT_FALSE(found.empty()) << seed;
     const PoseHypothesis best = ransac.refine(matches, found.front());
     EXPECT_LT((best.camera_T_object.translation() - truePose().translation()).norm(), 0.002)
@@ -100,9 +107,8 @@ TEST(PoseRansac, GuidedSamplingNeedsFewerSamples) {
       config.local_optimization = false;  // compare the samplers alone
       config.max_iterations = 50000;
       const PoseRansac ransac(camera, config);
-      std::mt19937 rng(seed);
       int iterations = 0;
-      const std::vector<PoseHypothesis> found = ransac.run(matches, rng, iterations);
+      const std::vector<PoseHypothesis> found = runRansac(ransac, matches, seed, iterations);
       // Judged after refinement: an unrefined pose from 3 noisy points can be a degree or two off.
       const bool right =
           !found.empty() && rotationDistance(ransac.refine(matches, found.front()).camera_T_object,
@@ -130,9 +136,8 @@ TEST(PoseRansac, LocalOptimisationEndsSooner) {
       config.local_optimization = lo;
       config.inlier_px = 2.0;  // tight: unrefined 3-point poses miss some true inliers
       const PoseRansac ransac(camera, config);
-      std::mt19937 rng(seed);
       int iterations = 0;
-      const std::vector<PoseHypothesis> found = ransac.run(matches, rng, iterations);
+      const std::vector<PoseHypothesis> found = runRansac(ransac, matches, seed, iterations);
       ASSERT_FALSE(found.empty());
       EXPECT_LT(rotationDistance(found.front().camera_T_object, truePose()) / kDeg, 2.0);
       (lo ? optimised : plain) += iterations;
@@ -208,9 +213,8 @@ TEST(PoseRansac, LocalSamplingFindsACompactObjectAmongSpreadClutter) {
     config.local_sampling_px = 120;
     config.max_iterations = 20000;
     const PoseRansac ransac(camera, config);
-    std::mt19937 rng(seed);
     int iterations = 0;
-    const std::vector<PoseHypothesis> found = ransac.run(matches, rng, iterations);
+    const std::vector<PoseHypothesis> found = runRansac(ransac, matches, seed, iterations);
     ASSERT_FALSE(found.empty()) << seed;
     EXPECT_LT(rotationDistance(found.front().camera_T_object, truePose()) / kDeg, 2.0) << seed;
   }

@@ -175,18 +175,34 @@ TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {
   EXPECT_LT(out[0].confidence, 0.2);
 }
 
+/// 20 frames of a textured box at moderate motion, and a frame without it: the state tests.
+struct ShortSequenceThenCut {
+  explicit ShortSequenceThenCut(unsigned seed)
+      : box(texturedBox(seed)),
+        spec(shortSpec(seed)),
+        truth(synth::makeTrajectory(spec, box)),
+        frames(renderFrames(box, spec, truth)),
+        blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110)) {}
+  static synth::SequenceSpec shortSpec(unsigned seed) {
+    synth::SequenceSpec s = specFor(synth::Variant::Regular, seed);
+    s.frames = 20;
+    return s;
+  }
+  Mesh box;
+  synth::SequenceSpec spec;
+  synth::Sequence truth;
+  std::vector<cv::Mat> frames;
+  cv::Mat blank;  ///< uniform grey, no object
+};
+
 TEST(TrackerStates, BlankFramesAfterACutMakeTheTrackLost) {
-  const Mesh box = texturedBox(31);
-  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 31);
-  spec.frames = 20;
-  const synth::Sequence truth = synth::makeTrajectory(spec, box);
-  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
-  Tracker tracker(truth.camera);
-  const int id = tracker.addModel(box);
-  tracker.setPose(id, truth.camera_T_object[0]);
-  for (const cv::Mat& f : frames) EXPECT_NE(tracker.track(f).at(id).state, TrackState::Lost);
+  const ShortSequenceThenCut seq(31);
+  Tracker tracker(seq.truth.camera);
+  const int id = tracker.addModel(seq.box);
+  tracker.setPose(id, seq.truth.camera_T_object[0]);
+  for (const cv::Mat& f : seq.frames) EXPECT_NE(tracker.track(f).at(id).state, TrackState::Lost);
   EXPECT_EQ(tracker.estimate(id).quality, Quality::Good);
-  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  const cv::Mat& blank = seq.blank;
   int lost_at = -1;
   for (int i = 0; i < 30 && lost_at < 0; ++i)
     if (tracker.track(blank).at(id).state == TrackState::Lost) lost_at = i;
@@ -215,27 +231,23 @@ TEST(TrackerStates, ATrackThatWandersOffWhileUnsureIsLostAndStaysLostElsewhere) 
   // can: LOST once the mean is quality_lost_drift_rel radii from the last OK, not BAD pose, before
   // the low-confidence count would say so. The object then shows up where the track ended: a
   // GOOD match far from where it was lost leaves LOST only after quality_lost_frames GOOD frames.
-  const Mesh box = texturedBox(33);
-  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 33);
-  spec.frames = 20;
-  const synth::Sequence truth = synth::makeTrajectory(spec, box);
-  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
-  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  const ShortSequenceThenCut seq(33);
+  const Mesh& box = seq.box;
   const double radius = box.boundingRadius();
   auto run = [&](double drift_rel, int& lost_at, int& left_lost_after) {
     TrackerConfig config;
     config.quality.lost_drift_rel = drift_rel;
-    Tracker tracker(truth.camera, config);
+    Tracker tracker(seq.truth.camera, config);
     const int id = tracker.addModel(box);
     tracker.setMotionModel(id, std::make_shared<SidewaysPush>(20, 24, 1.2 * radius));
-    tracker.setPose(id, truth.camera_T_object[0]);
-    for (const cv::Mat& f : frames) ASSERT_NE(tracker.track(f).at(id).state, TrackState::Lost);
+    tracker.setPose(id, seq.truth.camera_T_object[0]);
+    for (const cv::Mat& f : seq.frames) ASSERT_NE(tracker.track(f).at(id).state, TrackState::Lost);
     lost_at = -1;
     for (int i = 0; i < 4; ++i)
-      if (tracker.track(blank).at(id).state == TrackState::Lost && lost_at < 0) lost_at = i;
+      if (tracker.track(seq.blank).at(id).state == TrackState::Lost && lost_at < 0) lost_at = i;
     const Isometry3d there = tracker.estimate(id).camera_T_object;
     auto context = gl::Context::create();
-    synth::SequenceRenderer renderer(*context, box, spec);
+    synth::SequenceRenderer renderer(*context, box, seq.spec);
     left_lost_after = -1;
     for (int i = 0; i < 20 && left_lost_after < 0; ++i)
       if (tracker.track(renderer.renderFrame(24 + i, there)).at(id).state != TrackState::Lost)
@@ -255,26 +267,22 @@ TEST(TrackerStates, ATrackThatWandersOffWhileUnsureIsLostAndStaysLostElsewhere) 
 }
 
 TEST(TrackerStates, ALostTrackLeavesLostWhenTheObjectReturnsWhereItWasLost) {
-  const Mesh box = texturedBox(34);
-  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 34);
-  spec.frames = 20;
-  const synth::Sequence truth = synth::makeTrajectory(spec, box);
-  const std::vector<cv::Mat> frames = renderFrames(box, spec, truth);
-  Tracker tracker(truth.camera);
-  const int id = tracker.addModel(box);
-  tracker.setPose(id, truth.camera_T_object[0]);
-  for (const cv::Mat& f : frames) tracker.track(f);
-  const cv::Mat blank(spec.height, spec.width, CV_8UC3, cv::Scalar(90, 100, 110));
+  const ShortSequenceThenCut seq(34);
+  Tracker tracker(seq.truth.camera);
+  const int id = tracker.addModel(seq.box);
+  tracker.setPose(id, seq.truth.camera_T_object[0]);
+  for (const cv::Mat& f : seq.frames) tracker.track(f);
   bool lost = false;
   for (int i = 0; i < 20 && !lost; ++i)
-    lost = tracker.track(blank).at(id).state == TrackState::Lost;
+    lost = tracker.track(seq.blank).at(id).state == TrackState::Lost;
   ASSERT_TRUE(lost);
   auto context = gl::Context::create();
-  synth::SequenceRenderer renderer(*context, box, spec);
+  synth::SequenceRenderer renderer(*context, seq.box, seq.spec);
   int left_after = -1;
   for (int i = 0; i < 20 && left_after < 0; ++i)
-    if (tracker.track(renderer.renderFrame(40 + i, truth.camera_T_object.back())).at(id).state !=
-        TrackState::Lost)
+    if (tracker.track(renderer.renderFrame(40 + i, seq.truth.camera_T_object.back()))
+            .at(id)
+            .state != TrackState::Lost)
       left_after = i;
   std::printf("left LOST after %d frames of the object back in place\n", left_after);
   EXPECT_GE(left_after, 0);

@@ -6,6 +6,7 @@
 #include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
+#include <optional>
 
 #include "blort/core/error.h"
 
@@ -36,6 +37,20 @@ void inlierPairs(const std::vector<CandidateMatch>& matches, const PoseHypothesi
     object_points.emplace_back(X.x(), X.y(), X.z());
     image_points.emplace_back(matches[i].pixel.x(), matches[i].pixel.y());
   }
+}
+
+/// Levenberg-Marquardt on the given pairs from camera_T_object; nothing when it diverges.
+std::optional<Isometry3d> refineOnPairs(const std::vector<cv::Point3d>& object_points,
+                                        const std::vector<cv::Point2d>& image_points,
+                                        const cv::Mat& K, const Isometry3d& camera_T_object) {
+  cv::Mat R, rvec, tvec;
+  cv::eigen2cv(Eigen::Matrix3d(camera_T_object.linear()), R);
+  cv::Rodrigues(R, rvec);
+  cv::eigen2cv(Eigen::Vector3d(camera_T_object.translation()), tvec);
+  cv::solvePnPRefineLM(object_points, image_points, K, cv::noArray(), rvec, tvec);
+  const Isometry3d pose = toIsometry(rvec, tvec);
+  if (!pose.matrix().allFinite()) return std::nullopt;
+  return orthonormalized(pose);
 }
 
 /// Index drawn with probability proportional to the weights whose running sums are given.
@@ -216,14 +231,10 @@ PoseHypothesis PoseRansac::refine(const std::vector<CandidateMatch>& matches,
   std::vector<cv::Point2d> image_points;
   for (int round = 0; round < 3 && h.inliers >= 4; ++round) {
     inlierPairs(matches, h, object_points, image_points);
-    cv::Mat R, rvec, tvec;
-    cv::eigen2cv(Eigen::Matrix3d(h.camera_T_object.linear()), R);
-    cv::Rodrigues(R, rvec);
-    cv::eigen2cv(Eigen::Vector3d(h.camera_T_object.translation()), tvec);
-    cv::solvePnPRefineLM(object_points, image_points, K, cv::noArray(), rvec, tvec);
-    const Isometry3d pose = toIsometry(rvec, tvec);
-    if (!pose.matrix().allFinite()) break;
-    PoseHypothesis refined = score(matches, orthonormalized(pose));
+    const std::optional<Isometry3d> pose =
+        refineOnPairs(object_points, image_points, K, h.camera_T_object);
+    if (!pose) break;
+    PoseHypothesis refined = score(matches, *pose);
     if (refined.cost >= h.cost) break;
     h = std::move(refined);
   }
@@ -244,15 +255,11 @@ PoseHypothesis PoseRansac::polish(const std::vector<CandidateMatch>& matches,
     image_points.emplace_back(matches[i].pixel.x(), matches[i].pixel.y());
   }
   if (object_points.size() < 6) return h;
-  cv::Mat K, R, rvec, tvec;
+  cv::Mat K;
   cv::eigen2cv(camera_.K(), K);
-  cv::eigen2cv(Eigen::Matrix3d(h.camera_T_object.linear()), R);
-  cv::Rodrigues(R, rvec);
-  cv::eigen2cv(Eigen::Vector3d(h.camera_T_object.translation()), tvec);
-  cv::solvePnPRefineLM(object_points, image_points, K, cv::noArray(), rvec, tvec);
-  const Isometry3d pose = toIsometry(rvec, tvec);
-  if (!pose.matrix().allFinite()) return h;
-  return score(matches, orthonormalized(pose));
+  const std::optional<Isometry3d> pose =
+      refineOnPairs(object_points, image_points, K, h.camera_T_object);
+  return pose ? score(matches, *pose) : h;
 }
 
 std::vector<Isometry3d> PoseRansac::planarAlternatives(const std::vector<CandidateMatch>& matches,

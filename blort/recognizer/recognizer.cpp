@@ -87,40 +87,57 @@ struct Recognizer::Impl {
     return false;
   }
 
-  /// Ratio-test matches of the image features against one object's entries (the second
-  /// neighbour as set by RecognizerConfig::ratio_to_other_point).
-  std::vector<CandidateMatch> match(const ImageFeatures& features, const KnownObject& object,
-                                    const std::vector<bool>& available) const {
-    std::vector<CandidateMatch> out;
-    if (features.size() == 0 || object.means.rows < 2) return out;
-    const int neighbours = config.ratio_to_other_point ? std::min(6, object.means.rows) : 2;
-    cv::Mat indices, dists;
-    const cv::Mat query = config.root_sift ? rootSift(features.descriptors) : features.descriptors;
+  /// The descriptors matched against the codebooks: the image's, as RootSIFT when configured.
+  cv::Mat queryDescriptors(const ImageFeatures& features) const {
+    return config.root_sift ? rootSift(features.descriptors) : features.descriptors;
+  }
+
+  /// The nearest codebook entries of every image feature, nearest first: 2, or 6 when the ratio
+  /// is taken to another surface point. Searched once per object and frame; each instance's
+  /// ratio test then only skips the features already used.
+  struct Neighbours {
+    cv::Mat indices;  // CV_32S, one row per feature (-1: none)
+    cv::Mat dists;    // CV_32F, squared distances
+    int count = 0;
+  };
+  Neighbours nearestEntries(const cv::Mat& query, const KnownObject& object) const {
+    Neighbours n;
+    if (query.rows == 0 || object.means.rows < 2) return n;
+    n.count = config.ratio_to_other_point ? std::min(6, object.means.rows) : 2;
     if (config.matcher == "flann") {
-      object.index->knnSearch(query, indices, dists, neighbours,
+      object.index->knnSearch(query, n.indices, n.dists, n.count,
                               cv::flann::SearchParams(config.flann_checks));
-    } else {
-      std::vector<std::vector<cv::DMatch>> knn;
-      cv::BFMatcher(cv::NORM_L2).knnMatch(query, object.means, knn, neighbours);
-      indices.create(static_cast<int>(knn.size()), neighbours, CV_32S);
-      dists.create(static_cast<int>(knn.size()), neighbours, CV_32F);
-      for (size_t i = 0; i < knn.size(); ++i)
-        for (int k = 0; k < neighbours; ++k) {
-          indices.at<int>(static_cast<int>(i), k) = knn[i][k].trainIdx;
-          dists.at<float>(static_cast<int>(i), k) = knn[i][k].distance * knn[i][k].distance;
-        }
+      return n;
     }
+    std::vector<std::vector<cv::DMatch>> knn;
+    cv::BFMatcher(cv::NORM_L2).knnMatch(query, object.means, knn, n.count);
+    n.indices.create(static_cast<int>(knn.size()), n.count, CV_32S);
+    n.dists.create(static_cast<int>(knn.size()), n.count, CV_32F);
+    for (size_t i = 0; i < knn.size(); ++i)
+      for (int k = 0; k < n.count; ++k) {
+        n.indices.at<int>(static_cast<int>(i), k) = knn[i][k].trainIdx;
+        n.dists.at<float>(static_cast<int>(i), k) = knn[i][k].distance * knn[i][k].distance;
+      }
+    return n;
+  }
+
+  /// Ratio-test matches among the available features (the second neighbour as set by
+  /// RecognizerConfig::ratio_to_other_point), each with its entry's 3D candidates.
+  std::vector<CandidateMatch> ratioMatches(const ImageFeatures& features, const KnownObject& object,
+                                           const Neighbours& n,
+                                           const std::vector<bool>& available) const {
+    std::vector<CandidateMatch> out;
     const float ratio2 = static_cast<float>(config.ratio * config.ratio);
-    for (int i = 0; i < indices.rows; ++i) {
+    for (int i = 0; i < n.indices.rows; ++i) {
       if (!available[i]) continue;
-      const int best = indices.at<int>(i, 0);
+      const int best = n.indices.at<int>(i, 0);
       if (best < 0) continue;
       int second = 1;
-      while (config.ratio_to_other_point && second + 1 < neighbours &&
-             indices.at<int>(i, second) >= 0 &&
-             sharePoint(object.locations[best], object.locations[indices.at<int>(i, second)]))
+      while (config.ratio_to_other_point && second + 1 < n.count &&
+             n.indices.at<int>(i, second) >= 0 &&
+             sharePoint(object.locations[best], object.locations[n.indices.at<int>(i, second)]))
         ++second;
-      if (!(dists.at<float>(i, 0) < ratio2 * dists.at<float>(i, second))) continue;
+      if (!(n.dists.at<float>(i, 0) < ratio2 * n.dists.at<float>(i, second))) continue;
       CandidateMatch m;
       m.keypoint = i;
       m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
@@ -193,17 +210,20 @@ struct Recognizer::Impl {
     return h;
   }
 
+  /// A detection with its projected silhouette (CV_8U mask, camera size).
+  struct Found {
+    Detection detection;
+    cv::Mat silhouette;
+  };
+
   /// Keeps, among detections of different objects whose silhouettes overlap by more than
   /// config.max_overlap of the smaller one, the one with more inliers; order is preserved.
-  std::vector<Detection> dropOverlapping(std::vector<Detection> detections) const {
+  std::vector<Detection> dropOverlapping(std::vector<Found> found) const {
+    std::vector<Detection> detections;
+    for (Found& f : found) detections.push_back(std::move(f.detection));
     if (config.max_overlap >= 1 || detections.size() < 2) return detections;
-    std::vector<cv::Mat> silhouettes;
     std::vector<double> areas;
-    for (const Detection& d : detections) {
-      silhouettes.push_back(
-          projectSilhouette(objects.at(d.object)->mesh, camera, d.camera_T_object));
-      areas.push_back(cv::countNonZero(silhouettes.back()));
-    }
+    for (const Found& f : found) areas.push_back(cv::countNonZero(f.silhouette));
     std::vector<size_t> by_strength(detections.size());
     for (size_t i = 0; i < by_strength.size(); ++i) by_strength[i] = i;
     std::stable_sort(by_strength.begin(), by_strength.end(), [&](size_t a, size_t b) {
@@ -216,7 +236,7 @@ struct Recognizer::Impl {
       for (size_t r = 0; r < rank && keep[weak]; ++r) {
         const size_t strong = by_strength[r];
         if (!keep[strong] || detections[strong].object == detections[weak].object) continue;
-        cv::bitwise_and(silhouettes[weak], silhouettes[strong], common);
+        cv::bitwise_and(found[weak].silhouette, found[strong].silhouette, common);
         const double smaller = std::min(areas[weak], areas[strong]);
         if (smaller > 0 && cv::countNonZero(common) > config.max_overlap * smaller)
           keep[weak] = false;
@@ -228,12 +248,15 @@ struct Recognizer::Impl {
     return out;
   }
 
-  std::vector<Detection> recognizeObject(const ImageFeatures& features, int id) {
+  /// Instances of one object among the features (query: queryDescriptors(features)).
+  std::vector<Found> recognizeObject(const ImageFeatures& features, const cv::Mat& query, int id) {
     const KnownObject& object = *objects.at(id);
-    std::vector<Detection> out;
+    std::vector<Found> out;
     std::vector<bool> available(features.size(), true);
+    const Neighbours neighbours = nearestEntries(query, object);
     for (int instance = 0; instance < config.max_instances; ++instance) {
-      const std::vector<CandidateMatch> matches = match(features, object, available);
+      const std::vector<CandidateMatch> matches =
+          ratioMatches(features, object, neighbours, available);
       int iterations = 0;
       const std::vector<PoseHypothesis> hypotheses = ransac.run(matches, rng, iterations);
       if (hypotheses.empty() || hypotheses.front().inliers < config.min_inliers) break;
@@ -273,7 +296,7 @@ struct Recognizer::Impl {
       d.confidence =
           d.detected > 0 ? std::min(1.0, static_cast<double>(d.inliers) / d.detected) : 0.0;
       if (d.confidence < config.min_confidence) break;
-      out.push_back(d);
+      out.push_back({d, silhouette});
     }
     return out;
   }
@@ -327,26 +350,32 @@ ImageFeatures Recognizer::detect(const cv::Mat& frame) const {
 std::vector<Detection> Recognizer::recognize(const ImageFeatures& features, int object) {
   if (object < 0 || object >= static_cast<int>(impl_->objects.size()))
     throw Error("recognize: no object " + std::to_string(object));
-  return impl_->recognizeObject(features, object);
+  std::vector<Detection> out;
+  for (Impl::Found& f : impl_->recognizeObject(features, impl_->queryDescriptors(features), object))
+    out.push_back(std::move(f.detection));
+  return out;
 }
 
 std::vector<Detection> Recognizer::recognize(const cv::Mat& frame,
                                              const std::vector<int>& objects) {
   auto t0 = Clock::now();
   const ImageFeatures features = detect(frame);
+  const cv::Mat query = impl_->queryDescriptors(features);
   impl_->times.features_ms = msSince(t0);
   impl_->times.object_ms.assign(impl_->objects.size(), 0.0);
   std::vector<int> ids = objects;
   if (ids.empty())
     for (size_t i = 0; i < impl_->objects.size(); ++i) ids.push_back(static_cast<int>(i));
-  std::vector<Detection> out;
+  std::vector<Impl::Found> found;
   for (int id : ids) {
+    if (id < 0 || id >= static_cast<int>(impl_->objects.size()))
+      throw Error("recognize: no object " + std::to_string(id));
     t0 = Clock::now();
-    const auto found = recognize(features, id);
+    for (Impl::Found& f : impl_->recognizeObject(features, query, id))
+      found.push_back(std::move(f));
     impl_->times.object_ms[id] = msSince(t0);
-    out.insert(out.end(), found.begin(), found.end());
   }
-  return impl_->dropOverlapping(std::move(out));
+  return impl_->dropOverlapping(std::move(found));
 }
 
 }  // namespace blort

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "blort/core/error.h"
 #include "blort/gl/context.h"
@@ -71,8 +72,8 @@ struct TrackedModel {
   double good_level = 0;  // running confidence level while GOOD, reference for OCCLUDED
   int low_frames = 0;     // consecutive frames under the LOST confidence
   int good_frames = 0;    // consecutive frames of quality GOOD
-  Isometry3d confirmed_camera_T_object = Isometry3d::Identity();  // last OK, not BAD estimate
-  bool has_confirmed = false;
+  std::optional<Eigen::Vector3d>
+      confirmed_position;  // translation of the last OK, not BAD estimate
   bool has_pose = false;
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
   std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
@@ -218,10 +219,9 @@ struct Tracker::Impl {
     m.low_frames = e.raw_confidence < lost_below ? m.low_frames + 1 : 0;
     m.good_frames = e.quality == Quality::Good ? m.good_frames + 1 : 0;
     const bool jumped = !m.fresh_pose && jump > q.lost_motion_rel * m.radius;
-    const bool drifted =
-        q.lost_drift_rel > 0 && m.has_confirmed && !m.fresh_pose &&
-        (e.camera_T_object.translation() - m.confirmed_camera_T_object.translation()).norm() >
-            q.lost_drift_rel * m.radius;
+    const bool drifted = q.lost_drift_rel > 0 && m.confirmed_position && !m.fresh_pose &&
+                         (e.camera_T_object.translation() - *m.confirmed_position).norm() >
+                             q.lost_drift_rel * m.radius;
     const bool occluded = m.good_level > 0 && e.raw_confidence < q.occluded_drop * m.good_level;
     if (m.low_frames >= q.lost_frames || jumped)
       e.state = TrackState::Lost;
@@ -234,10 +234,8 @@ struct Tracker::Impl {
       e.state = TrackState::Occluded;
     else
       e.state = TrackState::Ok;
-    if (e.state == TrackState::Ok && e.quality != Quality::Bad) {
-      m.confirmed_camera_T_object = e.camera_T_object;
-      m.has_confirmed = true;
-    }
+    if (e.state == TrackState::Ok && e.quality != Quality::Bad)
+      m.confirmed_position = e.camera_T_object.translation();
     m.fresh_pose = false;
   }
 };
@@ -285,7 +283,7 @@ void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
   m.estimate.quality = Quality::Bad;
   m.low_frames = 0;
   m.good_frames = 0;
-  m.has_confirmed = false;  // the new pose is confirmed once it tracks OK, not BAD
+  m.confirmed_position.reset();  // the new pose is confirmed once it tracks OK, not BAD
   m.search_cooldown = 0;
   m.has_pose = true;
   m.has_previous = false;

@@ -2,7 +2,9 @@
 // Table I, plus the ViSP cube experiment (learn from frames 0-99, recognise 100-217).
 //
 //   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--visp-dir D] [--verbose]
-//                           [--cylinder-print distinct|repeated]
+//                           [--cylinder-print distinct|repeated] [--rematch R]
+//
+// --rematch sets RecognizerConfig::rematch_ratio (0: no pose-guided re-matching).
 //
 // The cylinders carry distinct labels by default (synth::makeCylinderLabelTexture); `repeated`
 // gives the tracking suites' label, whose band layout, stripes and logos repeat around the
@@ -85,14 +87,15 @@ struct Cell {
   double ms_features = 0, ms_objects = 0;
 };
 
-void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose) {
+void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
+              const RecognizerConfig& config) {
   auto context = gl::Context::create();
   const std::vector<Subject> subjects = makeSubjects(count, distinct_cylinder_print);
   std::printf("Cylinder print: %s\n", distinct_cylinder_print
                                           ? "distinct labels (makeCylinderLabelTexture)"
                                           : "repeated band (makeCylinderTexture)");
   const Camera camera = spec(1).camera();
-  Recognizer recognizer(camera);
+  Recognizer recognizer(camera, config);
   std::printf(
       "Learning %zu objects from 18 rendered turntable views each (8 around at +-25 deg, top, "
       "bottom):\n",
@@ -134,8 +137,9 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose)
           // Image position: anywhere the object stays inside the view (offset scales with
           // distance).
           const Eigen::Vector2d offset(0.12 * distance * off(rng), 0.08 * distance * off(rng));
+          const double view_az = az(rng), view_el = el(rng);
           const Isometry3d truth =
-              viewPose(subjects[i].mesh, az(rng), el(rng), roll(rng), distance, offset);
+              viewPose(subjects[i].mesh, view_az, view_el, roll(rng), distance, offset);
           cv::Mat frame = renderer.renderFrame(40 * d + 20 * l + k, truth);
           if (l == 1) frame = dim(frame, 7 * k + 1);
           const std::vector<Detection> found = recognizer.recognize(frame);
@@ -167,6 +171,10 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose)
                   subjects[i].name.c_str(), distances[d], lights[l], det.inliers, det.matches,
                   det.detected, det.confidence, det.iterations, te * 1e3, re / kDeg);
           }
+          if (verbose && !exact)
+            std::printf("    %s d=%.1f %s: %s at azimuth %.0f, elevation %.0f deg\n",
+                        subjects[i].name.c_str(), distances[d], lights[l],
+                        got ? "wrong pose" : "not found", view_az, view_el);
           c.detected += got, o.detected += got;
           c.correct += exact, o.correct += exact;
         }
@@ -196,7 +204,7 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose)
   std::printf("(ms per object = (SIFT + matching/RANSAC of all objects) / objects, per image)\n\n");
 }
 
-void vispCube(const std::filesystem::path& visp) {
+void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config) {
   const auto mbt = visp / "mbt";
   if (!std::filesystem::exists(mbt / "cube.cao")) {
     std::printf("ViSP cube: %s not found, skipped\n", (mbt / "cube.cao").c_str());
@@ -230,7 +238,7 @@ void vispCube(const std::filesystem::path& visp) {
   std::printf(" ), %zu features -> %zu entries\n", object.codebook.sampleCount(),
               object.codebook.entryCount());
   // The tracker goes on through 100-217 (reference); recognition runs on each of those frames.
-  Recognizer recognizer(camera);
+  Recognizer recognizer(camera, config);
   recognizer.addObject(object);
   int frames = 0, found = 0, agree = 0;
   double ms = 0;
@@ -268,6 +276,7 @@ void vispCube(const std::filesystem::path& visp) {
 int main(int argc, char** argv) {
   int images = 10, objects = 8;
   bool visp = true, verbose = false, distinct_cylinder_print = true;
+  RecognizerConfig config;
   std::filesystem::path visp_dir = "/usr/share/visp-images-data/ViSP-images";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -283,12 +292,14 @@ int main(int argc, char** argv) {
       distinct_cylinder_print = true, ++i;
     else if (a == "--verbose")
       verbose = true;
+    else if (a == "--rematch" && i + 1 < argc)
+      config.rematch_ratio = std::atof(argv[++i]);
     else if (a == "--visp-dir" && i + 1 < argc)
       visp_dir = argv[++i];
     else {
       std::fprintf(stderr,
                    "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] "
-                   "[--cylinder-print distinct|repeated] "
+                   "[--cylinder-print distinct|repeated] [--rematch R] "
                    "[--visp-dir D] [--verbose]\n");
       return 2;
     }
@@ -300,8 +311,9 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines appear while it runs
   try {
-    tableOne(images, objects, distinct_cylinder_print, verbose);
-    if (visp) vispCube(visp_dir);
+    config.validate();
+    tableOne(images, objects, distinct_cylinder_print, verbose, config);
+    if (visp) vispCube(visp_dir, config);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
     return 1;

@@ -294,6 +294,7 @@ TEST_F(LearnedBox, RootSiftMatchingFindsMoreInliers) {
     for (bool root : {false, true}) {
       RecognizerConfig config;
       config.root_sift = root;
+      config.rematch_ratio = 0;  // inliers among the ratio-test matches, where RootSIFT acts
       Recognizer recognizer(renderSpec(5).camera(), config);
       recognizer.addObject(*object_);
       const std::vector<Detection> found = recognizer.recognize(frame);
@@ -304,6 +305,50 @@ TEST_F(LearnedBox, RootSiftMatchingFindsMoreInliers) {
   }
   std::printf("inliers over 4 views: SIFT %d, RootSIFT %d\n", plain_inliers, root_inliers);
   EXPECT_GT(root_inliers, plain_inliers);
+}
+
+/// A darker room: gain 0.35 and sensor noise of 3 grey levels (as blort_recognition_bench).
+cv::Mat dimmed(const cv::Mat& frame, unsigned seed) {
+  cv::Mat out, noise(frame.size(), CV_32FC3);
+  frame.convertTo(out, CV_32FC3, 0.35);
+  cv::RNG(seed).fill(noise, cv::RNG::NORMAL, 0, 3);
+  out += noise;
+  out.convertTo(out, CV_8UC3);
+  return out;
+}
+
+TEST_F(LearnedBox, PoseGuidedRematchingRecoversTheMatchesDimViewsLoseToTheRatioTest) {
+  // In a dim, noisy view most correct matches fail the ratio test; matched again at the RANSAC
+  // pose (nearest entries whose candidates project onto the feature) they come back, so the
+  // pose is chosen and the confidence measured on several times more inliers.
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(61));
+  int inliers[2] = {0, 0}, good[2] = {0, 0};
+  for (int i = 0; i < 5; ++i) {
+    const Isometry3d truth = viewPose(mesh_, 35 + 70 * i, 30 - 15 * i, 40 * i, 0.5);
+    const cv::Mat frame = dimmed(other.renderFrame(4 * i, truth), 1 + i);
+    for (int rematch : {0, 1}) {
+      RecognizerConfig config;
+      config.rematch_ratio = rematch ? 0.7 : 0.0;
+      config.min_confidence = 0.1;  // the ratio-test inliers alone are a smaller share
+      config.matcher = "brute";     // exact neighbours: the comparison does not hinge on FLANN
+      Recognizer recognizer(renderSpec(5).camera(), config);
+      recognizer.addObject(*object_);
+      const std::vector<Detection> found = recognizer.recognize(frame);
+      if (found.empty()) continue;
+      const Detection& d = found.front();
+      std::printf("  view %d rematch %d: %d inliers / %d detected, err %.1f mm %.2f deg\n", i,
+                  rematch, d.inliers, d.detected, translationError(d.camera_T_object, truth) * 1e3,
+                  rotationDistance(d.camera_T_object, truth) / kDeg);
+      inliers[rematch] += d.inliers;
+      good[rematch] += translationError(d.camera_T_object, truth) < 0.01 &&
+                       rotationDistance(d.camera_T_object, truth) < 5 * kDeg;
+    }
+  }
+  std::printf("dim views: inliers %d -> %d, within 1 cm / 5 deg %d -> %d of 5\n", inliers[0],
+              inliers[1], good[0], good[1]);
+  EXPECT_GT(inliers[1], 1.3 * inliers[0]);
+  EXPECT_GE(good[1], good[0]);
+  EXPECT_GE(good[1], 4);
 }
 
 TEST_F(LearnedBox, FindsNothingInAnEmptyScene) {
@@ -503,6 +548,7 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
   tracker.addObject(*object_);
   int first_found = -1, lost_in_gap = 0, flagged_in_gap = 0, recovered_at = -1, hallucinated = 0;
   double worst_t = 0, worst_r = 0;
+  int worst_frame = -1;
   for (size_t i = 0; i < truth.size(); ++i) {
     const RecoveredEstimate r =
         tracker.process(video.renderFrame(static_cast<int>(i), truth[i])).at(0);
@@ -518,15 +564,17 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
     // The recovered pose: the frame of re-initialisation and the four after it.
     if (visible[i] && r.found &&
         (i < 20 || (recovered_at >= 0 && static_cast<int>(i) <= recovered_at + 4))) {
-      worst_t = std::max(worst_t, translationError(r.estimate.camera_T_object, truth[i]));
-      worst_r = std::max(worst_r, rotationDistance(r.estimate.camera_T_object, truth[i]) / kDeg);
+      const double t = translationError(r.estimate.camera_T_object, truth[i]);
+      const double rot = rotationDistance(r.estimate.camera_T_object, truth[i]) / kDeg;
+      if (t > worst_t || rot > worst_r) worst_frame = static_cast<int>(i);
+      worst_t = std::max(worst_t, t);
+      worst_r = std::max(worst_r, rot);
     }
   }
   std::printf(
       "recovery: found at %d, LOST in %d gap frames (LOST or BAD in %d), recovered at %d, worst "
-      "%.1f mm %.2f deg, "
-      "%d recognitions (%.0f ms each)\n",
-      first_found, lost_in_gap, flagged_in_gap, recovered_at, worst_t * 1e3, worst_r,
+      "%.1f mm %.2f deg (last worsened at frame %d), %d recognitions (%.0f ms each)\n",
+      first_found, lost_in_gap, flagged_in_gap, recovered_at, worst_t * 1e3, worst_r, worst_frame,
       tracker.recognitionsRun(), tracker.meanRecognitionMs());
   EXPECT_EQ(first_found, 0);
   EXPECT_GE(flagged_in_gap, 6);  // LOST or BAD: recognition is running

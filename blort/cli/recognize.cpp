@@ -26,7 +26,7 @@ const char* kRecognizeHelp =
     "  --image I | --video V  one image, or a video / image pattern (frames/%04d.png)\n"
     "  --out F                output file; JSON when it ends in .json or with --json\n"
     "  --json                 write JSON (frames, ms_per_frame, detections with inliers)\n"
-    "  --min-confidence C     drop detections below this confidence [0.1]\n"
+    "  --min-confidence C     drop detections below this confidence [0.2]\n"
     "  --max-instances N      detections per object and frame [3]\n"
     "  --eta0 P               RANSAC failure probability of the termination rule [0.01]\n"
     "  --matcher M            flann|brute [flann]\n"

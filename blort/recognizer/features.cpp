@@ -90,9 +90,33 @@ cv::Mat edgeMap(const cv::Mat& image) {
   else
     grey = image;
   if (grey.type() != CV_8U) throw Error("edgeMap: image must be 8-bit grey or BGR");
-  cv::Mat edges = adaptiveCanny(grey, 1.0, 0.85, 0.4, 8.0).edges;
-  cv::dilate(edges, edges, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
-  return edges;
+  const cv::Mat edgels = adaptiveCanny(grey, 1.0, 0.85, 0.4, 8.0).edges;
+  // The same smoothing and Sobel as adaptiveCanny, for the edgels' gradient orientations.
+  cv::Mat smooth, dx, dy;
+  cv::GaussianBlur(grey, smooth, cv::Size(), 1.0);
+  cv::Sobel(smooth, dx, CV_32F, 1, 0, 3);
+  cv::Sobel(smooth, dy, CV_32F, 0, 1, 3);
+  std::vector<cv::Mat> bins(kEdgeOrientationBins);
+  for (cv::Mat& b : bins) b = cv::Mat::zeros(grey.size(), CV_8U);
+  for (int y = 0; y < grey.rows; ++y) {
+    const uchar* e = edgels.ptr<uchar>(y);
+    for (int x = 0; x < grey.cols; ++x)
+      if (e[x]) bins[orientationBin(dx.at<float>(y, x), dy.at<float>(y, x))].at<uchar>(y, x) = 1;
+  }
+  const cv::Mat spread = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5));
+  cv::Mat map = cv::Mat::zeros(grey.size(), CV_8U), grown;
+  for (int b = 0; b < kEdgeOrientationBins; ++b) {
+    cv::dilate(bins[b], grown, spread);
+    map |= grown * (1 << b);
+  }
+  return map;
+}
+
+int orientationBin(float gx, float gy) {
+  double theta = std::atan2(gy, gx);  // (-pi, pi]; orientation is taken mod pi
+  if (theta < 0) theta += M_PI;
+  const int bin = static_cast<int>(theta * (kEdgeOrientationBins / M_PI));
+  return std::min(bin, kEdgeOrientationBins - 1);
 }
 
 double laplacianVariance(const cv::Mat& image, cv::Rect roi) {

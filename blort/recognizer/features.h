@@ -28,8 +28,8 @@ struct FeatureConfig {
 struct ImageFeatures {
   std::vector<cv::KeyPoint> keypoints;  ///< pixel coordinates of the (undistorted) image
   cv::Mat descriptors;                  ///< CV_32F, one 128-d row per keypoint, L2 norm 1
-  /// Optional CV_8U image-size map, 255 within 2 px of an image edge (edgeMap()); the
-  /// recogniser uses it to tell near-tied poses apart by their projected outlines.
+  /// Optional CV_8U image-size oriented edge map (edgeMap()); the recogniser uses it to tell
+  /// near-tied poses apart by their projected outlines.
   cv::Mat edges;
   size_t size() const { return keypoints.size(); }
 };
@@ -41,9 +41,16 @@ struct ImageFeatures {
 ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
                              const cv::Mat& mask = cv::Mat());
 
-/// adaptiveCanny() edges of a BGR or grey 8-bit image (blur 1 px, high = 85% quantile of the
-/// gradient magnitudes, low = 0.4 high, so dim images keep their outlines), dilated by 2 px:
-/// CV_8U, 255 near an edge.
+/// Orientation bins of edgeMap(): gradient orientation mod 180 deg in 22.5 deg steps.
+constexpr int kEdgeOrientationBins = 8;
+/// The edgeMap() bin of a gradient (gx, gy) (orientation mod 180 deg).
+int orientationBin(float gx, float gy);
+
+/// Oriented edges of a BGR or grey 8-bit image: adaptiveCanny() edgels (blur 1 px, high = 85%
+/// quantile of the gradient magnitudes, low = 0.4 high, so dim images keep their outlines),
+/// each spread over 2 px into the bit of its gradient orientation bin: CV_8U, bit b set where
+/// an edgel of orientation bin b lies within 2 px. A pose's outline is supported where the
+/// image has an edge *running the same way*, not merely any printed edge.
 cv::Mat edgeMap(const cv::Mat& image);
 
 /// Variance of the Laplacian of the grey image inside roi: a standard focus/sharpness measure

@@ -46,6 +46,8 @@ void RecognizerConfig::validate() const {
   if (max_candidates < 1) throw Error("recognizer.max_candidates must be >= 1");
   ransac.validate();
   if (!(polish_px >= 0)) throw Error("recognizer.polish_px must be >= 0");
+  if (!(rematch_ratio >= 0 && rematch_ratio <= 1))
+    throw Error("recognizer.rematch_ratio must be in [0, 1]");
   if (min_inliers < 4) throw Error("recognizer.min_inliers must be >= 4");
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
@@ -149,19 +151,59 @@ struct Recognizer::Impl {
     return out;
   }
 
-  /// Share of the pose's projected outline (silhouette boundary pixels) that lies on image
-  /// edges: a wrong pose that explains the same features draws its outline across the object
-  /// or the background.
+  /// RecognizerConfig::rematch_ratio: every available feature with the locations of all its
+  /// nearest entries within 1 / rematch_ratio of the nearest distance (no ratio test).
+  std::vector<CandidateMatch> rematches(const ImageFeatures& features, const KnownObject& object,
+                                        const Neighbours& n,
+                                        const std::vector<bool>& available) const {
+    std::vector<CandidateMatch> out;
+    const float bound = static_cast<float>(1.0 / (config.rematch_ratio * config.rematch_ratio));
+    const size_t cap = static_cast<size_t>(2 * config.max_candidates);
+    for (int i = 0; i < n.indices.rows; ++i) {
+      if (!available[i] || n.indices.at<int>(i, 0) < 0) continue;
+      CandidateMatch m;
+      m.keypoint = i;
+      m.pixel = Eigen::Vector2d(features.keypoints[i].pt.x, features.keypoints[i].pt.y);
+      const float nearest = n.dists.at<float>(i, 0);
+      for (int k = 0; k < n.count && m.candidates.size() < cap; ++k) {
+        const int entry = n.indices.at<int>(i, k);
+        if (entry < 0 || n.dists.at<float>(i, k) > bound * nearest) break;
+        for (const Eigen::Vector3d& p : object.locations[entry])
+          if (m.candidates.size() < cap) m.candidates.push_back(p);
+      }
+      out.push_back(std::move(m));
+    }
+    return out;
+  }
+
+  /// Share of the pose's projected outline (silhouette boundary pixels) that lies on an image
+  /// edge of about the same orientation (the outline normal's edgeMap() bin or a neighbouring
+  /// one, i.e. within ~34 deg): a wrong pose that explains the same features draws its outline
+  /// across the object's print or the background, whose edges mostly run other ways.
   double outlineSupport(const KnownObject& object, const Isometry3d& camera_T_object,
                         const cv::Mat& edges) const {
     const cv::Mat silhouette = projectSilhouette(object.mesh, camera, camera_T_object);
-    cv::Mat inner, outline, supported;
+    cv::Mat inner, outline, soft, gx, gy;
     cv::erode(silhouette, inner, cv::Mat());
     cv::subtract(silhouette, inner, outline);
-    const int total = cv::countNonZero(outline);
-    if (total == 0) return 0;
-    cv::bitwise_and(outline, edges, supported);
-    return static_cast<double>(cv::countNonZero(supported)) / total;
+    // Normals from the smoothed mask: a raw 3x3 Sobel of a staircase quantises them to 45 deg.
+    cv::GaussianBlur(silhouette, soft, cv::Size(7, 7), 1.5);
+    cv::Sobel(soft, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(soft, gy, CV_32F, 0, 1, 3);
+    int total = 0, supported = 0;
+    for (int y = 0; y < outline.rows; ++y) {
+      const uchar* o = outline.ptr<uchar>(y);
+      const uchar* e = edges.ptr<uchar>(y);
+      for (int x = 0; x < outline.cols; ++x) {
+        if (!o[x]) continue;
+        ++total;
+        const int b = orientationBin(gx.at<float>(y, x), gy.at<float>(y, x));
+        const int n = kEdgeOrientationBins;
+        const int near = (1 << b) | (1 << ((b + 1) % n)) | (1 << ((b + n - 1) % n));
+        supported += (e[x] & near) != 0;
+      }
+    }
+    return total > 0 ? static_cast<double>(supported) / total : 0.0;
   }
 
   /// The cheapest refined hypothesis, unless one costing at most kTieCost times as much has an
@@ -272,8 +314,22 @@ struct Recognizer::Impl {
           if (s.inliers >= 4) refined.push_back(ransac.refine(matches, std::move(s)));
       }
       if (refined.empty()) break;
+      // Pose-guided re-matching (rematch_ratio): each hypothesis is refined on the re-matches,
+      // then compared on the ratio-test matches as without it; the detection counts the
+      // re-matches.
+      const std::vector<CandidateMatch> rematched =
+          config.rematch_ratio > 0 ? rematches(features, object, neighbours, available)
+                                   : std::vector<CandidateMatch>{};
+      const std::vector<CandidateMatch>& fit = config.rematch_ratio > 0 ? rematched : matches;
+      if (config.rematch_ratio > 0)
+        for (PoseHypothesis& r : refined)
+          r = ransac.score(
+              matches, ransac.refine(fit, ransac.score(fit, r.camera_T_object)).camera_T_object);
       PoseHypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
+      // The polish fits on the ratio-test matches only: among the re-matches, chance inliers
+      // within polish_px are dense enough on a small object to pull its depth (Table I at 1 m).
       h = polish(matches, std::move(h));
+      if (config.rematch_ratio > 0) h = ransac.score(fit, h.camera_T_object);
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;
       const cv::Mat silhouette = projectSilhouette(object.mesh, camera, h.camera_T_object);
@@ -291,8 +347,8 @@ struct Recognizer::Impl {
           available[k] = false;  // a further instance must be elsewhere in the image
         }
       }
-      for (size_t i = 0; i < matches.size(); ++i)
-        if (h.chosen[i] >= 0) available[matches[i].keypoint] = false;
+      for (size_t i = 0; i < fit.size(); ++i)
+        if (h.chosen[i] >= 0) available[fit[i].keypoint] = false;
       d.confidence =
           d.detected > 0 ? std::min(1.0, static_cast<double>(d.inliers) / d.detected) : 0.0;
       if (d.confidence < config.min_confidence) break;

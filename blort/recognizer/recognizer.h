@@ -38,9 +38,25 @@ struct RecognizerConfig {
   /// matches that are inliers by a wrong candidate a few pixels off; on small objects that is a
   /// centimetre of depth. Table I at 0.5 m: 82.5 -> 87.5% (normal), 66.2 -> 67.5% (dim).
   double polish_px = 1.5;
-  int min_inliers = 12;         ///< fewer inliers: no detection
-  double min_confidence = 0.1;  ///< p(o|m,f) = n_inlier / n_detected below this: no detection
-  int max_instances = 3;        ///< detections per object and image (found one after another)
+  /// Pose-guided re-matching: once RANSAC has hypotheses, every free image feature is matched
+  /// again without the ratio test, to all of its nearest entries (up to 6, at most
+  /// 2 * max_candidates locations) whose distance is within 1 / rematch_ratio of its nearest
+  /// one (0: off). The hypotheses are refined on that larger set, and the detection's inliers
+  /// and confidence count it. The ratio test is a good filter for *sampling*, but it throws
+  /// away correct matches whose entry has a near twin (repeated print) and, in dim, noisy
+  /// images, most of them; at a given pose their candidates' projections tell them apart.
+  /// RANSAC still needs min_inliers ratio-test inliers, hypotheses are compared and the final
+  /// polish fits on the ratio-test matches (chance inliers among the re-matches pull a small
+  /// object's depth). Table I with the oriented outline (features.h, edgeMap): 87.5 -> 93.8%
+  /// (0.5 m normal), 67.5 -> 76.2% (0.5 m dim), 8.8 -> 11.2% and 3.8 -> 5.0% (1 m), false
+  /// positives 3/0/0/0 -> 0/0/0/0 with min_confidence 0.2.
+  double rematch_ratio = 0.7;
+  int min_inliers = 12;  ///< fewer inliers: no detection
+  /// p(o|m,f) = n_inlier / n_detected below this: no detection. With re-matching, Table I's
+  /// correct detections at 0.5 m had >= 0.21 and detections of objects not shown mostly
+  /// <= 0.18 (among ratio-test inliers alone both lie at 0.1-0.2, hence 0.1 without it).
+  double min_confidence = 0.2;
+  int max_instances = 3;  ///< detections per object and image (found one after another)
   /// Detections of different objects compete for image regions: one whose projected silhouette
   /// is covered by more than this share by a detection with more inliers is dropped (two solid
   /// objects cannot both be seen in one place; similar print otherwise gives a second object
@@ -56,7 +72,7 @@ struct Detection {
   std::string name;
   Isometry3d camera_T_object = Isometry3d::Identity();
   double confidence = 0;  ///< p(o|m,f) = inliers / detected
-  int inliers = 0;        ///< n_inlier: image features consistent with the pose
+  int inliers = 0;        ///< n_inlier: image features consistent with the pose (re-matches)
   int detected = 0;       ///< n_detected: image features inside the projected silhouette
   int matches = 0;        ///< image features that passed the ratio test
   int iterations = 0;     ///< RANSAC iterations run

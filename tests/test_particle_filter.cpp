@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "blort/core/error.h"
 #include "blort/core/se3.h"
 #include "blort/tracker/particle_filter.h"
 
@@ -63,6 +64,25 @@ TEST(ParticleFilter, ConvergesOntoANearbyPeak) {
   EXPECT_LT(rotationDistance(step.camera_T_object, target), 0.3 * kDeg);
   EXPECT_LT((step.camera_T_object.translation() - target.translation()).norm(), 0.0005);
   EXPECT_GT(step.mean_confidence, 0.9);
+}
+
+TEST(ParticleFilter, ResetToCandidatesSettlesOnTheOneTheLikelihoodPrefers) {
+  // Two re-initialisation candidates 25 deg apart (a box face and its mirrored tilt): the
+  // peak is at one of them, whichever comes first; from the other alone the filter stays put.
+  const Isometry3d target = poseAt({0.3, -0.2, 0.1}, {0.01, 0.02, 0.5});
+  const Isometry3d twin = poseAt({0.3 + 25 * kDeg, -0.2, 0.1}, {0.015, 0.01, 0.51});
+  for (bool target_first : {true, false}) {
+    ParticleFilter filter(smallFilter(), Eigen::Vector3d::Zero(), 0.05, 11);
+    filter.reset(target_first ? std::vector<Isometry3d>{target, twin}
+                              : std::vector<Isometry3d>{twin, target});
+    const FilterStep step = filter.step(peakedAt(target));
+    EXPECT_LT(rotationDistance(step.camera_T_object, target), 0.5 * kDeg) << target_first;
+    EXPECT_LT((step.camera_T_object.translation() - target.translation()).norm(), 0.001);
+  }
+  ParticleFilter alone(smallFilter(), Eigen::Vector3d::Zero(), 0.05, 11);
+  alone.reset(twin);
+  EXPECT_GT(rotationDistance(alone.step(peakedAt(target)).camera_T_object, target), 10 * kDeg);
+  EXPECT_THROW(alone.reset(std::vector<Isometry3d>{}), Error);
 }
 
 TEST(ParticleFilter, WideReSearchFindsAPeakBeyondTheNormalSpread) {

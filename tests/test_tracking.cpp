@@ -17,6 +17,8 @@ using namespace blort;
 
 namespace {
 
+constexpr double kDeg = M_PI / 180;
+
 Mesh texturedBox(unsigned seed) {
   const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
   Mesh box = makeBox(extents, synth::makeBoxTexture(extents, seed));
@@ -146,11 +148,52 @@ TEST(TrackerApi, RejectsBadInput) {
   Isometry3d behind = Isometry3d::Identity();
   behind.translation() = Eigen::Vector3d(0, 0, -0.5);
   EXPECT_THROW(tracker.setPose(id, behind), Error);
+  EXPECT_THROW(tracker.setPose(id, std::vector<Isometry3d>{}), Error);
+  EXPECT_THROW(tracker.setPose(id, std::vector<Isometry3d>{Isometry3d::Identity(), nan_pose}),
+               Error);
   EXPECT_THROW(tracker.track(cv::Mat()), Error);
   EXPECT_THROW(tracker.track(cv::Mat(100, 100, CV_8UC3)), Error);
   TrackerConfig bad;
   bad.filter.particles = 0;
   EXPECT_THROW(Tracker(Camera(640, 480, K), bad), Error);
+}
+
+TEST(TrackerApi, PoseCandidatesAreDecidedByTheLikelihood) {
+  // Re-initialisation from near-tied recognition hypotheses: the true pose and one tilted
+  // 25 deg about the camera's x axis through the box centre. The first track() picks the truth,
+  // in either order; from the tilted pose alone it stays off.
+  const Mesh box = texturedBox(3);
+  synth::SequenceSpec spec;
+  spec.seed = 21;
+  spec.frames = 2;
+  Isometry3d truth = Isometry3d::Identity();  // two faces in view, slanted
+  truth.linear() = so3Exp(Eigen::Vector3d(-0.6, 0.7, 0.25));
+  truth.translation() = Eigen::Vector3d(0.01, -0.01, 0.5);
+  auto context = gl::Context::create();
+  synth::SequenceRenderer renderer(*context, box, spec);
+  const cv::Mat frame = renderer.renderFrame(0, truth);
+  Isometry3d tilt = Isometry3d::Identity();
+  const Eigen::Vector3d centre = truth * box.boundingCenter().cast<double>();
+  tilt.linear() = so3Exp(Eigen::Vector3d(25 * kDeg, 0, 0));
+  tilt.translation() = centre - tilt.linear() * centre;
+  const Isometry3d tilted = tilt * truth;
+  for (int order = 0; order < 3; ++order) {
+    Tracker tracker(spec.camera());
+    const int id = tracker.addModel(box);
+    if (order == 0) tracker.setPose(id, std::vector<Isometry3d>{truth, tilted});
+    if (order == 1) tracker.setPose(id, std::vector<Isometry3d>{tilted, truth});
+    if (order == 2) tracker.setPose(id, tilted);
+    const ObjectEstimate e = tracker.track(frame).at(id);
+    const double rotation_deg = rotationDistance(e.camera_T_object, truth) / kDeg;
+    std::printf("  candidates order %d: %.1f mm %.2f deg\n", order,
+                1e3 * (e.camera_T_object.translation() - truth.translation()).norm(), rotation_deg);
+    if (order < 2) {
+      EXPECT_LT((e.camera_T_object.translation() - truth.translation()).norm(), 0.005) << order;
+      EXPECT_LT(rotation_deg, 3.0) << order;
+    } else {
+      EXPECT_GT(rotation_deg, 10.0);
+    }
+  }
 }
 
 TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {

@@ -212,32 +212,41 @@ struct Recognizer::Impl {
   /// inliers as well as the true pose, so the reprojection cost alone decides such ties by
   /// noise (observed: 1552 vs 1558 px^2 for poses 30 deg apart, outline support 0.58 vs 0.91).
   /// The margin is there because printed texture also lies on the edge map: supports within a
-  /// few percent say nothing.
+  /// few percent say nothing. `ties` receives the other distinct tied hypotheses' poses.
   PoseHypothesis chooseAmongTies(std::vector<PoseHypothesis> refined, const KnownObject& object,
-                                 const cv::Mat& edges) const {
+                                 const cv::Mat& edges, std::vector<Isometry3d>& ties) const {
     constexpr double kTieCost = 1.15, kSupportMargin = 0.15;
     std::sort(refined.begin(), refined.end(),
               [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.cost < b.cost; });
-    if (edges.empty() || edges.size() != cv::Size(camera.width(), camera.height()))
-      return std::move(refined.front());
+    const bool with_edges =
+        !edges.empty() && edges.size() == cv::Size(camera.width(), camera.height());
+    std::vector<size_t> tied{0};
     size_t best = 0;
-    double best_support = outlineSupport(object, refined.front().camera_T_object, edges);
+    double best_support =
+        with_edges ? outlineSupport(object, refined.front().camera_T_object, edges) : 0.0;
     for (size_t i = 1; i < refined.size(); ++i) {
       if (refined[i].cost > kTieCost * refined.front().cost) break;
       bool duplicate = false;
-      for (size_t j = 0; j < i && !duplicate; ++j)
-        duplicate =
-            rotationDistance(refined[i].camera_T_object, refined[j].camera_T_object) < M_PI / 180 &&
-            (refined[i].camera_T_object.translation() - refined[j].camera_T_object.translation())
-                    .norm() < 1e-3;
+      for (size_t j : tied)
+        duplicate = duplicate || samePose(refined[i].camera_T_object, refined[j].camera_T_object);
       if (duplicate) continue;
+      tied.push_back(i);
+      if (!with_edges) continue;
       const double support = outlineSupport(object, refined[i].camera_T_object, edges);
       if (support > best_support + kSupportMargin) {
         best_support = support;
         best = i;
       }
     }
+    ties.clear();
+    for (size_t i : tied)
+      if (i != best) ties.push_back(refined[i].camera_T_object);
     return std::move(refined[best]);
+  }
+
+  /// Poses within 1 deg and 1 mm: one hypothesis reached twice.
+  static bool samePose(const Isometry3d& a, const Isometry3d& b) {
+    return rotationDistance(a, b) < M_PI / 180 && (a.translation() - b.translation()).norm() < 1e-3;
   }
 
   /// Two rounds of PoseRansac::polish at config.polish_px; a round that would leave fewer than
@@ -325,7 +334,8 @@ struct Recognizer::Impl {
         for (PoseHypothesis& r : refined)
           r = ransac.score(
               matches, ransac.refine(fit, ransac.score(fit, r.camera_T_object)).camera_T_object);
-      PoseHypothesis h = chooseAmongTies(std::move(refined), object, features.edges);
+      std::vector<Isometry3d> ties;
+      PoseHypothesis h = chooseAmongTies(std::move(refined), object, features.edges, ties);
       // The polish fits on the ratio-test matches only: among the re-matches, chance inliers
       // within polish_px are dense enough on a small object to pull its depth (Table I at 1 m).
       h = polish(matches, std::move(h));
@@ -340,6 +350,12 @@ struct Recognizer::Impl {
       d.inliers = h.inliers;
       d.matches = static_cast<int>(matches.size());
       d.iterations = iterations;
+      // Alternatives: the ties that stay distinct from the polished pose (2 deg or 1 cm).
+      for (const Isometry3d& t : ties)
+        if (d.alternatives.size() < 3 &&
+            (rotationDistance(t, h.camera_T_object) > 2 * M_PI / 180 ||
+             (t.translation() - h.camera_T_object.translation()).norm() > 0.01))
+          d.alternatives.push_back(t);
       for (size_t k = 0; k < features.size(); ++k) {
         const cv::Point p(cvRound(features.keypoints[k].pt.x), cvRound(features.keypoints[k].pt.y));
         if (p.inside(cv::Rect(0, 0, silhouette.cols, silhouette.rows)) && silhouette.at<uchar>(p)) {

@@ -76,6 +76,10 @@ struct Detection {
   int detected = 0;       ///< n_detected: image features inside the projected silhouette
   int matches = 0;        ///< image features that passed the ratio test
   int iterations = 0;     ///< RANSAC iterations run
+  /// Other distinct refined hypotheses that tied with camera_T_object (cost within 1.15x on
+  /// the ratio-test matches), best first: a render-and-compare check (Tracker::setPose with
+  /// candidates) can settle what the features cannot, e.g. a box face's mirrored tilt.
+  std::vector<Isometry3d> alternatives;
 };
 
 /// Time of the last recognize() call (milliseconds).

@@ -79,7 +79,13 @@ void RecoveringTracker::apply(const Job& job, std::vector<RecoveredEstimate>& ou
         rotationDistance(best->camera_T_object, e.camera_T_object) >
             config_.disagreement_deg * M_PI / 180;
     if (!lost && !disagrees) continue;  // the track is fine where recognition sees the object
-    tracker_->setPose(id, best->camera_T_object);
+    // The recognised pose and its near-tied alternatives: the tracker's likelihood (texture
+    // and outline edges of the whole model) chooses among them on this frame.
+    std::vector<Isometry3d> candidates{best->camera_T_object};
+    if (config_.try_alternatives)
+      for (const Isometry3d& alt : best->alternatives)
+        if (alt.translation().z() > 0) candidates.push_back(alt);
+    tracker_->setPose(id, candidates);
     out[id].recovered = true;
     out[id].first_found = !found_[id];
     found_[id] = true;

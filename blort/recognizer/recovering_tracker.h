@@ -29,7 +29,12 @@ struct RecoveryConfig {
   double disagreement_m = 0.03;    ///< translation difference that counts as disagreement
   double disagreement_deg = 15.0;  ///< rotation difference that counts as disagreement
   double min_confidence = 0.15;    ///< recognition confidence p(o|m,f) needed to (re-)initialise
-  void validate() const;           ///< throws blort::Error naming the bad field
+  /// Re-initialise from the recognised pose *and* its near-tied alternatives
+  /// (Detection::alternatives): the particles start spread over all of them and the tracker's
+  /// likelihood picks one on that frame. SIFT inliers cannot tell a box face's mirrored tilt
+  /// from the truth; the model's edges can.
+  bool try_alternatives = true;
+  void validate() const;  ///< throws blort::Error naming the bad field
 };
 
 /// Per-object result of one processed frame.

@@ -48,6 +48,17 @@ void ParticleFilter::reset(const Isometry3d& camera_T_object) {
   estimate_ = camera_T_object;
 }
 
+void ParticleFilter::reset(const std::vector<Isometry3d>& candidates) {
+  if (candidates.empty()) throw Error("reset: no candidate pose");
+  for (const Isometry3d& c : candidates)
+    if (!isValidTransform(c))
+      throw Error("pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
+  particles_.resize(config_.particles);
+  for (size_t i = 0; i < particles_.size(); ++i)
+    particles_[i] = Particle{candidates[i % candidates.size()], 0.0, 1.0};
+  estimate_ = candidates.front();
+}
+
 void ParticleFilter::resample(int count) {
   std::vector<double> weights(particles_.size());
   for (size_t i = 0; i < particles_.size(); ++i) weights[i] = particles_[i].weight;

@@ -35,6 +35,11 @@ class ParticleFilter {
 
   /// Resets the distribution to a single pose (all particles equal, confidence 0).
   void reset(const Isometry3d& camera_T_object);
+  /// Resets the distribution to several candidate poses (particles shared round-robin, the
+  /// first candidate is the estimate and the elite): the next step's likelihood decides among
+  /// them, as resampling concentrates the particles on the best-matching one. Throws on an
+  /// empty list or an invalid pose.
+  void reset(const std::vector<Isometry3d>& candidates);
 
   /// Evaluation callback: scores for a set of hypotheses; coarseness 1 for the first iteration
   /// down to 0 for the last one and the refinement (see Likelihood::setCoarseness).

@@ -271,12 +271,20 @@ int Tracker::addModel(const Mesh& mesh) {
 }
 
 void Tracker::setPose(int id, const Isometry3d& camera_T_object) {
+  setPose(id, std::vector<Isometry3d>{camera_T_object});
+}
+
+void Tracker::setPose(int id, const std::vector<Isometry3d>& candidates) {
   TrackedModel& m = impl_->model(id);
-  if (!isValidTransform(camera_T_object))
-    throw Error("object " + std::to_string(id) + ": pose is not a valid rigid transform (NaN?)");
-  if (camera_T_object.translation().z() <= 0)
-    throw Error("object " + std::to_string(id) + ": pose puts the object behind the camera");
-  m.filter.reset(camera_T_object);
+  if (candidates.empty()) throw Error("object " + std::to_string(id) + ": no candidate pose");
+  for (const Isometry3d& c : candidates) {
+    if (!isValidTransform(c))
+      throw Error("object " + std::to_string(id) + ": pose is not a valid rigid transform (NaN?)");
+    if (c.translation().z() <= 0)
+      throw Error("object " + std::to_string(id) + ": pose puts the object behind the camera");
+  }
+  const Isometry3d& camera_T_object = candidates.front();
+  m.filter.reset(candidates);
   m.estimate.camera_T_object = camera_T_object;
   m.estimate.confidence = m.estimate.raw_confidence = 0;
   m.estimate.state = TrackState::Ok;

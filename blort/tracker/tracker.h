@@ -59,6 +59,11 @@ class Tracker {
   int addModel(const Mesh& mesh);
   /// Sets (resets) an object's pose: all particles collapse onto it. Throws on NaN/invalid pose.
   void setPose(int id, const Isometry3d& camera_T_object);
+  /// Sets an object's pose to the first of several candidates and lets the next track() choose
+  /// among them by the likelihood (the particles start spread over all of them): for
+  /// re-initialisation from near-tied recognition hypotheses. Throws on an empty list or a
+  /// NaN/invalid pose.
+  void setPose(int id, const std::vector<Isometry3d>& candidates);
 
   /// Replaces an object's motion model (default: the config's filter_motion_model). External
   /// predictors (push prediction, physics) plug in here; the tracker keeps a reference.

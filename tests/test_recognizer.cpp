@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -349,6 +350,30 @@ TEST_F(LearnedBox, PoseGuidedRematchingRecoversTheMatchesDimViewsLoseToTheRatioT
   EXPECT_GT(inliers[1], 1.3 * inliers[0]);
   EXPECT_GE(good[1], good[0]);
   EXPECT_GE(good[1], 4);
+}
+
+TEST_F(LearnedBox, ResultsDoNotDependOnWhatRanBefore) {
+  // cv::flann builds its kd-trees from cv::theRNG(); the recogniser seeds it for the build, so
+  // a recogniser built after other code consumed random numbers gives the same answer, and
+  // the caller's generator continues where it was.
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(67));
+  const cv::Mat frame = other.renderFrame(2, viewPose(mesh_, 75, 20, 35, 0.5));
+  std::vector<Detection> runs[2];
+  for (int run = 0; run < 2; ++run) {
+    for (int k = 0; k < 100 + 777 * run; ++k) (void)cv::theRNG().next(), (void)std::rand();
+    cv::RNG expected = cv::theRNG();
+    Recognizer recognizer(renderSpec(5).camera());
+    recognizer.addObject(*object_);
+    EXPECT_EQ(cv::theRNG().next(), expected.next());
+    runs[run] = recognizer.recognize(frame);
+  }
+  ASSERT_FALSE(runs[0].empty());
+  ASSERT_EQ(runs[0].size(), runs[1].size());
+  for (size_t i = 0; i < runs[0].size(); ++i) {
+    EXPECT_EQ(runs[0][i].inliers, runs[1][i].inliers);
+    EXPECT_EQ(runs[0][i].matches, runs[1][i].matches);
+    EXPECT_TRUE(runs[0][i].camera_T_object.isApprox(runs[1][i].camera_T_object, 1e-12));
+  }
 }
 
 TEST_F(LearnedBox, FindsNothingInAnEmptyScene) {

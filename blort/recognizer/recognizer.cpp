@@ -391,9 +391,16 @@ int Recognizer::addObject(const ObjectModel& object) {
     for (const auto& p : object.codebook.locations(e)) locs.push_back(p.cast<double>());
     known->locations.push_back(std::move(locs));
   }
-  if (impl_->config.matcher == "flann")
+  if (impl_->config.matcher == "flann") {
+    // cv::flann draws its kd-tree splits from this thread's cv::theRNG(): seeded for the
+    // build (and restored after), the index and so every recognition result no longer depend
+    // on what the process ran before.
+    const cv::RNG callers = cv::theRNG();
+    cv::theRNG() = cv::RNG(impl_->config.seed + impl_->objects.size());
     known->index = std::make_unique<cv::flann::Index>(
         known->means, cv::flann::KDTreeIndexParams(impl_->config.flann_trees));
+    cv::theRNG() = callers;
+  }
   impl_->objects.push_back(std::move(known));
   return static_cast<int>(impl_->objects.size()) - 1;
 }

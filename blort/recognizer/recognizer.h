@@ -47,9 +47,9 @@ struct RecognizerConfig {
   /// images, most of them; at a given pose their candidates' projections tell them apart.
   /// RANSAC still needs min_inliers ratio-test inliers, hypotheses are compared and the final
   /// polish fits on the ratio-test matches (chance inliers among the re-matches pull a small
-  /// object's depth). Table I with the oriented outline (features.h, edgeMap): 87.5 -> 93.8%
-  /// (0.5 m normal), 67.5 -> 76.2% (0.5 m dim), 8.8 -> 11.2% and 3.8 -> 5.0% (1 m), false
-  /// positives 3/0/0/0 -> 0/0/0/0 with min_confidence 0.2.
+  /// object's depth). Table I with the oriented outline (features.h, edgeMap) and seeded trees:
+  /// 87.5 -> 91.2% (0.5 m normal), 67.5 -> 81.2% (0.5 m dim), 8.8 -> 11.2% and 3.8 -> 6.2%
+  /// (1 m), false positives 3/0/0/0 -> 0/0/0/0 with min_confidence 0.2.
   double rematch_ratio = 0.7;
   int min_inliers = 12;  ///< fewer inliers: no detection
   /// p(o|m,f) = n_inlier / n_detected below this: no detection. With re-matching, Table I's
@@ -62,7 +62,9 @@ struct RecognizerConfig {
   /// objects cannot both be seen in one place; similar print otherwise gives a second object
   /// on top of the true one). 1 disables.
   double max_overlap = 0.5;
-  unsigned seed = 1;      ///< RANSAC random seed (reproducible results)
+  /// Seed of RANSAC and of the FLANN trees (cv::theRNG() is set to seed + object index while
+  /// each index is built, then restored): results do not depend on what ran before.
+  unsigned seed = 1;
   void validate() const;  ///< throws blort::Error naming the bad field
 };
 

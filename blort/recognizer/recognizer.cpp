@@ -228,7 +228,8 @@ struct Recognizer::Impl {
       if (refined[i].cost > kTieCost * refined.front().cost) break;
       bool duplicate = false;
       for (size_t j : tied)
-        duplicate = duplicate || samePose(refined[i].camera_T_object, refined[j].camera_T_object);
+        duplicate = duplicate || samePose(refined[i].camera_T_object, refined[j].camera_T_object,
+                                          M_PI / 180, 1e-3);
       if (duplicate) continue;
       tied.push_back(i);
       if (!with_edges) continue;
@@ -244,9 +245,11 @@ struct Recognizer::Impl {
     return std::move(refined[best]);
   }
 
-  /// Poses within 1 deg and 1 mm: one hypothesis reached twice.
-  static bool samePose(const Isometry3d& a, const Isometry3d& b) {
-    return rotationDistance(a, b) < M_PI / 180 && (a.translation() - b.translation()).norm() < 1e-3;
+  /// Poses within rotation_rad and translation_m of each other.
+  static bool samePose(const Isometry3d& a, const Isometry3d& b, double rotation_rad,
+                       double translation_m) {
+    return rotationDistance(a, b) < rotation_rad &&
+           (a.translation() - b.translation()).norm() < translation_m;
   }
 
   /// Two rounds of PoseRansac::polish at config.polish_px; a round that would leave fewer than
@@ -352,9 +355,7 @@ struct Recognizer::Impl {
       d.iterations = iterations;
       // Alternatives: the ties that stay distinct from the polished pose (2 deg or 1 cm).
       for (const Isometry3d& t : ties)
-        if (d.alternatives.size() < 3 &&
-            (rotationDistance(t, h.camera_T_object) > 2 * M_PI / 180 ||
-             (t.translation() - h.camera_T_object.translation()).norm() > 0.01))
+        if (d.alternatives.size() < 3 && !samePose(t, h.camera_T_object, 2 * M_PI / 180, 0.01))
           d.alternatives.push_back(t);
       for (size_t k = 0; k < features.size(); ++k) {
         const cv::Point p(cvRound(features.keypoints[k].pt.x), cvRound(features.keypoints[k].pt.y));

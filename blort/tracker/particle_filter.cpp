@@ -42,10 +42,7 @@ ParticleFilter::ParticleFilter(const ParticleFilterConfig& config,
 void ParticleFilter::setConfig(const ParticleFilterConfig& config) { config_ = config; }
 
 void ParticleFilter::reset(const Isometry3d& camera_T_object) {
-  if (!isValidTransform(camera_T_object))
-    throw Error("pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
-  particles_.assign(config_.particles, Particle{camera_T_object, 0.0, 1.0});
-  estimate_ = camera_T_object;
+  reset(std::vector<Isometry3d>{camera_T_object});
 }
 
 void ParticleFilter::reset(const std::vector<Isometry3d>& candidates) {

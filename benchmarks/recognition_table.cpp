@@ -2,9 +2,11 @@
 // Table I, plus the ViSP cube experiment (learn from frames 0-99, recognise 100-217).
 //
 //   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--visp-dir D] [--verbose]
-//                           [--cylinder-print distinct|repeated] [--rematch R]
+//                           [--cylinder-print distinct|repeated] [--config R.yaml] [--rematch R]
 //
-// --rematch sets RecognizerConfig::rematch_ratio (0: no pose-guided re-matching).
+// --config loads a RecognizerConfig (YAML, as RecognizerConfig::save writes; the default
+// configuration otherwise); --rematch then sets RecognizerConfig::rematch_ratio (0: no pose-guided
+// re-matching).
 //
 // The cylinders carry distinct labels by default (synth::makeCylinderLabelTexture); `repeated`
 // gives the tracking suites' label, whose band layout, stripes and logos repeat around the
@@ -153,9 +155,11 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
             if (det.object != static_cast<int>(i)) {
               ++c.false_positives;
               if (verbose)
-                std::printf("    FP: %s in image of %s: %d inliers / %d detected (c=%.2f)\n",
-                            det.name.c_str(), subjects[i].name.c_str(), det.inliers, det.detected,
-                            det.confidence);
+                std::printf(
+                    "    FP: %s in image of %s: %d inliers / %d matches / %d detected (c=%.2f, "
+                    "outline %.2f)\n",
+                    det.name.c_str(), subjects[i].name.c_str(), det.inliers, det.matches,
+                    det.detected, det.confidence, det.outline_support);
               continue;
             }
             if (got) continue;  // best detection of the shown object only
@@ -165,11 +169,11 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
             exact = te < 0.01 && re < 5 * kDeg;
             if (verbose)
               std::printf(
-                  "    %s d=%.1f %s: %d inliers / %d matches / %d detected (c=%.2f, %d iterations) "
-                  "err "
-                  "%.1f mm %.1f deg\n",
+                  "    %s d=%.1f %s: %d inliers / %d matches / %d detected (c=%.2f, outline %.2f, "
+                  "%d iterations) err %.1f mm %.1f deg\n",
                   subjects[i].name.c_str(), distances[d], lights[l], det.inliers, det.matches,
-                  det.detected, det.confidence, det.iterations, te * 1e3, re / kDeg);
+                  det.detected, det.confidence, det.outline_support, det.iterations, te * 1e3,
+                  re / kDeg);
           }
           if (verbose && !exact)
             std::printf("    %s d=%.1f %s: %s at azimuth %.0f, elevation %.0f deg\n",
@@ -292,14 +296,21 @@ int main(int argc, char** argv) {
       distinct_cylinder_print = true, ++i;
     else if (a == "--verbose")
       verbose = true;
-    else if (a == "--rematch" && i + 1 < argc)
+    else if (a == "--config" && i + 1 < argc) {
+      try {
+        config = RecognizerConfig::load(argv[++i]);
+      } catch (const Error& e) {
+        std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
+        return 1;
+      }
+    } else if (a == "--rematch" && i + 1 < argc)
       config.rematch_ratio = std::atof(argv[++i]);
     else if (a == "--visp-dir" && i + 1 < argc)
       visp_dir = argv[++i];
     else {
       std::fprintf(stderr,
                    "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] "
-                   "[--cylinder-print distinct|repeated] [--rematch R] "
+                   "[--cylinder-print distinct|repeated] [--config R.yaml] [--rematch R] "
                    "[--visp-dir D] [--verbose]\n");
       return 2;
     }

@@ -11,11 +11,13 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "blort/core/error.h"
 #include "blort/core/pose_io.h"
 #include "blort/recognizer/codebook.h"
+#include "blort/recognizer/features.h"
 #include "blort/recognizer/learner.h"
 #include "blort/recognizer/object_model.h"
 #include "blort/recognizer/recognizer.h"
@@ -48,6 +50,19 @@ cv::Mat noisy(const cv::Mat& centre, float sigma, std::mt19937& rng) {
   cv::Mat x = centre.clone();
   for (int j = 0; j < 128; ++j) x.at<float>(0, j) = std::max(0.f, x.at<float>(0, j) + g(rng));
   return x / cv::norm(x);
+}
+
+/// Expects call() to throw blort::Error whose message contains every one of words.
+template <typename Call>
+void expectErrorMentions(Call call, const std::vector<std::string>& words) {
+  try {
+    call();
+    ADD_FAILURE() << "no error thrown";
+  } catch (const Error& e) {
+    for (const std::string& w : words)
+      EXPECT_NE(std::string(e.what()).find(w), std::string::npos)
+          << "'" << e.what() << "' does not mention '" << w << "'";
+  }
 }
 
 double translationError(const Isometry3d& a, const Isometry3d& b) {
@@ -183,6 +198,55 @@ TEST(Codebook, RejectsBadInput) {
   CodebookConfig bad;
   bad.bandwidth = 0;
   EXPECT_THROW(Codebook{bad}, Error);
+}
+
+TEST(RecognitionConfigs, RoundTripThroughYamlAndNameTheFileAndKeyOfBadValues) {
+  const fs::path dir = test::freshTempDir("recognition_configs");
+  RecognizerConfig recognizer;
+  recognizer.ratio = 0.75;
+  recognizer.matcher = "brute";
+  recognizer.root_sift = false;
+  recognizer.features.contrast_threshold = 0.021;
+  recognizer.ransac.eta0 = 0.005;
+  recognizer.seed = 9;
+  recognizer.save((dir / "recognizer.yaml").string());
+  const RecognizerConfig r = RecognizerConfig::load((dir / "recognizer.yaml").string());
+  EXPECT_DOUBLE_EQ(r.ratio, 0.75);
+  EXPECT_EQ(r.matcher, "brute");
+  EXPECT_FALSE(r.root_sift);
+  EXPECT_DOUBLE_EQ(r.features.contrast_threshold, 0.021);
+  EXPECT_DOUBLE_EQ(r.ransac.eta0, 0.005);
+  EXPECT_EQ(r.seed, 9u);
+  EXPECT_DOUBLE_EQ(r.min_confidence, RecognizerConfig{}.min_confidence);
+
+  LearnConfig learn;
+  learn.codebook.bandwidth = 0.3;
+  learn.keyframe_min_angle_deg = 30;
+  learn.refine_keyframe_pose = false;
+  learn.save((dir / "learn.yaml").string());
+  const LearnConfig l = LearnConfig::load((dir / "learn.yaml").string());
+  EXPECT_DOUBLE_EQ(l.codebook.bandwidth, 0.3);
+  EXPECT_DOUBLE_EQ(l.keyframe_min_angle_deg, 30);
+  EXPECT_FALSE(l.refine_keyframe_pose);
+
+  // A subset of keys keeps the other defaults; bad values name the file and the key.
+  auto write = [&](const std::string& name, const std::string& body) {
+    std::ofstream((dir / name).string()) << "%YAML:1.0\n---\n" << body;
+    return (dir / name).string();
+  };
+  EXPECT_DOUBLE_EQ(RecognizerConfig::load(write("subset.yaml", "ratio: 0.7\n")).ratio, 0.7);
+  expectErrorMentions([&] { RecognizerConfig::load(write("type.yaml", "ratio: high\n")); },
+                      {"type.yaml", "ratio"});
+  expectErrorMentions([&] { RecognizerConfig::load(write("range.yaml", "ratio: 1.5\n")); },
+                      {"range.yaml", "ratio"});
+  expectErrorMentions([&] { RecognizerConfig::load(write("matcher.yaml", "matcher: lsh\n")); },
+                      {"matcher.yaml", "matcher"});
+  expectErrorMentions([&] { LearnConfig::load(write("bw.yaml", "codebook_bandwidth: -1\n")); },
+                      {"bw.yaml", "bandwidth"});
+  expectErrorMentions([&] { RecognizerConfig::load((dir / "missing.yaml").string()); },
+                      {"missing.yaml", "cannot open"});
+  expectErrorMentions([&] { LearnConfig::load(write("garbage.yaml", "{{{ not yaml")); },
+                      {"garbage.yaml"});
 }
 
 TEST_F(LearnedBox, LearnsEveryViewAndCompressesTheCodebook) {
@@ -717,4 +781,28 @@ TEST(RecognizerCli, LearnRecognizeAndTrackObjects) {
                 out),
             0);
   EXPECT_NE(out.find("--keyframes"), std::string::npos) << out;
+
+  // Recognizer configuration: --write-config writes every key, --config reads a subset back
+  // (here one that demands more inliers than any detection has, so nothing is found).
+  ASSERT_EQ(run(b + "recognize --write-config " + d + "rc.yaml' --matcher brute", out), 0) << out;
+  EXPECT_EQ(RecognizerConfig::load((dir / "rc.yaml").string()).matcher, "brute");
+  std::ofstream((dir / "strict.yaml").string()) << "%YAML:1.0\n---\nmin_inliers: 100000\n";
+  ASSERT_EQ(run(b + "recognize " + common + "--config " + d + "strict.yaml' --image " + d +
+                    "seq/frames/0025.png' --out " + d + "strict.csv'",
+                out),
+            0)
+      << out;
+  {
+    std::ifstream in(dir / "strict.csv");
+    std::string header, row;
+    std::getline(in, header);
+    EXPECT_FALSE(static_cast<bool>(std::getline(in, row))) << row;
+  }
+  std::ofstream((dir / "bad.yaml").string()) << "%YAML:1.0\n---\nratio: 7\n";
+  EXPECT_NE(run(b + "recognize " + common + "--config " + d + "bad.yaml' --image " + d +
+                    "seq/frames/0025.png' --out " + d + "x.csv'",
+                out),
+            0);
+  EXPECT_NE(out.find("bad.yaml"), std::string::npos) << out;
+  EXPECT_NE(out.find("ratio"), std::string::npos) << out;
 }

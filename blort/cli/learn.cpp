@@ -37,6 +37,8 @@ const char* kLearnHelp =
     "  --max-view-angle D     keep features on faces seen within D degrees of frontal [65]\n"
     "  --bandwidth H          mean-shift bandwidth in unit-SIFT space [0.25]\n"
     "  --config cfg.yaml      tracker configuration (see README)\n"
+    "  --learn-config L.yaml  learning configuration (LearnConfig keys: features_*, codebook_*,\n"
+    "                         keyframe_*, ...; the options above override it)\n"
     "  --max-frames N         stop after N frames\n"
     "  --quiet                no progress output\n";
 
@@ -67,11 +69,11 @@ int runLearn(int argc, char** argv) {
       std::printf("%s", kLearnHelp);
       return 0;
     }
-  const Args args(
-      argc, argv, 2,
-      {"model", "scale", "camera", "video", "init", "init-pose", "init-visp", "out", "name",
-       "keyframes", "keyframe-angle", "max-view-angle", "bandwidth", "config", "max-frames"},
-      {"quiet"});
+  const Args args(argc, argv, 2,
+                  {"model", "scale", "camera", "video", "init", "init-pose", "init-visp", "out",
+                   "name", "keyframes", "keyframe-angle", "max-view-angle", "bandwidth", "config",
+                   "learn-config", "max-frames"},
+                  {"quiet"});
   const std::string out_dir = args.require("out");
   const std::string video_path = args.require("video");
   const int init_count = args.has("init") + args.has("init-pose") + args.has("init-visp");
@@ -82,6 +84,7 @@ int runLearn(int argc, char** argv) {
   if (args.has("init-visp")) initial = readVispPos(args.get("init-visp"));
   const std::set<int> keyframes = parseKeyframes(args.get("keyframes", "auto"));
   LearnConfig learn;
+  if (args.has("learn-config")) learn = LearnConfig::load(args.get("learn-config"));
   learn.keyframe_min_angle_deg = args.number("keyframe-angle", learn.keyframe_min_angle_deg);
   learn.max_view_angle_deg = args.number("max-view-angle", learn.max_view_angle_deg);
   learn.codebook.bandwidth = args.number("bandwidth", learn.codebook.bandwidth);

@@ -26,6 +26,9 @@ const char* kRecognizeHelp =
     "  --image I | --video V  one image, or a video / image pattern (frames/%04d.png)\n"
     "  --out F                output file; JSON when it ends in .json or with --json\n"
     "  --json                 write JSON (frames, ms_per_frame, detections with inliers)\n"
+    "  --config R.yaml        recognizer configuration (any subset of the keys that\n"
+    "                         --write-config writes; the options below override it)\n"
+    "  --write-config R.yaml  write the configuration in effect (all keys) and exit\n"
     "  --min-confidence C     drop detections below this confidence [0.2]\n"
     "  --max-instances N      detections per object and frame [3]\n"
     "  --eta0 P               RANSAC failure probability of the termination rule [0.01]\n"
@@ -45,19 +48,25 @@ int runRecognize(int argc, char** argv) {
   std::vector<char*> av;
   for (auto& s : joined) av.push_back(s.data());
   const Args args(static_cast<int>(av.size()), av.data(), 2,
-                  {"objects", "camera", "image", "video", "out", "min-confidence", "max-instances",
-                   "eta0", "matcher", "max-frames"},
+                  {"objects", "camera", "image", "video", "out", "config", "min-confidence",
+                   "max-instances", "eta0", "matcher", "max-frames", "write-config"},
                   {"json", "quiet"});
-  if (args.has("image") == args.has("video")) throw Error("give exactly one of --image, --video");
-  const std::string out_path = args.require("out");
-  const bool json = args.has("json") || std::filesystem::path(out_path).extension() == ".json";
-  const bool quiet = args.has("quiet");
   RecognizerConfig config;
+  if (args.has("config")) config = RecognizerConfig::load(args.get("config"));
   config.min_confidence = args.number("min-confidence", config.min_confidence);
   config.max_instances = args.integer("max-instances", config.max_instances);
   config.ransac.eta0 = args.number("eta0", config.ransac.eta0);
   config.matcher = args.get("matcher", config.matcher);
   config.validate();
+  if (args.has("write-config")) {
+    config.save(args.get("write-config"));
+    std::printf("wrote %s\n", args.get("write-config").c_str());
+    return 0;
+  }
+  if (args.has("image") == args.has("video")) throw Error("give exactly one of --image, --video");
+  const std::string out_path = args.require("out");
+  const bool json = args.has("json") || std::filesystem::path(out_path).extension() == ".json";
+  const bool quiet = args.has("quiet");
   const std::vector<ObjectModel> objects = loadObjects(splitList(args.require("objects")));
   const std::string camera_path = args.require("camera");
   const int max_frames = args.integer("max-frames", -1);

@@ -28,8 +28,10 @@ const char* kTrackObjectsHelp =
     "  --video V              video or image pattern\n"
     "  --out poses.csv        output CSV (above)\n"
     "  --config cfg.yaml      tracker configuration\n"
+    "  --recognizer-config R  recognizer configuration (YAML, RecognizerConfig::save keys)\n"
     "  --sync-recognition     recognise inline on the frames that need it\n"
-    "  --min-confidence C     recognition confidence needed to (re-)initialise [0.15]\n"
+    "  --min-confidence C     recognition confidence needed to (re-)initialise [0.2; overrides\n"
+    "                         the recognizer configuration]\n"
     "  --max-frames N         stop after N frames\n"
     "  --quiet                no progress output\n";
 
@@ -45,7 +47,8 @@ int runTrackObjects(int argc, char** argv) {
   std::vector<char*> av;
   for (auto& s : joined) av.push_back(s.data());
   const Args args(static_cast<int>(av.size()), av.data(), 2,
-                  {"objects", "camera", "video", "out", "config", "min-confidence", "max-frames"},
+                  {"objects", "camera", "video", "out", "config", "recognizer-config",
+                   "min-confidence", "max-frames"},
                   {"sync-recognition", "quiet"});
   const std::vector<ObjectModel> objects = loadObjects(splitList(args.require("objects")));
   const std::string video_path = args.require("video");
@@ -54,7 +57,10 @@ int runTrackObjects(int argc, char** argv) {
   if (args.has("config")) tracker_config = TrackerConfig::load(args.get("config"));
   RecoveryConfig config;
   config.asynchronous = !args.has("sync-recognition");
-  config.min_confidence = args.number("min-confidence", config.min_confidence);
+  if (args.has("recognizer-config"))
+    config.recognizer = RecognizerConfig::load(args.get("recognizer-config"));
+  config.recognizer.min_confidence =
+      args.number("min-confidence", config.recognizer.min_confidence);
   config.validate();
   const int max_frames = args.integer("max-frames", -1);
   const bool quiet = args.has("quiet");

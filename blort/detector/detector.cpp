@@ -5,6 +5,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "blort/core/config_file.h"
 #include "blort/core/error.h"
 
 namespace blort::detector {
@@ -31,24 +32,9 @@ void DetectorConfig::validate() const {
 }
 
 DetectorConfig DetectorConfig::load(const std::string& path) {
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception&) {
-  }
-  if (!fs.isOpened()) throw Error(path + ": cannot read detector config");
+  const cv::FileStorage fs = openConfigForRead(path, "detector config");
   DetectorConfig c;
-  auto num = [&](const char* key, double& v) {
-    const cv::FileNode n = fs[key];
-    if (n.empty()) return;
-    if (!n.isReal() && !n.isInt()) throw Error(path + ": " + key + " must be a number");
-    v = double(n);
-  };
-  auto integer = [&](const char* key, int& v) {
-    double d = v;
-    num(key, d);
-    v = int(d);
-  };
+  const ConfigReader num{fs, path}, integer{fs, path};
   num("budget_ms", c.budget_ms);
   integer("target_shapes", c.target_shapes);
   num("max_reprojection_px", c.max_reprojection_px);

@@ -57,6 +57,10 @@ struct LearnConfig {
   double sharpness_ratio = 0.7;
   int sharpness_window = 9;
   void validate() const;  ///< throws blort::Error naming the bad field
+  /// Reads a YAML file (flat keys: features_*, codebook_* and the field names above; any
+  /// subset) and validates it; throws blort::Error naming file and key.
+  static LearnConfig load(const std::string& path);
+  void save(const std::string& path) const;  ///< writes every key (a template to edit)
 };
 
 /// Collects keyframe features of one object into a codebook.

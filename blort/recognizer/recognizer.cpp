@@ -206,6 +206,11 @@ struct Recognizer::Impl {
     return total > 0 ? static_cast<double>(supported) / total : 0.0;
   }
 
+  /// Whether edges is an edge map of this camera's images (ImageFeatures::edges is optional).
+  bool hasEdgeMap(const cv::Mat& edges) const {
+    return !edges.empty() && edges.size() == cv::Size(camera.width(), camera.height());
+  }
+
   /// The cheapest refined hypothesis, unless one costing at most kTieCost times as much has an
   /// outline clearly better supported by image edges (by more than kSupportMargin). The planar
   /// twin of a single face (or a nearly planar inlier set seen from afar) reprojects its
@@ -218,8 +223,7 @@ struct Recognizer::Impl {
     constexpr double kTieCost = 1.15, kSupportMargin = 0.15;
     std::sort(refined.begin(), refined.end(),
               [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.cost < b.cost; });
-    const bool with_edges =
-        !edges.empty() && edges.size() == cv::Size(camera.width(), camera.height());
+    const bool with_edges = hasEdgeMap(edges);
     std::vector<size_t> tied{0};
     size_t best = 0;
     double best_support =
@@ -353,6 +357,8 @@ struct Recognizer::Impl {
       d.inliers = h.inliers;
       d.matches = static_cast<int>(matches.size());
       d.iterations = iterations;
+      if (hasEdgeMap(features.edges))
+        d.outline_support = outlineSupport(object, h.camera_T_object, features.edges);
       // Alternatives: the ties that stay distinct from the polished pose (2 deg or 1 cm).
       for (const Isometry3d& t : ties)
         if (d.alternatives.size() < 3 && !samePose(t, h.camera_T_object, 2 * M_PI / 180, 0.01))

@@ -66,6 +66,10 @@ struct RecognizerConfig {
   /// each index is built, then restored): results do not depend on what ran before.
   unsigned seed = 1;
   void validate() const;  ///< throws blort::Error naming the bad field
+  /// Reads a YAML file (flat keys: features_*, ransac_* and the field names above; any subset,
+  /// the rest keep their defaults) and validates it; throws blort::Error naming file and key.
+  static RecognizerConfig load(const std::string& path);
+  void save(const std::string& path) const;  ///< writes every key (a template to edit)
 };
 
 /// One recognised object instance.
@@ -78,6 +82,9 @@ struct Detection {
   int detected = 0;       ///< n_detected: image features inside the projected silhouette
   int matches = 0;        ///< image features that passed the ratio test
   int iterations = 0;     ///< RANSAC iterations run
+  /// Share of the projected outline that lies on image edges of the outline's orientation
+  /// (within ~34 deg): a check of the pose independent of the features (0 without an edge map).
+  double outline_support = 0;
   /// Other distinct refined hypotheses that tied with camera_T_object (cost within 1.15x on
   /// the ratio-test matches), best first: a render-and-compare check (Tracker::setPose with
   /// candidates) can settle what the features cannot, e.g. a box face's mirrored tilt.

@@ -12,8 +12,6 @@ void RecoveryConfig::validate() const {
   if (recognise_every < 1) throw Error("recovery.recognise_every must be >= 1");
   if (!(disagreement_m > 0) || !(disagreement_deg > 0))
     throw Error("recovery.disagreement_m / disagreement_deg must be > 0");
-  if (!(min_confidence >= 0 && min_confidence <= 1))
-    throw Error("recovery.min_confidence must be in [0, 1]");
 }
 
 RecoveringTracker::RecoveringTracker(const Camera& camera, const TrackerConfig& tracker_config,
@@ -67,9 +65,7 @@ void RecoveringTracker::apply(const Job& job, std::vector<RecoveredEstimate>& ou
   for (int id : job.objects) {
     const Detection* best = nullptr;
     for (const Detection& d : job.detections)
-      if (d.object == id && d.confidence >= config_.min_confidence &&
-          (!best || d.confidence > best->confidence))
-        best = &d;
+      if (d.object == id && (!best || d.confidence > best->confidence)) best = &d;
     if (!best || best->camera_T_object.translation().z() <= 0) continue;
     const ObjectEstimate& e = last_[id];
     const bool lost = !found_[id] || e.state == TrackState::Lost;

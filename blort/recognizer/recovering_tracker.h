@@ -15,6 +15,7 @@ namespace blort {
 
 /// When and how recognition (re-)initialises the tracker.
 struct RecoveryConfig {
+  /// Recognition; its min_confidence is the confidence p(o|m,f) needed to (re-)initialise.
   RecognizerConfig recognizer;
   /// true: recognition runs in a worker thread on the newest frame while tracking continues
   /// (its pose, a few frames old, re-initialises the tracker, which snaps onto the object);
@@ -28,7 +29,6 @@ struct RecoveryConfig {
   bool recognise_when_bad = true;
   double disagreement_m = 0.03;    ///< translation difference that counts as disagreement
   double disagreement_deg = 15.0;  ///< rotation difference that counts as disagreement
-  double min_confidence = 0.15;    ///< recognition confidence p(o|m,f) needed to (re-)initialise
   /// Re-initialise from the recognised pose *and* its near-tied alternatives
   /// (Detection::alternatives): the particles start spread over all of them and the tracker's
   /// likelihood picks one on that frame. SIFT inliers cannot tell a box face's mirrored tilt

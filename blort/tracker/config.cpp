@@ -2,6 +2,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "blort/core/config_file.h"
 #include "blort/core/error.h"
 
 namespace blort {
@@ -66,55 +67,12 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("seed", c.seed);
 }
 
-struct Reader {
-  const cv::FileStorage& fs;
-  const std::string& path;
-  template <typename T>
-  void operator()(const char* key, T& value) const {
-    const cv::FileNode node = fs[key];
-    if (node.empty()) return;
-    if constexpr (std::is_same_v<T, std::string>) {
-      if (!node.isString()) throw Error(path + ": '" + key + "' must be a string");
-      value = static_cast<std::string>(node);
-    } else if constexpr (std::is_same_v<T, bool>) {
-      if (!node.isInt()) throw Error(path + ": '" + key + "' must be 0 or 1");
-      value = static_cast<int>(node) != 0;
-    } else if constexpr (std::is_same_v<T, unsigned>) {
-      value = static_cast<unsigned>(static_cast<int>(node));
-    } else if constexpr (std::is_same_v<T, int>) {
-      if (!node.isInt()) throw Error(path + ": '" + key + "' must be an integer");
-      value = static_cast<int>(node);
-    } else {
-      if (!node.isReal() && !node.isInt()) throw Error(path + ": '" + key + "' must be a number");
-      value = static_cast<T>(static_cast<double>(node));
-    }
-  }
-};
-
-struct Writer {
-  cv::FileStorage& fs;
-  template <typename T>
-  void operator()(const char* key, const T& value) const {
-    if constexpr (std::is_same_v<T, unsigned> || std::is_same_v<T, bool>)
-      fs << key << static_cast<int>(value);
-    else if constexpr (std::is_same_v<T, float>)
-      fs << key << static_cast<double>(value);
-    else
-      fs << key << value;
-  }
-};
-
 }  // namespace
 
 TrackerConfig TrackerConfig::load(const std::string& path) {
-  cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) throw Error("");
-  } catch (const std::exception&) {
-    throw Error(path + ": cannot open or parse tracker config (expected YAML)");
-  }
+  const cv::FileStorage fs = openConfigForRead(path, "tracker config");
   TrackerConfig config;
-  visitFields(config, Reader{fs, path});
+  visitFields(config, ConfigReader{fs, path});
   try {
     config.validate();
   } catch (const Error& e) {
@@ -124,10 +82,9 @@ TrackerConfig TrackerConfig::load(const std::string& path) {
 }
 
 void TrackerConfig::save(const std::string& path) const {
-  cv::FileStorage fs(path, cv::FileStorage::WRITE);
-  if (!fs.isOpened()) throw Error(path + ": cannot write tracker config");
+  cv::FileStorage fs = openConfigForWrite(path, "tracker config");
   TrackerConfig copy = *this;
-  visitFields(copy, Writer{fs});
+  visitFields(copy, ConfigWriter{fs});
 }
 
 void TrackerConfig::validate() const {

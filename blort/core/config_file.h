@@ -1,0 +1,75 @@
+#pragma once
+// Typed reading and writing of flat YAML configuration files (cv::FileStorage), shared by every
+// module's Config::load/save so that all configs report bad files and bad keys the same way.
+#include <opencv2/core.hpp>
+#include <string>
+#include <type_traits>
+
+#include "blort/core/error.h"
+
+namespace blort {
+
+/// Opens a YAML file for reading; throws blort::Error "<path>: cannot open or parse <what>".
+inline cv::FileStorage openConfigForRead(const std::string& path, const std::string& what) {
+  cv::FileStorage fs;
+  try {
+    if (fs.open(path, cv::FileStorage::READ)) return fs;
+  } catch (const std::exception&) {
+  }
+  throw Error(path + ": cannot open or parse " + what + " (expected YAML)");
+}
+
+/// Opens a YAML file for writing; throws blort::Error "<path>: cannot write <what>".
+inline cv::FileStorage openConfigForWrite(const std::string& path, const std::string& what) {
+  cv::FileStorage fs;
+  try {
+    if (fs.open(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML)) return fs;
+  } catch (const std::exception&) {
+  }
+  throw Error(path + ": cannot write " + what);
+}
+
+/// Visitor that fills a field from its key when the key is present (others keep their value);
+/// a value of the wrong type throws blort::Error naming the file and the key.
+struct ConfigReader {
+  const cv::FileStorage& fs;
+  const std::string& path;
+  template <typename T>
+  void operator()(const char* key, T& value) const {
+    const cv::FileNode node = fs[key];
+    if (node.empty()) return;
+    if constexpr (std::is_same_v<T, std::string>) {
+      if (!node.isString()) throw Error(path + ": '" + key + "' must be a string");
+      value = static_cast<std::string>(node);
+    } else if constexpr (std::is_same_v<T, bool>) {
+      if (!node.isInt()) throw Error(path + ": '" + key + "' must be 0 or 1");
+      value = static_cast<int>(node) != 0;
+    } else if constexpr (std::is_same_v<T, unsigned>) {
+      if (!node.isInt() || static_cast<int>(node) < 0)
+        throw Error(path + ": '" + key + "' must be a non-negative integer");
+      value = static_cast<unsigned>(static_cast<int>(node));
+    } else if constexpr (std::is_same_v<T, int>) {
+      if (!node.isInt()) throw Error(path + ": '" + key + "' must be an integer");
+      value = static_cast<int>(node);
+    } else {
+      if (!node.isReal() && !node.isInt()) throw Error(path + ": '" + key + "' must be a number");
+      value = static_cast<T>(static_cast<double>(node));
+    }
+  }
+};
+
+/// Visitor that writes a field under its key (bools and unsigned as ints, floats as doubles).
+struct ConfigWriter {
+  cv::FileStorage& fs;
+  template <typename T>
+  void operator()(const char* key, const T& value) const {
+    if constexpr (std::is_same_v<T, unsigned> || std::is_same_v<T, bool>)
+      fs << key << static_cast<int>(value);
+    else if constexpr (std::is_same_v<T, float>)
+      fs << key << static_cast<double>(value);
+    else
+      fs << key << value;
+  }
+};
+
+}  // namespace blort

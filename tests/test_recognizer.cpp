@@ -745,6 +745,8 @@ TEST(RecognizerCli, LearnRecognizeAndTrackObjects) {
   const std::string text((std::istreambuf_iterator<char>(json)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("\"object\": \"box\""), std::string::npos) << text;
   EXPECT_NE(text.find("\"confidence\""), std::string::npos) << text;
+  EXPECT_NE(text.find("\"outline_support\""), std::string::npos) << text;
+  EXPECT_NE(text.find("\"alternatives\": ["), std::string::npos) << text;
 
   // Tracking without an initial pose: rows start once recognition has found the box.
   ASSERT_EQ(run(b + "track " + common + "--video " + d +

@@ -58,18 +58,30 @@ void writeDetections(const std::string& path, bool json, const std::vector<Detec
   } else {
     out << "{\n  \"frames\": " << frames << ",\n  \"ms_per_frame\": " << ms_per_frame
         << ",\n  \"detections\": [";
+    // "t": [tx, ty, tz], "q": [qx, qy, qz, qw] of a camera_T_object.
+    auto pose = [&](const Isometry3d& camera_T_object) {
+      const Eigen::Vector3d t = camera_T_object.translation();
+      const Eigen::Quaterniond q(camera_T_object.linear());
+      out << "\"t\": [" << t.x() << ", " << t.y() << ", " << t.z() << "], \"q\": [" << q.x() << ", "
+          << q.y() << ", " << q.z() << ", " << q.w() << "]";
+    };
     for (size_t i = 0; i < rows.size(); ++i) {
       const Detection& d = rows[i].detection;
-      const Eigen::Vector3d t = d.camera_T_object.translation();
-      const Eigen::Quaterniond q(d.camera_T_object.linear());
       std::string name;
       for (char c : d.name)
         name += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
       out << (i ? "," : "") << "\n    {\"frame\": " << rows[i].frame << ", \"object\": \"" << name
-          << "\", \"t\": [" << t.x() << ", " << t.y() << ", " << t.z() << "], \"q\": [" << q.x()
-          << ", " << q.y() << ", " << q.z() << ", " << q.w()
-          << "], \"confidence\": " << d.confidence << ", \"inliers\": " << d.inliers
-          << ", \"detected\": " << d.detected << "}";
+          << "\", ";
+      pose(d.camera_T_object);
+      out << ", \"confidence\": " << d.confidence << ", \"inliers\": " << d.inliers
+          << ", \"detected\": " << d.detected << ", \"outline_support\": " << d.outline_support
+          << ", \"alternatives\": [";
+      for (size_t k = 0; k < d.alternatives.size(); ++k) {
+        out << (k ? ", {" : "{");
+        pose(d.alternatives[k]);
+        out << "}";
+      }
+      out << "]}";
     }
     out << "\n  ]\n}\n";
   }

@@ -332,6 +332,28 @@ TEST(TrackerStates, ALostTrackLeavesLostWhenTheObjectReturnsWhereItWasLost) {
   EXPECT_LT(left_after, TrackerConfig{}.quality.lost_frames - 1);  // no wait where it was lost
 }
 
+TEST(TextureCapture, NeverRepaintsTheCallersMeshOrEarlierCopies) {
+  // cv::Mat copies share pixels: capturing in place would change the mesh passed to addModel
+  // (here: what renders the video) and every copy of model() taken before.
+  const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
+  const Mesh shown = makeBox(extents, synth::makeBoxTexture(extents, 41));
+  const Mesh learned = makeBox(extents, synth::makeBoxTexture(extents, 42));  // other print
+  const cv::Mat learned_pixels = learned.texture.clone();
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 41);
+  spec.frames = 2;
+  const synth::Sequence truth = synth::makeTrajectory(spec, shown);
+  const std::vector<cv::Mat> frames = renderFrames(shown, spec, truth);
+  Tracker tracker(truth.camera);
+  const int id = tracker.addModel(learned);
+  tracker.setPose(id, truth.camera_T_object[0]);
+  tracker.track(frames[0]);
+  const Mesh before = tracker.model(id);
+  ASSERT_GE(tracker.captureTexture(id), 1);
+  EXPECT_EQ(cv::norm(learned.texture, learned_pixels, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(before.texture, learned_pixels, cv::NORM_INF), 0);
+  EXPECT_GT(cv::norm(tracker.model(id).texture, learned_pixels, cv::NORM_L1), 0);
+}
+
 TEST(TextureCapture, UntexturedBoxGetsItsTextureFromTheVideo) {
   const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
   const cv::Mat texture = synth::makeBoxTexture(extents, 41);

@@ -394,6 +394,9 @@ int Tracker::captureTexture(int id) {
   const gl::RenderedView view = m.renderer->render(d.camera, m.estimate.camera_T_object, flat, roi);
   cv::Mat face_id(d.last_frame.size(), CV_32S, cv::Scalar(-1));
   view.face_id.copyTo(face_id(roi));
+  // Copy on write: cv::Mat copies share pixels, so capturing in place would repaint the mesh
+  // the caller passed to addModel (and any copy taken of model(id)) behind their backs.
+  m.mesh.texture = m.mesh.texture.clone();
   const int updated = blort::captureTexture(
       m.mesh, m.capture, d.last_frame, face_id, d.camera, m.estimate.camera_T_object,
       d.config.edge_source.capture_max_angle_deg * M_PI / 180.0);

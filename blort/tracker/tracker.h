@@ -74,11 +74,13 @@ class Tracker {
   std::vector<ObjectEstimate> track(const cv::Mat& frame);
 
   /// Captures colour texture onto the object's visible faces from the last frame at its
-  /// current pose; returns the number of faces updated.
+  /// current pose; returns the number of faces updated. The texture is copied on write: the
+  /// mesh given to addModel() and copies taken of model() never change.
   int captureTexture(int id);
   /// True when the object shows a face that has never been captured (for auto capture).
   bool wantsTextureCapture(int id) const;
 
+  /// The object's mesh with its current (captured) texture.
   const Mesh& model(int id) const;
   /// Saves the object's mesh with its current (captured) texture as OBJ+MTL+PNG.
   void saveModel(int id, const std::string& obj_path) const;

@@ -1,10 +1,13 @@
 // blort_recognition_bench: recognition rate and time per object in the style of BLORT's
 // Table I, plus the ViSP cube experiment (learn from frames 0-99, recognise 100-217).
 //
-//   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--visp-dir D] [--verbose]
-//                           [--cylinder-print distinct|repeated] [--config R.yaml] [--rematch R]
+//   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--no-table] [--visp-dir D]
+//                           [--verbose] [--cylinder-print distinct|repeated] [--config R.yaml]
+//                           [--learn-config L.yaml] [--rematch R]
 //
-// --config loads a RecognizerConfig (YAML, as RecognizerConfig::save writes; the default
+// --learn-config loads the LearnConfig of the ViSP cube's learning (the Table I objects are
+// learned from ground-truth views, without the tracker's keyframe rules). --config loads a
+// RecognizerConfig (YAML, as RecognizerConfig::save writes; the default
 // configuration otherwise); --rematch then sets RecognizerConfig::rematch_ratio (0: no pose-guided
 // re-matching).
 //
@@ -208,7 +211,8 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
   std::printf("(ms per object = (SIFT + matching/RANSAC of all objects) / objects, per image)\n\n");
 }
 
-void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config) {
+void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config,
+              const LearnConfig& learn_config, bool verbose) {
   const auto mbt = visp / "mbt";
   if (!std::filesystem::exists(mbt / "cube.cao")) {
     std::printf("ViSP cube: %s not found, skipped\n", (mbt / "cube.cao").c_str());
@@ -227,7 +231,6 @@ void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config)
   // Learning by showing: the tracker follows the cube through frames 0-99 (texture captured),
   // keyframes are automatic.
   const TrackerConfig tracker_config;
-  const LearnConfig learn_config;
   VideoLearner learner(camera, cube, initial, tracker_config, learn_config);
   double min_c = 1, max_c = 0;
   for (int i = 0; i < 100; ++i) {
@@ -241,6 +244,12 @@ void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config)
   for (const auto& k : object.info.keyframes) std::printf(" %d", k.frame);
   std::printf(" ), %zu features -> %zu entries\n", object.codebook.sampleCount(),
               object.codebook.entryCount());
+  if (verbose)
+    for (const auto& k : object.info.keyframes) {
+      const Eigen::Vector3d t = k.camera_T_object.translation();
+      std::printf("    keyframe %d: %d features, t = (%.4f, %.4f, %.4f)\n", k.frame, k.features,
+                  t.x(), t.y(), t.z());
+    }
   // The tracker goes on through 100-217 (reference); recognition runs on each of those frames.
   Recognizer recognizer(camera, config);
   recognizer.addObject(object);
@@ -262,6 +271,11 @@ void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config)
     dt.push_back(t * 1e3);
     dr.push_back(r);
     agree += t < 0.01 && r < 5;
+    if (verbose)
+      std::printf(
+          "    frame %d: %d inliers / %d matches / %d detected (c=%.2f), vs tracker %.1f mm "
+          "%.2f deg\n",
+          i, d[0].inliers, d[0].matches, d[0].detected, d[0].confidence, t * 1e3, r);
   }
   auto median = [](std::vector<double> v) {
     if (v.empty()) return std::nan("");
@@ -279,8 +293,9 @@ void vispCube(const std::filesystem::path& visp, const RecognizerConfig& config)
 
 int main(int argc, char** argv) {
   int images = 10, objects = 8;
-  bool visp = true, verbose = false, distinct_cylinder_print = true;
+  bool visp = true, table = true, verbose = false, distinct_cylinder_print = true;
   RecognizerConfig config;
+  LearnConfig learn_config;
   std::filesystem::path visp_dir = "/usr/share/visp-images-data/ViSP-images";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -290,6 +305,8 @@ int main(int argc, char** argv) {
       objects = std::atoi(argv[++i]);
     else if (a == "--no-visp")
       visp = false;
+    else if (a == "--no-table")
+      table = false;
     else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "repeated")
       distinct_cylinder_print = false, ++i;
     else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "distinct")
@@ -303,15 +320,24 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
         return 1;
       }
+    } else if (a == "--learn-config" && i + 1 < argc) {
+      try {
+        learn_config = LearnConfig::load(argv[++i]);
+      } catch (const Error& e) {
+        std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
+        return 1;
+      }
     } else if (a == "--rematch" && i + 1 < argc)
       config.rematch_ratio = std::atof(argv[++i]);
     else if (a == "--visp-dir" && i + 1 < argc)
       visp_dir = argv[++i];
     else {
-      std::fprintf(stderr,
-                   "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] "
-                   "[--cylinder-print distinct|repeated] [--config R.yaml] [--rematch R] "
-                   "[--visp-dir D] [--verbose]\n");
+      std::fprintf(
+          stderr,
+          "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] [--no-table] "
+          "[--cylinder-print distinct|repeated] [--config R.yaml] [--learn-config L.yaml] "
+          "[--rematch R] "
+          "[--visp-dir D] [--verbose]\n");
       return 2;
     }
   }
@@ -323,8 +349,8 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines appear while it runs
   try {
     config.validate();
-    tableOne(images, objects, distinct_cylinder_print, verbose, config);
-    if (visp) vispCube(visp_dir, config);
+    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config);
+    if (visp) vispCube(visp_dir, config, learn_config, verbose);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
     return 1;

@@ -11,10 +11,12 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "blort/core/error.h"
+#include "blort/core/mesh.h"
 #include "blort/core/pose_io.h"
 #include "blort/recognizer/codebook.h"
 #include "blort/recognizer/features.h"
@@ -279,7 +281,7 @@ TEST_F(LearnedBox, RecognisesHeldOutViewsWithinOneCentimetreFiveDegrees) {
   std::uniform_real_distribution<double> az(0, 360), el(-50, 50), roll(-180, 180), dist(0.4, 0.6),
       off(-0.06, 0.06);
   int good = 0;
-  const int trials = 10;
+  const int trials = 20;
   for (int i = 0; i < trials; ++i) {
     const Isometry3d truth = viewPose(mesh_, az(rng), el(rng), roll(rng), dist(rng),
                                       Eigen::Vector2d(off(rng), 0.7 * off(rng)));
@@ -294,7 +296,10 @@ TEST_F(LearnedBox, RecognisesHeldOutViewsWithinOneCentimetreFiveDegrees) {
     EXPECT_GT(d.confidence, 0.1);
     good += te < 0.01 && re < 5.0;
   }
-  EXPECT_GE(good, 9);
+  // 18/20 measured before keyframe corrections needed a clear gain (LearnConfig::
+  // verify_min_gain), 17/20 after (the misses: one face seen almost alone, its planar twin); the
+  // Table I benchmark moved by one image of 320 with it.
+  EXPECT_GE(good, 17);
 }
 
 // Two database objects explaining the same image region: only the stronger detection stays
@@ -673,6 +678,50 @@ TEST_F(LearnedBox, RecoversALostTrackAfterACut) {
   EXPECT_LE(recovered_at, 35);
   EXPECT_LT(worst_t, 0.05);
   EXPECT_LT(worst_r, 5.0);
+}
+
+TEST(VispCubeLearning, LearnedFromTheFirstHundredFramesRecognisedLaterWhereTheTrackerIs) {
+  // BLORT's learning-by-showing on real frames: the tracker follows the cube through frames
+  // 0-99 (views spanning 22 deg) and keyframes are automatic; recognition then runs on later
+  // frames, whose views turn up to 56 deg further. Measured: keyframes 0 and 61, 85 of frames
+  // 100-217 recognised, 84 within 1 cm / 5 deg of the tracker (with 25 deg keyframe steps or
+  // an unconditional keyframe correction: 29 and 25).
+  const fs::path visp = test::vispImagesDir();
+  const fs::path mbt = visp / "mbt";
+  if (visp.empty() || !fs::exists(mbt / "cube.cao"))
+    GTEST_SKIP() << "visp-images-data is not installed";
+  const Camera camera = Camera::fromVispXml((mbt / "cube.xml").string(), 640, 480);
+  const Mesh cube = loadCao((mbt / "cube.cao").string());
+  auto frame = [&](int i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "image%04d.pgm", i);
+    const cv::Mat img = cv::imread((mbt / "cube" / name).string(), cv::IMREAD_GRAYSCALE);
+    EXPECT_FALSE(img.empty()) << name;
+    return img;
+  };
+  VideoLearner learner(camera, cube, readVispPos((mbt / "cube.0.pos").string()), TrackerConfig{},
+                       LearnConfig{});
+  for (int i = 0; i < 100; ++i) learner.process(frame(i));
+  const ObjectModel object = learner.finish("cube", "ViSP mbt/cube frames 0-99");
+  EXPECT_GE(object.info.keyframes.size(), 2u);
+  Recognizer recognizer(camera);
+  recognizer.addObject(object);
+  int tried = 0, found = 0, agree = 0;
+  for (int i = 100; i < 218; ++i) {
+    const cv::Mat img = frame(i);
+    const ObjectEstimate tracked = learner.tracker().track(img).at(0);
+    if (i % 6 != 0) continue;  // recognition on every 6th frame bounds the test's time
+    ++tried;
+    const std::vector<Detection> d = recognizer.recognize(img);
+    if (d.empty()) continue;
+    ++found;
+    agree += translationError(d[0].camera_T_object, tracked.camera_T_object) < 0.01 &&
+             rotationDistance(d[0].camera_T_object, tracked.camera_T_object) < 5 * kDeg;
+  }
+  std::printf("ViSP cube: %zu keyframes; recognised %d of %d frames, %d within 1 cm / 5 deg\n",
+              object.info.keyframes.size(), found, tried, agree);
+  EXPECT_GE(found, tried / 2);
+  EXPECT_GE(agree, found * 9 / 10);
 }
 
 namespace {

@@ -33,7 +33,7 @@ const char* kLearnHelp =
     "  --name N               object name [directory stem]\n"
     "  --keyframes K          'auto' (tracker GOOD, viewpoint > --keyframe-angle from every\n"
     "                         earlier keyframe, frame sharp) or a comma list of frames [auto]\n"
-    "  --keyframe-angle D     auto keyframes: minimum viewpoint change in degrees [25]\n"
+    "  --keyframe-angle D     auto keyframes: minimum viewpoint change in degrees [20]\n"
     "  --max-view-angle D     keep features on faces seen within D degrees of frontal [65]\n"
     "  --bandwidth H          mean-shift bandwidth in unit-SIFT space [0.25]\n"
     "  --config cfg.yaml      tracker configuration (see README)\n"

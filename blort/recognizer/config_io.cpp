@@ -61,6 +61,7 @@ void visitFields(LearnConfig& c, Visitor&& v) {
   v("verify_max_m", c.verify_max_m);
   v("verify_max_deg", c.verify_max_deg);
   v("verify_min_inliers", c.verify_min_inliers);
+  v("verify_min_gain", c.verify_min_gain);
   v("adjust_rounds", c.adjust_rounds);
   v("correct_tracker", c.correct_tracker);
   v("sharpness_ratio", c.sharpness_ratio);

@@ -60,6 +60,35 @@ std::optional<Isometry3d> refineLocally(const Camera& camera,
   return refined;
 }
 
+/// Pairs that camera_T_object reprojects within bound_px.
+int countWithin(const Camera& camera, const std::vector<cv::Point3d>& object_points,
+                const std::vector<cv::Point2d>& image_points, const Isometry3d& camera_T_object,
+                double bound_px) {
+  int n = 0;
+  for (size_t i = 0; i < object_points.size(); ++i) {
+    const Eigen::Vector3d c =
+        camera_T_object *
+        Eigen::Vector3d(object_points[i].x, object_points[i].y, object_points[i].z);
+    if (c.z() <= 0) continue;
+    n += (camera.project(c) - Eigen::Vector2d(image_points[i].x, image_points[i].y)).norm() <
+         bound_px;
+  }
+  return n;
+}
+
+/// Whether `refined` explains the 2D-3D pairs clearly better than `current` (LearnConfig::
+/// verify_min_gain more of them within 3 px). Otherwise the pairs agree with the current pose,
+/// and moving it would only trade the tracker's estimate for feature noise along a weakly
+/// observed direction (depth, for a few points on one or two faces).
+bool explainsClearlyMore(const Camera& camera, const std::vector<cv::Point3d>& object_points,
+                         const std::vector<cv::Point2d>& image_points, const Isometry3d& current,
+                         const Isometry3d& refined, double min_gain) {
+  constexpr double kInlierPx = 3.0;
+  const int before = countWithin(camera, object_points, image_points, current, kInlierPx);
+  const int after = countWithin(camera, object_points, image_points, refined, kInlierPx);
+  return after > min_gain * before;
+}
+
 }  // namespace
 
 void LearnConfig::validate() const {
@@ -75,6 +104,8 @@ void LearnConfig::validate() const {
   if (!(sharpness_ratio >= 0)) throw Error("learn.sharpness_ratio must be >= 0");
   if (sharpness_window < 1) throw Error("learn.sharpness_window must be >= 1");
   if (adjust_rounds < 0) throw Error("learn.adjust_rounds must be >= 0");
+  if (!(verify_min_gain >= 1) || !std::isfinite(verify_min_gain))
+    throw Error("learn.verify_min_gain must be >= 1");
 }
 
 ObjectLearner::ObjectLearner(const Camera& camera, const Mesh& mesh, const LearnConfig& config)
@@ -195,6 +226,9 @@ std::optional<Isometry3d> ObjectLearner::verifyPose(const ImageFeatures& f,
   const double dr = rotationDistance(refined, camera_T_object);
   if (dt > config_.verify_max_m || dr > config_.verify_max_deg * kDeg)
     return std::nullopt;  // the shared features contradict the track
+  if (!explainsClearlyMore(camera_, object_points, image_points, camera_T_object, refined,
+                           config_.verify_min_gain))
+    return camera_T_object;  // the shared features agree with the track: nothing to correct
   return refined;
 }
 
@@ -233,7 +267,9 @@ void ObjectLearner::adjustKeyframes(Codebook& book, std::vector<Keyframe>& keyfr
                                          config_.verify_min_inliers);
       poses[v] =
           refined && (refined->translation() - old.translation()).norm() < config_.verify_max_m &&
-                  rotationDistance(*refined, old) < config_.verify_max_deg * kDeg
+                  rotationDistance(*refined, old) < config_.verify_max_deg * kDeg &&
+                  explainsClearlyMore(camera_, object_points, image_points, old, *refined,
+                                      config_.verify_min_gain)
               ? *refined
               : old;
     }

@@ -28,8 +28,10 @@ struct LearnConfig {
   /// descriptor window straddles background.
   int silhouette_margin_px = 4;
   /// Auto keyframes: the viewing direction (object centre -> camera, object frame) must differ
-  /// by more than this from every earlier keyframe (Lowe: SIFT repeats up to ~30 deg).
-  double keyframe_min_angle_deg = 25.0;
+  /// by more than this from every earlier keyframe (Lowe: SIFT repeats up to ~30 deg, so 20 deg
+  /// steps overlap). ViSP cube, frames 0-99 spanning 22 deg: 25 gave one keyframe and 29 of
+  /// frames 100-217 recognised, 20 gives two and 85 (84 within 1 cm / 5 deg of the tracker).
+  double keyframe_min_angle_deg = 20.0;
   /// Auto keyframes: smoothed tracker confidence needed besides quality GOOD (0.45 by default):
   /// features are mapped with the tracked pose, so a doubtful pose would poison the codebook.
   double keyframe_min_confidence = 0.6;
@@ -47,6 +49,12 @@ struct LearnConfig {
   double verify_max_m = 0.015;
   double verify_max_deg = 5.0;
   int verify_min_inliers = 15;
+  /// ... and the corrected pose is taken only if it puts this factor more of those matches
+  /// within 3 px than the tracked pose does (the same test moves a pose in the keyframe
+  /// adjustment below). Where the tracked pose already explains them, a correction is feature
+  /// noise along a weakly observed direction: on the ViSP cube a tracked keyframe pose that
+  /// agreed with ViSP to 0.1 mm was "corrected" by 15 mm in depth (1 = any correction).
+  double verify_min_gain = 1.25;
   /// Rounds of keyframe adjustment in finish(): each keyframe's pose is re-estimated from the 3D
   /// points the other keyframes gave its features (same codebook entry), then all features are
   /// cast onto the mesh again; pulls single keyframes with tracking errors onto the consensus.

@@ -613,10 +613,10 @@ TEST_F(LearnedBox, LearnsFromATrackedTurntableVideoWithAutoKeyframes) {
                 rotationDistance(k.camera_T_object, truth[k.frame]) < 6 * kDeg;
   EXPECT_GE(accurate, static_cast<int>(0.8 * object.info.keyframes.size()));
   // Held-out views from the part of the view sphere the video showed (above the box). The
-  // tracker's keyframe errors (up to ~1.5 cm here) limit this well below the 10/10 of the
-  // ground-truth-learned model (RecognisesHeldOutViews...): measured 7/10 found, 6 within 1 cm,
-  // all 7 within 2 cm.
-  EXPECT_GE(recogniseHeldOut(*context_, mesh_, object, 10, 63, 0.02, 5, 60), 4);
+  // tracker's keyframe errors (up to 8 mm here) are the limit: measured 10/10 found, 8 within
+  // 1 cm, 9 within 2 cm (with 25 deg keyframe steps and unconditional keyframe corrections:
+  // 8 found, 6 and 7).
+  EXPECT_GE(recogniseHeldOut(*context_, mesh_, object, 10, 63, 0.02, 5, 60), 7);
 }
 
 TEST_F(LearnedBox, RecoversALostTrackAfterACut) {

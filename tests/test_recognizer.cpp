@@ -707,10 +707,12 @@ TEST(VispCubeLearning, LearnedFromTheFirstHundredFramesRecognisedLaterWhereTheTr
   Recognizer recognizer(camera);
   recognizer.addObject(object);
   int tried = 0, found = 0, agree = 0;
-  for (int i = 100; i < 218; ++i) {
+  // Frames 100-199 (beyond, views turn more than 50 deg from the learned ones); recognition on
+  // every 6th frame bounds the test's time.
+  for (int i = 100; i < 200; ++i) {
     const cv::Mat img = frame(i);
     const ObjectEstimate tracked = learner.tracker().track(img).at(0);
-    if (i % 6 != 0) continue;  // recognition on every 6th frame bounds the test's time
+    if (i % 6 != 0) continue;
     ++tried;
     const std::vector<Detection> d = recognizer.recognize(img);
     if (d.empty()) continue;

@@ -3,7 +3,10 @@
 //
 //   blort_recognition_bench [--images N] [--objects N] [--no-visp] [--no-table] [--visp-dir D]
 //                           [--verbose] [--cylinder-print distinct|repeated] [--config R.yaml]
-//                           [--learn-config L.yaml] [--rematch R]
+//                           [--learn-config L.yaml] [--rematch R] [--rings E1,E2,...]
+//
+// --rings sets the elevations (degrees) of the Table I learning views, 8 around at each, plus
+// top and bottom [25,-25].
 //
 // --learn-config loads the LearnConfig of the ViSP cube's learning (the Table I objects are
 // learned from ground-truth views, without the tracker's keyframe rules). --config loads a
@@ -93,7 +96,7 @@ struct Cell {
 };
 
 void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
-              const RecognizerConfig& config) {
+              const RecognizerConfig& config, const std::vector<double>& rings) {
   auto context = gl::Context::create();
   const std::vector<Subject> subjects = makeSubjects(count, distinct_cylinder_print);
   std::printf("Cylinder print: %s\n", distinct_cylinder_print
@@ -101,10 +104,10 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
                                           : "repeated band (makeCylinderTexture)");
   const Camera camera = spec(1).camera();
   Recognizer recognizer(camera, config);
-  std::printf(
-      "Learning %zu objects from 18 rendered turntable views each (8 around at +-25 deg, top, "
-      "bottom):\n",
-      subjects.size());
+  std::printf("Learning %zu objects from %zu rendered turntable views each (8 around at",
+              subjects.size(), 8 * rings.size() + 2);
+  for (double r : rings) std::printf(" %+.0f", r);
+  std::printf(" deg elevation, top, bottom):\n");
   size_t total_samples = 0, total_entries = 0;
   for (size_t i = 0; i < subjects.size(); ++i) {
     const auto t0 = Clock::now();
@@ -112,7 +115,7 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
                                      spec(10 + static_cast<unsigned>(i)));
     ObjectLearner learner(camera, subjects[i].mesh);
     int index = 0;
-    for (const Isometry3d& pose : turntablePoses(subjects[i].mesh, 0.45, 8, {25.0, -25.0}, true))
+    for (const Isometry3d& pose : turntablePoses(subjects[i].mesh, 0.45, 8, rings, true))
       learner.addView(renderer.renderFrame(index, pose), pose, index), ++index;
     const ObjectModel object = learner.finish(subjects[i].name, subjects[i].mesh, "turntable");
     recognizer.addObject(object);
@@ -296,6 +299,7 @@ int main(int argc, char** argv) {
   bool visp = true, table = true, verbose = false, distinct_cylinder_print = true;
   RecognizerConfig config;
   LearnConfig learn_config;
+  std::vector<double> rings = {25.0, -25.0};
   std::filesystem::path visp_dir = "/usr/share/visp-images-data/ViSP-images";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -307,7 +311,11 @@ int main(int argc, char** argv) {
       visp = false;
     else if (a == "--no-table")
       table = false;
-    else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "repeated")
+    else if (a == "--rings" && i + 1 < argc) {
+      rings.clear();
+      for (char* s = std::strtok(argv[++i], ","); s; s = std::strtok(nullptr, ","))
+        rings.push_back(std::atof(s));
+    } else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "repeated")
       distinct_cylinder_print = false, ++i;
     else if (a == "--cylinder-print" && i + 1 < argc && std::string(argv[i + 1]) == "distinct")
       distinct_cylinder_print = true, ++i;
@@ -335,11 +343,21 @@ int main(int argc, char** argv) {
       std::fprintf(
           stderr,
           "usage: blort_recognition_bench [--images N] [--objects N] [--no-visp] [--no-table] "
+          "[--rings E1,E2,...] "
           "[--cylinder-print distinct|repeated] [--config R.yaml] [--learn-config L.yaml] "
           "[--rematch R] "
           "[--visp-dir D] [--verbose]\n");
       return 2;
     }
+  }
+  for (double r : rings)
+    if (!(std::abs(r) < 90)) {
+      std::fprintf(stderr, "blort_recognition_bench: --rings elevations must be in (-90, 90)\n");
+      return 2;
+    }
+  if (rings.empty()) {
+    std::fprintf(stderr, "blort_recognition_bench: --rings needs at least one elevation\n");
+    return 2;
   }
   if (images < 1 || objects < 1 || objects > 8) {
     std::fprintf(stderr, "blort_recognition_bench: --images >= 1, --objects in 1..8\n");
@@ -349,7 +367,7 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines appear while it runs
   try {
     config.validate();
-    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config);
+    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config, rings);
     if (visp) vispCube(visp_dir, config, learn_config, verbose);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());

@@ -299,6 +299,8 @@ int main(int argc, char** argv) {
   bool visp = true, table = true, verbose = false, distinct_cylinder_print = true;
   RecognizerConfig config;
   LearnConfig learn_config;
+  std::string config_path, learn_config_path;
+  double rematch = -1;  // --rematch, applied over --config
   std::vector<double> rings = {25.0, -25.0};
   std::filesystem::path visp_dir = "/usr/share/visp-images-data/ViSP-images";
   for (int i = 1; i < argc; ++i) {
@@ -321,22 +323,12 @@ int main(int argc, char** argv) {
       distinct_cylinder_print = true, ++i;
     else if (a == "--verbose")
       verbose = true;
-    else if (a == "--config" && i + 1 < argc) {
-      try {
-        config = RecognizerConfig::load(argv[++i]);
-      } catch (const Error& e) {
-        std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
-        return 1;
-      }
-    } else if (a == "--learn-config" && i + 1 < argc) {
-      try {
-        learn_config = LearnConfig::load(argv[++i]);
-      } catch (const Error& e) {
-        std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());
-        return 1;
-      }
-    } else if (a == "--rematch" && i + 1 < argc)
-      config.rematch_ratio = std::atof(argv[++i]);
+    else if (a == "--config" && i + 1 < argc)
+      config_path = argv[++i];
+    else if (a == "--learn-config" && i + 1 < argc)
+      learn_config_path = argv[++i];
+    else if (a == "--rematch" && i + 1 < argc)
+      rematch = std::atof(argv[++i]);
     else if (a == "--visp-dir" && i + 1 < argc)
       visp_dir = argv[++i];
     else {
@@ -366,6 +358,9 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines appear while it runs
   try {
+    if (!config_path.empty()) config = RecognizerConfig::load(config_path);
+    if (!learn_config_path.empty()) learn_config = LearnConfig::load(learn_config_path);
+    if (rematch >= 0) config.rematch_ratio = rematch;
     config.validate();
     if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config, rings);
     if (visp) vispCube(visp_dir, config, learn_config, verbose);

@@ -72,4 +72,28 @@ struct ConfigWriter {
   }
 };
 
+/// Reads a Config from a YAML file through visit_fields(config, visitor) (one call per key; keys
+/// not in the file keep their defaults) and validates it; errors name the file.
+template <typename Config, typename VisitFields>
+Config loadConfigFile(const std::string& path, const std::string& what, VisitFields visit_fields) {
+  const cv::FileStorage fs = openConfigForRead(path, what);
+  Config config;
+  visit_fields(config, ConfigReader{fs, path});
+  try {
+    config.validate();
+  } catch (const Error& e) {
+    throw Error(path + ": " + e.what());
+  }
+  return config;
+}
+
+/// Writes every key of a Config that visit_fields(config, visitor) lists.
+template <typename Config, typename VisitFields>
+void saveConfigFile(const Config& config, const std::string& path, const std::string& what,
+                    VisitFields visit_fields) {
+  cv::FileStorage fs = openConfigForWrite(path, what);
+  Config copy = config;  // the field table takes mutable references (it also serves reading)
+  visit_fields(copy, ConfigWriter{fs});
+}
+
 }  // namespace blort

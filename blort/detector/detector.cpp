@@ -31,31 +31,32 @@ void DetectorConfig::validate() const {
   if (!(primitives.line_tolerance > 0)) bad("line_tolerance must be positive");
 }
 
+namespace {
+
+template <typename Visitor>
+void visitFields(DetectorConfig& c, Visitor&& v) {
+  v("budget_ms", c.budget_ms);
+  v("target_shapes", c.target_shapes);
+  v("max_reprojection_px", c.max_reprojection_px);
+  v("min_outline_support", c.min_outline_support);
+  v("flap_reprojection_factor", c.flap_reprojection_factor);
+  v("min_size_m", c.min_size_m);
+  v("max_size_m", c.max_size_m);
+  v("mesh_segments", c.mesh_segments);
+  v("blur_sigma", c.primitives.blur_sigma);
+  v("high_quantile", c.primitives.high_quantile);
+  v("low_ratio", c.primitives.low_ratio);
+  v("line_tolerance", c.primitives.line_tolerance);
+  v("min_line_length", c.primitives.min_line_length);
+  v("parallel_deg", c.grouping.parallel_deg);
+  v("collinear_angle_deg", c.grouping.collinear_angle_deg);
+}
+
+}  // namespace
+
 DetectorConfig DetectorConfig::load(const std::string& path) {
-  const cv::FileStorage fs = openConfigForRead(path, "detector config");
-  DetectorConfig c;
-  const ConfigReader num{fs, path}, integer{fs, path};
-  num("budget_ms", c.budget_ms);
-  integer("target_shapes", c.target_shapes);
-  num("max_reprojection_px", c.max_reprojection_px);
-  num("min_outline_support", c.min_outline_support);
-  num("flap_reprojection_factor", c.flap_reprojection_factor);
-  num("min_size_m", c.min_size_m);
-  num("max_size_m", c.max_size_m);
-  integer("mesh_segments", c.mesh_segments);
-  num("blur_sigma", c.primitives.blur_sigma);
-  num("high_quantile", c.primitives.high_quantile);
-  num("low_ratio", c.primitives.low_ratio);
-  num("line_tolerance", c.primitives.line_tolerance);
-  num("min_line_length", c.primitives.min_line_length);
-  num("parallel_deg", c.grouping.parallel_deg);
-  num("collinear_angle_deg", c.grouping.collinear_angle_deg);
-  try {
-    c.validate();
-  } catch (const Error& e) {
-    throw Error(path + ": " + e.what());
-  }
-  return c;
+  return loadConfigFile<DetectorConfig>(path, "detector config",
+                                        [](auto& c, auto&& v) { visitFields(c, v); });
 }
 
 // ---- ground pose -----------------------------------------------------------------------------

@@ -68,39 +68,22 @@ void visitFields(LearnConfig& c, Visitor&& v) {
   v("sharpness_window", c.sharpness_window);
 }
 
-template <typename Config>
-Config loadConfig(const std::string& path, const char* what) {
-  const cv::FileStorage fs = openConfigForRead(path, what);
-  Config config;
-  visitFields(config, ConfigReader{fs, path});
-  try {
-    config.validate();
-  } catch (const Error& e) {
-    throw Error(path + ": " + e.what());
-  }
-  return config;
-}
-
-template <typename Config>
-void saveConfig(const Config& config, const std::string& path, const char* what) {
-  cv::FileStorage fs = openConfigForWrite(path, what);
-  Config copy = config;
-  visitFields(copy, ConfigWriter{fs});
-}
+/// visitFields of whichever config, as loadConfigFile/saveConfigFile take it.
+constexpr auto kFields = [](auto& c, auto&& v) { visitFields(c, v); };
 
 }  // namespace
 
 RecognizerConfig RecognizerConfig::load(const std::string& path) {
-  return loadConfig<RecognizerConfig>(path, "recognizer config");
+  return loadConfigFile<RecognizerConfig>(path, "recognizer config", kFields);
 }
 void RecognizerConfig::save(const std::string& path) const {
-  saveConfig(*this, path, "recognizer config");
+  saveConfigFile(*this, path, "recognizer config", kFields);
 }
 LearnConfig LearnConfig::load(const std::string& path) {
-  return loadConfig<LearnConfig>(path, "learning config");
+  return loadConfigFile<LearnConfig>(path, "learning config", kFields);
 }
 void LearnConfig::save(const std::string& path) const {
-  saveConfig(*this, path, "learning config");
+  saveConfigFile(*this, path, "learning config", kFields);
 }
 
 }  // namespace blort

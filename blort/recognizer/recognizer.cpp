@@ -182,7 +182,10 @@ struct Recognizer::Impl {
   /// across the object's print or the background, whose edges mostly run other ways.
   double outlineSupport(const KnownObject& object, const Isometry3d& camera_T_object,
                         const cv::Mat& edges) const {
-    const cv::Mat silhouette = projectSilhouette(object.mesh, camera, camera_T_object);
+    return outlineSupport(projectSilhouette(object.mesh, camera, camera_T_object), edges);
+  }
+  /// The same for an already projected silhouette (CV_8U mask, camera size).
+  static double outlineSupport(const cv::Mat& silhouette, const cv::Mat& edges) {
     cv::Mat inner, outline, soft, gx, gy;
     cv::erode(silhouette, inner, cv::Mat());
     cv::subtract(silhouette, inner, outline);
@@ -358,7 +361,7 @@ struct Recognizer::Impl {
       d.matches = static_cast<int>(matches.size());
       d.iterations = iterations;
       if (hasEdgeMap(features.edges))
-        d.outline_support = outlineSupport(object, h.camera_T_object, features.edges);
+        d.outline_support = outlineSupport(silhouette, features.edges);
       // Alternatives: the ties that stay distinct from the polished pose (2 deg or 1 cm).
       for (const Isometry3d& t : ties)
         if (d.alternatives.size() < 3 && !samePose(t, h.camera_T_object, 2 * M_PI / 180, 0.01))

@@ -70,21 +70,12 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
 }  // namespace
 
 TrackerConfig TrackerConfig::load(const std::string& path) {
-  const cv::FileStorage fs = openConfigForRead(path, "tracker config");
-  TrackerConfig config;
-  visitFields(config, ConfigReader{fs, path});
-  try {
-    config.validate();
-  } catch (const Error& e) {
-    throw Error(path + ": " + e.what());
-  }
-  return config;
+  return loadConfigFile<TrackerConfig>(path, "tracker config",
+                                       [](auto& c, auto&& v) { visitFields(c, v); });
 }
 
 void TrackerConfig::save(const std::string& path) const {
-  cv::FileStorage fs = openConfigForWrite(path, "tracker config");
-  TrackerConfig copy = *this;
-  visitFields(copy, ConfigWriter{fs});
+  saveConfigFile(*this, path, "tracker config", [](auto& c, auto&& v) { visitFields(c, v); });
 }
 
 void TrackerConfig::validate() const {

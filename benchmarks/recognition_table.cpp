@@ -8,8 +8,8 @@
 // --rings sets the elevations (degrees) of the Table I learning views, 8 around at each, plus
 // top and bottom [25,-25].
 //
-// --learn-config loads the LearnConfig of the ViSP cube's learning (the Table I objects are
-// learned from ground-truth views, without the tracker's keyframe rules). --config loads a
+// --learn-config loads the LearnConfig of both learnings (the Table I objects are learned from
+// ground-truth views, so the tracker's keyframe rules do not apply there). --config loads a
 // RecognizerConfig (YAML, as RecognizerConfig::save writes; the default
 // configuration otherwise); --rematch then sets RecognizerConfig::rematch_ratio (0: no pose-guided
 // re-matching).
@@ -96,7 +96,8 @@ struct Cell {
 };
 
 void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
-              const RecognizerConfig& config, const std::vector<double>& rings) {
+              const RecognizerConfig& config, const LearnConfig& learn_config,
+              const std::vector<double>& rings) {
   auto context = gl::Context::create();
   const std::vector<Subject> subjects = makeSubjects(count, distinct_cylinder_print);
   std::printf("Cylinder print: %s\n", distinct_cylinder_print
@@ -113,7 +114,7 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
     const auto t0 = Clock::now();
     synth::SequenceRenderer renderer(*context, subjects[i].mesh,
                                      spec(10 + static_cast<unsigned>(i)));
-    ObjectLearner learner(camera, subjects[i].mesh);
+    ObjectLearner learner(camera, subjects[i].mesh, learn_config);
     int index = 0;
     for (const Isometry3d& pose : turntablePoses(subjects[i].mesh, 0.45, 8, rings, true))
       learner.addView(renderer.renderFrame(index, pose), pose, index), ++index;
@@ -362,7 +363,7 @@ int main(int argc, char** argv) {
     if (!learn_config_path.empty()) learn_config = LearnConfig::load(learn_config_path);
     if (rematch >= 0) config.rematch_ratio = rematch;
     config.validate();
-    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config, rings);
+    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config, learn_config, rings);
     if (visp) vispCube(visp_dir, config, learn_config, verbose);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());

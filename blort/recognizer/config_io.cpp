@@ -15,9 +15,6 @@ void visitFeatureFields(FeatureConfig& c, Visitor&& v) {
   v("features_edge_threshold", c.edge_threshold);
   v("features_sigma", c.sigma);
   v("features_stretch_fraction", c.stretch_fraction);
-  v("features_denoise_above_sigma", c.denoise_above_sigma);
-  v("features_denoise_strength", c.denoise_strength);
-  v("features_clahe_clip", c.clahe_clip);
 }
 
 // One table per config drives load and save, so the two can never disagree on names.
@@ -69,9 +66,6 @@ void visitFields(LearnConfig& c, Visitor&& v) {
   v("correct_tracker", c.correct_tracker);
   v("sharpness_ratio", c.sharpness_ratio);
   v("sharpness_window", c.sharpness_window);
-  v("augment_gain", c.augment_gain);
-  v("augment_noise", c.augment_noise);
-  v("augment_match_px", c.augment_match_px);
 }
 
 /// visitFields of whichever config, as loadConfigFile/saveConfigFile take it.

@@ -3,7 +3,6 @@
 #include <cmath>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/photo.hpp>
 
 #include "blort/core/error.h"
 #include "blort/imgproc/edges.h"
@@ -36,19 +35,6 @@ cv::Mat stretchContrast(const cv::Mat& grey, const cv::Mat& mask, double fractio
 
 }  // namespace
 
-double estimateNoiseSigma(const cv::Mat& grey) {
-  if (grey.empty() || grey.type() != CV_8U) throw Error("estimateNoiseSigma: needs 8-bit grey");
-  if (grey.rows < 3 || grey.cols < 3) return 0;
-  // The kernel is the difference of two Laplacians, so it cancels smooth image structure and
-  // keeps white noise with gain sqrt(36): sigma = sqrt(pi/2) * mean|response| / 6.
-  const cv::Mat kernel = (cv::Mat_<float>(3, 3) << 1, -2, 1, -2, 4, -2, 1, -2, 1);
-  cv::Mat response;
-  cv::filter2D(grey, response, CV_32F, kernel, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
-  const cv::Rect inner(1, 1, grey.cols - 2, grey.rows - 2);
-  const double mean_abs = cv::mean(cv::abs(response(inner)))[0];
-  return std::sqrt(M_PI / 2) * mean_abs / 6.0;
-}
-
 void FeatureConfig::validate() const {
   if (!(stretch_fraction >= 0 && stretch_fraction < 0.5))
     throw Error("features.stretch_fraction must be in [0, 0.5)");
@@ -59,12 +45,6 @@ void FeatureConfig::validate() const {
   if (!(edge_threshold > 1) || !std::isfinite(edge_threshold))
     throw Error("features.edge_threshold must be > 1");
   if (!(sigma > 0) || !std::isfinite(sigma)) throw Error("features.sigma must be > 0");
-  if (!(denoise_above_sigma >= 0) || !std::isfinite(denoise_above_sigma))
-    throw Error("features.denoise_above_sigma must be >= 0");
-  if (!(clahe_clip >= 0) || !std::isfinite(clahe_clip))
-    throw Error("features.clahe_clip must be >= 0");
-  if (!(denoise_strength > 0) || !std::isfinite(denoise_strength))
-    throw Error("features.denoise_strength must be > 0");
 }
 
 ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
@@ -82,19 +62,6 @@ ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
     throw Error("detectFeatures: image must be grey or BGR");
   if (grey.depth() != CV_8U) throw Error("detectFeatures: image must be 8-bit");
   if (config.stretch_fraction > 0) grey = stretchContrast(grey, mask, config.stretch_fraction);
-  if (config.denoise_above_sigma > 0) {
-    const double noise = estimateNoiseSigma(grey);
-    if (noise > config.denoise_above_sigma) {
-      cv::Mat clean;
-      cv::fastNlMeansDenoising(grey, clean, static_cast<float>(config.denoise_strength * noise));
-      grey = clean;
-    }
-  }
-  if (config.clahe_clip > 0) {
-    cv::Mat equalised;
-    cv::createCLAHE(config.clahe_clip, cv::Size(8, 8))->apply(grey, equalised);
-    grey = equalised;
-  }
   // A fresh detector per call keeps this function thread-safe (recognition may run in a worker).
   cv::Ptr<cv::SIFT> sift =
       cv::SIFT::create(config.max_features, config.octave_layers, config.contrast_threshold,

@@ -20,23 +20,9 @@ struct FeatureConfig {
   /// detection (0 disables): SIFT's contrast threshold is absolute, so a dim frame would lose
   /// most of its features.
   double stretch_fraction = 0.005;
-  /// Non-local-means denoising before detection when the frame's estimated noise (grey levels,
-  /// after the stretch; Immerkaer's Laplacian estimate) exceeds this (0 disables). Noise in a
-  /// dim frame turns the fine-scale gradients of the descriptors into noise and the ratio
-  /// test rejects most matches; clean frames (and the rendered learning views) stay untouched.
-  double denoise_above_sigma = 0;
-  /// Contrast-limited adaptive histogram equalisation (8x8 tiles) before detection with this
-  /// clip limit (0 disables): a dark face in a dim frame keeps a contrast that the global
-  /// stretch cannot restore, and SIFT's threshold is absolute.
-  double clahe_clip = 0;
-  double denoise_strength = 1.0;  ///< NLM filter strength h = this * estimated noise sigma
   /// Throws blort::Error naming the first bad field.
   void validate() const;
 };
-
-/// Standard deviation of additive white noise in a grey 8-bit image (grey levels), from the
-/// mean absolute response to Immerkaer's noise Laplacian (texture inflates it slightly).
-double estimateNoiseSigma(const cv::Mat& grey);
 
 /// Keypoints of one image and their descriptors.
 struct ImageFeatures {

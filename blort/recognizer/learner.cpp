@@ -104,11 +104,6 @@ void LearnConfig::validate() const {
   if (!(sharpness_ratio >= 0)) throw Error("learn.sharpness_ratio must be >= 0");
   if (sharpness_window < 1) throw Error("learn.sharpness_window must be >= 1");
   if (adjust_rounds < 0) throw Error("learn.adjust_rounds must be >= 0");
-  if (!(augment_gain > 0 && augment_gain <= 1)) throw Error("learn.augment_gain must be in (0, 1]");
-  if (!(augment_noise >= 0) || !std::isfinite(augment_noise))
-    throw Error("learn.augment_noise must be >= 0");
-  if (!(augment_match_px > 0) || !std::isfinite(augment_match_px))
-    throw Error("learn.augment_match_px must be > 0");
   if (!(verify_min_gain >= 1) || !std::isfinite(verify_min_gain))
     throw Error("learn.verify_min_gain must be >= 1");
 }
@@ -174,7 +169,6 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
   const double min_cos = std::cos(config_.max_view_angle_deg * kDeg);
   cv::Mat descriptors(0, 128, CV_32F);
   std::vector<CodebookSample> samples;
-  std::vector<float> scales;  // keypoint diameters (pixels) of the samples
   const int view = static_cast<int>(keyframes_.size());
   for (size_t i = 0; i < f.size(); ++i) {
     const cv::Point2f p = f.keypoints[i].pt;
@@ -189,48 +183,12 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
     if (-dir.dot(mesh_.triangleNormal(hit->triangle)) < min_cos) continue;
     descriptors.push_back(f.descriptors.row(static_cast<int>(i)));
     samples.push_back(CodebookSample{hit->point, view, Eigen::Vector2f(p.x, p.y)});
-    scales.push_back(f.keypoints[i].size);
   }
   if (samples.empty()) return 0;
-  const int learned = static_cast<int>(samples.size());
-  if (config_.augment_noise > 0)
-    addDegradedTwins(image(roi), mask(roi), roi.tl(), frame_index, scales, descriptors, samples);
   codebook_.add(descriptors, samples);
-  keyframes_.push_back(Keyframe{frame_index, object_T_camera.inverse(), learned});
-  return learned;
-}
-
-void ObjectLearner::addDegradedTwins(const cv::Mat& image, const cv::Mat& mask,
-                                     cv::Point offset, int frame_index,
-                                     const std::vector<float>& scales, cv::Mat& descriptors,
-                                     std::vector<CodebookSample>& samples) const {
-  cv::Mat degraded;
-  image.convertTo(degraded, CV_32F, config_.augment_gain);
-  cv::Mat noise(degraded.size(), degraded.type());
-  cv::RNG rng(0x5eed0000u + static_cast<unsigned>(frame_index));
-  rng.fill(noise, cv::RNG::NORMAL, 0, config_.augment_noise);
-  degraded += noise;
-  degraded.convertTo(degraded, CV_8U);
-  ImageFeatures f = detectFeatures(degraded, config_.features, mask);
-  const size_t clean = samples.size();
-  const double bound2 = config_.augment_match_px * config_.augment_match_px;
-  for (size_t i = 0; i < f.size(); ++i) {
-    const Eigen::Vector2f p(f.keypoints[i].pt.x + static_cast<float>(offset.x),
-                            f.keypoints[i].pt.y + static_cast<float>(offset.y));
-    // The learned keypoint it repeats: the nearest within augment_match_px at a scale within
-    // 1.5x (a keypoint of the noise alone repeats none and is dropped).
-    const float scale = f.keypoints[i].size;
-    size_t twin = clean;
-    double best = bound2;
-    for (size_t k = 0; k < clean; ++k) {
-      if (scale > 1.5f * scales[k] || scales[k] > 1.5f * scale) continue;
-      const double d2 = (samples[k].pixel - p).squaredNorm();
-      if (d2 < best) best = d2, twin = k;
-    }
-    if (twin == clean) continue;
-    descriptors.push_back(f.descriptors.row(static_cast<int>(i)));
-    samples.push_back(CodebookSample{samples[twin].location, samples[twin].view, p});
-  }
+  keyframes_.push_back(
+      Keyframe{frame_index, object_T_camera.inverse(), static_cast<int>(samples.size())});
+  return static_cast<int>(samples.size());
 }
 
 std::optional<Isometry3d> ObjectLearner::verifyPose(const ImageFeatures& f,

@@ -64,15 +64,6 @@ struct LearnConfig {
   bool correct_tracker = false;
   double sharpness_ratio = 0.7;
   int sharpness_window = 9;
-  /// Photometric augmentation: each keyframe is also seen as a darker, noisy frame (grey levels
-  /// times augment_gain plus Gaussian noise of augment_noise grey levels, seeded by the frame
-  /// number), and the descriptor of every keypoint found there within augment_match_px of a
-  /// learned keypoint joins the codebook at that keypoint's 3D point. Noise shifts SIFT
-  /// descriptors systematically (it flattens the orientation histograms), so a codebook of
-  /// clean views alone lies off where a dim frame's descriptors fall. 0 noise disables.
-  double augment_gain = 0.5;
-  double augment_noise = 0;
-  double augment_match_px = 1.5;
   void validate() const;  ///< throws blort::Error naming the bad field
   /// Reads a YAML file (flat keys: features_*, codebook_* and the field names above; any
   /// subset) and validates it; throws blort::Error naming file and key.
@@ -110,12 +101,6 @@ class ObjectLearner {
   /// The keyframe pose verified on features shared with earlier keyframes: the recognised pose,
   /// the input pose (nothing recognised), or nothing (recognition contradicts the track).
   void adjustKeyframes(Codebook& book, std::vector<Keyframe>& keyframes) const;
-  /// Photometric augmentation (LearnConfig::augment_*): appends the descriptors of the degraded
-  /// image's keypoints that repeat a learned one (index < samples.size(), diameters `scales`)
-  /// at that one's 3D point. image and mask: the detection ROI at `offset` in the frame.
-  void addDegradedTwins(const cv::Mat& image, const cv::Mat& mask, cv::Point offset,
-                        int frame_index, const std::vector<float>& scales, cv::Mat& descriptors,
-                        std::vector<CodebookSample>& samples) const;
   std::optional<Isometry3d> verifyPose(const ImageFeatures& features,
                                        const Isometry3d& camera_T_object) const;
 

@@ -41,11 +41,31 @@ double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
                   std::fabs(d.dimensions.y() - g.dimensions.y()) / g.dimensions.y());
 }
 
+/// Which grouping produced a detection: full cuboid, flap (two faces), one-face cuboid,
+/// two-rim cylinder, one-rim cylinder, cone.
+constexpr int kVariants = 6;
+const char* const kVariantNames[kVariants] = {"cuboid (3 faces)",       "cuboid (flap, 2 faces)",
+                                              "cuboid (1 face + edge)", "cylinder (2 rims)",
+                                              "cylinder (1 rim)",       "cone"};
+int variantOf(const detector::DetectedShape& d) {
+  const detector::Shape2D& s = d.image_shape;
+  switch (d.type) {
+    case detector::ShapeType::Cuboid:
+      return s.face_count == 3 ? 0 : (s.face_count == 2 ? 1 : 2);
+    case detector::ShapeType::Cylinder:
+      return s.ellipses[1] >= 0 ? 3 : 4;
+    default:
+      return 5;
+  }
+}
+using VariantTally = std::array<std::array<long long, 2>, kVariants>;  // [variant][tp, fp]
+
 /// Greedy one-to-one matching (detections are ranked): same type, centre within 40% of the
 /// object's smaller footprint size.
 void matchDetections(const std::vector<detector::DetectedShape>& dets,
                      const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
-                     std::vector<Match>* gt_matches, std::array<long long, 3>* fp_kinds = nullptr) {
+                     std::vector<Match>* gt_matches, std::array<long long, 3>* fp_kinds = nullptr,
+                     VariantTally* by_variant = nullptr) {
   std::vector<bool> used(gt.size(), false);
   tp = fp = 0;
   for (const auto& d : dets) {
@@ -63,6 +83,7 @@ void matchDetections(const std::vector<detector::DetectedShape>& dets,
           (d.world_T_object.translation() - gt[k].world_T_object.translation()).head<2>().norm();
       if (dist < 0.4 * foot && dist < best_dist) best = int(k), best_dist = dist;
     }
+    if (by_variant) ++(*by_variant)[size_t(variantOf(d))][best < 0 ? 1 : 0];
     if (best < 0) {
       ++fp;
       if (fp_kinds) {
@@ -102,6 +123,7 @@ void usage() {
   std::printf(
       "usage: blort_detect_bench [--scenes N] [--frames F] [--objects K] [--seed S]\n"
       "                          [--plot rate.png] [--csv rate.csv] [--overlays DIR]\n"
+      "                          [--config det.yaml]\n"
       "  Generates N scenes x F camera poses (default 37 x 4 = 148 images, 3 objects each),\n"
       "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n");
 }
@@ -111,7 +133,7 @@ void usage() {
 int main(int argc, char** argv) {
   int scenes = 37, frames = 4, objects = 3;
   unsigned seed = 1;
-  std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays;
+  std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays, config_path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -129,6 +151,8 @@ int main(int argc, char** argv) {
       objects = std::atoi(next().c_str());
     else if (a == "--seed")
       seed = unsigned(std::atoi(next().c_str()));
+    else if (a == "--config")
+      config_path = next();
     else if (a == "--plot")
       plot = next();
     else if (a == "--csv")
@@ -148,6 +172,9 @@ int main(int argc, char** argv) {
   }
   try {
     if (!overlays.empty()) std::filesystem::create_directories(overlays);
+    const detector::DetectorConfig config = config_path.empty()
+                                                ? detector::DetectorConfig{}
+                                                : detector::DetectorConfig::load(config_path);
     auto context = gl::Context::create();
     std::vector<double> checkpoints;
     for (double t = 50; t <= 600.5; t += 50) checkpoints.push_back(t);
@@ -158,6 +185,7 @@ int main(int argc, char** argv) {
     // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
     long long type_views[3][2] = {}, type_tp[3][2] = {};
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
+    VariantTally by_variant{};            // at 400 ms
     auto typeOf = [](const test::PlayObject& o) {
       if (o.shape == test::PlayShape::Cylinder) return 2;
       return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
@@ -168,7 +196,7 @@ int main(int argc, char** argv) {
       spec.frames = frames;
       spec.objects = objects;
       const test::PlaygroundScene scene = test::makePlayground(spec);
-      const detector::Detector det(scene.camera);
+      const detector::Detector det(scene.camera, config);
       for (const auto& o : scene.objects) {
         if (o.shape == test::PlayShape::Cylinder)
           ++cylinders;
@@ -186,7 +214,8 @@ int main(int argc, char** argv) {
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
           matchDetections(r.shapes, scene.objects, tp, fp, fn, &m,
-                          checkpoints[c] == 400 ? &fp_kinds : nullptr);
+                          checkpoints[c] == 400 ? &fp_kinds : nullptr,
+                          checkpoints[c] == 400 ? &by_variant : nullptr);
           TP[c] += tp, FP[c] += fp, FN[c] += fn;
           if (std::getenv("BLORT_DETECT_VERBOSE") && c + 1 == C)
             std::fprintf(stderr,
@@ -239,6 +268,10 @@ int main(int argc, char** argv) {
         "false positives at 400 ms: %lld on an object of the other kind, %lld duplicates "
         "or wrong-size copies of an object, %lld on the background\n",
         fp_kinds[0], fp_kinds[1], fp_kinds[2]);
+    std::printf("detections at 400 ms by grouping (TP / FP):\n");
+    for (int v = 0; v < kVariants; ++v)
+      std::printf("  %-24s %4lld / %4lld\n", kVariantNames[v], by_variant[size_t(v)][0],
+                  by_variant[size_t(v)][1]);
     auto stats = [](std::vector<double> v, const char* name, double scale, const char* unit) {
       if (v.empty()) return;
       std::sort(v.begin(), v.end());

@@ -363,7 +363,8 @@ int main(int argc, char** argv) {
     if (!learn_config_path.empty()) learn_config = LearnConfig::load(learn_config_path);
     if (rematch >= 0) config.rematch_ratio = rematch;
     config.validate();
-    if (table) tableOne(images, objects, distinct_cylinder_print, verbose, config, learn_config, rings);
+    if (table)
+      tableOne(images, objects, distinct_cylinder_print, verbose, config, learn_config, rings);
     if (visp) vispCube(visp_dir, config, learn_config, verbose);
   } catch (const Error& e) {
     std::fprintf(stderr, "blort_recognition_bench: error: %s\n", e.what());

@@ -217,6 +217,59 @@ TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
   }
 }
 
+TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
+  // A tall box whose sides are light above and dark below 55% of their height: a two-face
+  // hypothesis can close its side at the band, lifting to a box 45% too short standing behind
+  // the real one. Its vertical silhouette edges run on below its "ground" corners, so the
+  // edge-continuation test rejects it.
+  auto context = gl::Context::create();
+  const Eigen::Vector3d dims(0.06, 0.06, 0.14);
+  // 3x2 atlas (makeBox): cells 0-3 are the sides with image-down = -z, cells 4, 5 top/bottom.
+  cv::Mat atlas(256, 384, CV_8UC3, cv::Scalar(215, 215, 215));
+  for (int cell = 0; cell < 4; ++cell) {
+    const cv::Rect r((cell % 3) * 128, (cell / 3) * 128, 128, 128);
+    atlas(cv::Rect(r.x, r.y + 58, r.width, r.height - 58)).setTo(cv::Scalar(70, 60, 150));
+  }
+  test::PlayObject box = makeObject(test::PlayShape::Cuboid, dims, 0.0, 0.0, 0, true);
+  box.mesh = makeBox(dims.cast<float>(), atlas);
+  auto height_errors = [&](const DetectorConfig& config, int& near_box) {
+    std::vector<double> errors;
+    near_box = 0;
+    for (unsigned seed : {4u, 7u}) {
+      test::PlaygroundSpec spec;
+      spec.frames = 1;
+      spec.seed = seed;
+      auto scene = test::makePlaygroundWith(spec, {box});
+      faceCamera(scene, 0.6);
+      const cv::Mat image = test::renderPlayground(*context, scene, 0);
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+      const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
+      for (const DetectedShape& d : r.shapes) {
+        if (d.type != ShapeType::Cuboid) continue;
+        if ((d.world_T_object.translation() - gt).head<2>().norm() > 0.08) continue;
+        ++near_box;
+        errors.push_back(std::fabs(d.dimensions.z() - dims.z()) / dims.z());
+        std::printf("seed %u: cuboid %.3f x %.3f x %.3f m, %lld steps\n", seed, d.dimensions.x(),
+                    d.dimensions.y(), d.dimensions.z(), r.search_steps);
+      }
+    }
+    return errors;
+  };
+  // Machine-independent budget (about 400 ms of this 2-core machine's Release build); the
+  // wall-clock budget is only a safety cap.
+  DetectorConfig config = firstShapesConfig(3);
+  config.max_search_steps = 250000;
+  int near_box = 0;
+  for (double e : height_errors(config, near_box)) EXPECT_LT(e, 0.15) << "a box cut at the band";
+  EXPECT_GE(near_box, 1);
+  // Without the test the band hypothesis is found (so the check above is not vacuous).
+  config.max_edge_continuation = 1;
+  int near_without = 0;
+  const std::vector<double> without = height_errors(config, near_without);
+  EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));
+}
+
 TEST(Detector, AnytimeSessionOnlyGrows) {
   auto context = gl::Context::create();
   test::PlaygroundSpec spec;

@@ -699,8 +699,10 @@ TEST(VispCubeLearning, LearnedFromTheFirstHundredFramesRecognisedLaterWhereTheTr
     EXPECT_FALSE(img.empty()) << name;
     return img;
   };
-  VideoLearner learner(camera, cube, readVispPos((mbt / "cube.0.pos").string()), TrackerConfig{},
-                       LearnConfig{});
+  const TrackerConfig tracker_config;  // named: GCC 12 -O3 warns on a temporary's string
+  const LearnConfig learn_config;
+  VideoLearner learner(camera, cube, readVispPos((mbt / "cube.0.pos").string()), tracker_config,
+                       learn_config);
   for (int i = 0; i < 100; ++i) learner.process(frame(i));
   const ObjectModel object = learner.finish("cube", "ViSP mbt/cube frames 0-99");
   EXPECT_GE(object.info.keyframes.size(), 2u);

@@ -18,9 +18,12 @@ void DetectorConfig::validate() const {
   auto bad = [](const std::string& what) { throw Error("detector config: " + what); };
   if (!(budget_ms > 0) || !std::isfinite(budget_ms)) bad("budget_ms must be positive");
   if (target_shapes < 0) bad("target_shapes must be >= 0");
+  if (max_search_steps < 0) bad("max_search_steps must be >= 0");
   if (!(max_reprojection_px > 0)) bad("max_reprojection_px must be positive");
   if (!(min_outline_support >= 0 && min_outline_support <= 1))
     bad("min_outline_support must be in [0, 1]");
+  if (!(max_edge_continuation >= 0 && max_edge_continuation <= 1))
+    bad("max_edge_continuation must be in [0, 1]");
   if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
     bad("flap_reprojection_factor must be in (0, 1]");
   if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
@@ -37,8 +40,10 @@ template <typename Visitor>
 void visitFields(DetectorConfig& c, Visitor&& v) {
   v("budget_ms", c.budget_ms);
   v("target_shapes", c.target_shapes);
+  v("max_search_steps", c.max_search_steps);
   v("max_reprojection_px", c.max_reprojection_px);
   v("min_outline_support", c.min_outline_support);
+  v("max_edge_continuation", c.max_edge_continuation);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
@@ -163,6 +168,46 @@ struct DetectionSession::State {
     return all_samples ? double(all_hits) / all_samples : 1.0;
   }
 
+  /// Share of the image continuation of the lifted box's vertical silhouette edges below their
+  /// ground corners (the edge produced beyond the bottom vertex by `extension` of its image
+  /// length) that lies within 2 px of an edgel; the mean over those edges (0 when none is
+  /// visible). A real box ends at the ground; where the image edge runs on, the hypothesis'
+  /// bottom is a printed band or a shading edge partway down a taller object.
+  double verticalEdgeContinuation(const LiftedShape& l, double extension) const {
+    const Camera& cam = detector->camera();
+    const Eigen::Vector3d half = l.dimensions / 2;
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
+    double total = 0;
+    int edges = 0;
+    for (int e = 0; e < 4; ++e) {
+      const double sx = e & 1 ? 1 : -1, sy = e & 2 ? 1 : -1;
+      // Silhouette edge: exactly one of its two adjacent side faces faces the camera.
+      if ((sx * eye.x() > half.x()) == (sy * eye.y() > half.y())) continue;
+      const Eigen::Vector3d top =
+          l.camera_T_object * Eigen::Vector3d(sx * half.x(), sy * half.y(), half.z());
+      const Eigen::Vector3d bottom =
+          l.camera_T_object * Eigen::Vector3d(sx * half.x(), sy * half.y(), -half.z());
+      if (top.z() < 1e-3 || bottom.z() < 1e-3) continue;
+      const Eigen::Vector2d u_top = cam.project(top), u_bottom = cam.project(bottom);
+      const double len = (u_bottom - u_top).norm();
+      if (len < 10) continue;
+      const Eigen::Vector2d dir = (u_bottom - u_top) / len;
+      int hits = 0, samples = 0;
+      // Start 3 px past the corner: the corner's own edgels are not a continuation.
+      for (double t = 3; t <= 3 + extension * len; t += 1.0) {
+        const Eigen::Vector2d u = u_bottom + t * dir;
+        const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+        if (x < 0 || y < 0 || x >= edge_distance.cols || y >= edge_distance.rows) break;
+        ++samples;
+        hits += edge_distance.at<float>(y, x) <= 2.0f;
+      }
+      if (samples < 4) continue;
+      total += double(hits) / samples;
+      ++edges;
+    }
+    return edges ? total / edges : 0.0;
+  }
+
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
   bool accept(Shape2D& s) {
     const Camera& cam = detector->camera();
@@ -190,6 +235,9 @@ struct DetectionSession::State {
       const double support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
+      if (cfg.max_edge_continuation < 1 &&
+          verticalEdgeContinuation(l, 0.3) > cfg.max_edge_continuation)
+        return false;
     }
     const Eigen::Vector3d size =
         s.type == ShapeType::Cuboid
@@ -266,7 +314,8 @@ double DetectionSession::elapsedMs() const {
 bool DetectionSession::runUntil(double total_ms) {
   const auto deadline =
       state_->start + std::chrono::microseconds(static_cast<long long>(total_ms * 1000));
-  return state_->grouper->run(deadline, state_->detector->config().target_shapes);
+  const DetectorConfig& config = state_->detector->config();
+  return state_->grouper->run(deadline, config.target_shapes, config.max_search_steps);
 }
 
 DetectionResult DetectionSession::result() const {

@@ -29,12 +29,21 @@ struct DetectorConfig {
   GroupingOptions grouping;
   double budget_ms = 300;  ///< budget_ms: processing time per image incl. edge detection
   int target_shapes = 0;   ///< target_shapes: stop early once this many shapes are found (0: off)
+  /// max_search_steps: stop once the search lines have grown this many pixels in all (0: off),
+  /// a budget that gives the same result on every machine (tests, reproducible benchmarks).
+  int max_search_steps = 0;
   /// max_reprojection_px: a hypothesis is kept only when its 3D model on the ground plane
   /// reprojects onto its image evidence with at most this RMS error (pixels).
   double max_reprojection_px = 2.5;
   /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
   /// this share of its projected outline; its significance is scaled by that share.
   double min_outline_support = 0.7;
+  /// max_edge_continuation: a cuboid is dropped when image edges continue its vertical
+  /// silhouette edges below the ground corners (over 30% of their image length, within 2 px)
+  /// for more than this share on average: its bottom is then a printed band or shading edge
+  /// partway down a taller object, not the ground contact (1 disables). Playground at 400 ms:
+  /// 218 TP / 101 FP without, 219 / 89 at 0.75 (0.5: 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92).
+  double max_edge_continuation = 0.75;
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.
   double flap_reprojection_factor = 0.5;

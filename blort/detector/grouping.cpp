@@ -787,11 +787,12 @@ double Grouper::nowMs() const {
              .count();
 }
 
-bool Grouper::run(std::chrono::steady_clock::time_point deadline, int target_shapes) {
+bool Grouper::run(std::chrono::steady_clock::time_point deadline, int target_shapes,
+                  long long max_steps) {
   run_start_ = std::chrono::steady_clock::now();
   size_t shapes_seen = shapes_.size();
   long long local = 0;
-  while (!heap_.empty()) {
+  while (!heap_.empty() && (max_steps <= 0 || steps_ < max_steps)) {
     if ((++local & 255) == 0) {
       if (std::chrono::steady_clock::now() >= deadline) break;
       if (target_shapes > 0 && shapes_.size() != shapes_seen) {

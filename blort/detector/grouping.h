@@ -106,10 +106,11 @@ class Grouper {
           Acceptor accept = nullptr);
 
   /// Grows search lines until `deadline`, until `target_shapes` unmasked shapes exist (0: no
-  /// target) or until every search line has left the image. Can be called repeatedly to
-  /// continue. `elapsed_offset_ms` is added to shape time stamps (time spent before grouping).
-  /// Returns false when nothing is left to grow.
-  bool run(std::chrono::steady_clock::time_point deadline, int target_shapes = 0);
+  /// target), until `max_steps` search-line steps have been drawn in all (0: no cap; a
+  /// machine-independent budget) or until every search line has left the image. Can be called
+  /// repeatedly to continue. Returns false when nothing is left to grow.
+  bool run(std::chrono::steady_clock::time_point deadline, int target_shapes = 0,
+           long long max_steps = 0);
 
   /// All accepted shapes, ranked by decreasing significance, with masking applied.
   std::vector<Shape2D> rankedShapes() const;

@@ -65,10 +65,13 @@ using VariantTally = std::array<std::array<long long, 2>, kVariants>;  // [varia
 void matchDetections(const std::vector<detector::DetectedShape>& dets,
                      const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
                      std::vector<Match>* gt_matches, std::array<long long, 3>* fp_kinds = nullptr,
-                     VariantTally* by_variant = nullptr) {
+                     VariantTally* by_variant = nullptr, std::vector<int>* fp_kind_of = nullptr) {
   std::vector<bool> used(gt.size(), false);
   tp = fp = 0;
+  if (fp_kind_of) fp_kind_of->assign(dets.size(), -1);
+  size_t index = 0;
   for (const auto& d : dets) {
+    const size_t det_index = index++;
     int best = -1;
     double best_dist = 1e9;
     for (size_t k = 0; k < gt.size(); ++k) {
@@ -103,6 +106,7 @@ void matchDetections(const std::vector<detector::DetectedShape>& dets,
           kind = std::min(kind, same ? 1 : 0);
         }
         ++(*fp_kinds)[kind];
+        if (fp_kind_of) (*fp_kind_of)[det_index] = kind;
       }
       continue;
     }
@@ -213,9 +217,23 @@ int main(int argc, char** argv) {
           const detector::DetectionResult r = session.result();
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
+          std::vector<int> fp_kind_of;
           matchDetections(r.shapes, scene.objects, tp, fp, fn, &m,
                           checkpoints[c] == 400 ? &fp_kinds : nullptr,
-                          checkpoints[c] == 400 ? &by_variant : nullptr);
+                          checkpoints[c] == 400 ? &by_variant : nullptr, &fp_kind_of);
+          if (std::getenv("BLORT_DETECT_VERBOSE") && checkpoints[c] == 400)
+            for (size_t k = 0; k < r.shapes.size(); ++k)
+              if (fp_kind_of[k] >= 0)
+                std::fprintf(stderr,
+                             "scene %d frame %d: FP #%zu (%s) %s %.3f x %.3f x %.3f m, score "
+                             "%.3f, %.2f px\n",
+                             sc, f, k,
+                             fp_kind_of[k] == 0   ? "other kind"
+                             : fp_kind_of[k] == 1 ? "wrong size"
+                                                  : "background",
+                             kVariantNames[variantOf(r.shapes[k])], r.shapes[k].dimensions.x(),
+                             r.shapes[k].dimensions.y(), r.shapes[k].dimensions.z(),
+                             r.shapes[k].score, r.shapes[k].reprojection_px);
           TP[c] += tp, FP[c] += fp, FN[c] += fn;
           if (std::getenv("BLORT_DETECT_VERBOSE") && c + 1 == C)
             std::fprintf(stderr,

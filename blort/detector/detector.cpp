@@ -168,44 +168,58 @@ struct DetectionSession::State {
     return all_samples ? double(all_hits) / all_samples : 1.0;
   }
 
-  /// Share of the image continuation of the lifted box's vertical silhouette edges below their
-  /// ground corners (the edge produced beyond the bottom vertex by `extension` of its image
-  /// length) that lies within 2 px of an edgel; the mean over those edges (0 when none is
-  /// visible). A real box ends at the ground; where the image edge runs on, the hypothesis'
-  /// bottom is a printed band or a shading edge partway down a taller object.
-  double verticalEdgeContinuation(const LiftedShape& l, double extension) const {
+  /// Share of the image continuation of the segment a -> b beyond b (by `extension` of its
+  /// image length, starting 3 px past b so that b's own edgels do not count) that lies within
+  /// 2 px of an edgel; -1 when the segment is too short or the continuation leaves the image.
+  double continuationSupport(const Eigen::Vector3d& a_camera, const Eigen::Vector3d& b_camera,
+                             double extension) const {
+    if (a_camera.z() < 1e-3 || b_camera.z() < 1e-3) return -1;
     const Camera& cam = detector->camera();
+    const Eigen::Vector2d a = cam.project(a_camera), b = cam.project(b_camera);
+    const double len = (b - a).norm();
+    if (len < 10) return -1;
+    const Eigen::Vector2d dir = (b - a) / len;
+    int hits = 0, samples = 0;
+    for (double t = 3; t <= 3 + extension * len; t += 1.0) {
+      const Eigen::Vector2d u = b + t * dir;
+      const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+      if (x < 0 || y < 0 || x >= edge_distance.cols || y >= edge_distance.rows) break;
+      ++samples;
+      hits += edge_distance.at<float>(y, x) <= 2.0f;
+    }
+    return samples < 4 ? -1 : double(hits) / samples;
+  }
+
+  /// How far image edges run on where a lifted box must end (each the mean share over its
+  /// edges, 0 when none is visible): `vertical`, below the ground corners of its vertical
+  /// silhouette edges; `bottom`, beyond the outer (silhouette) ends of the bottom edges of its
+  /// visible sides. A real box ends at the ground and at its silhouette. Where a vertical edge
+  /// runs on, the hypothesis' bottom is a printed band or shading edge partway down a taller
+  /// object; where a bottom edge runs on, it is an occluder's edge hiding the real bottom.
+  void edgeContinuation(const LiftedShape& l, double extension, double& vertical,
+                        double& bottom) const {
     const Eigen::Vector3d half = l.dimensions / 2;
     const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
-    double total = 0;
-    int edges = 0;
+    const Isometry3d& T = l.camera_T_object;
+    auto corner = [&](double sx, double sy, double sz) {
+      return T * Eigen::Vector3d(sx * half.x(), sy * half.y(), sz * half.z());
+    };
+    double v_total = 0, b_total = 0;
+    int v_edges = 0, b_edges = 0;
     for (int e = 0; e < 4; ++e) {
       const double sx = e & 1 ? 1 : -1, sy = e & 2 ? 1 : -1;
-      // Silhouette edge: exactly one of its two adjacent side faces faces the camera.
-      if ((sx * eye.x() > half.x()) == (sy * eye.y() > half.y())) continue;
-      const Eigen::Vector3d top =
-          l.camera_T_object * Eigen::Vector3d(sx * half.x(), sy * half.y(), half.z());
-      const Eigen::Vector3d bottom =
-          l.camera_T_object * Eigen::Vector3d(sx * half.x(), sy * half.y(), -half.z());
-      if (top.z() < 1e-3 || bottom.z() < 1e-3) continue;
-      const Eigen::Vector2d u_top = cam.project(top), u_bottom = cam.project(bottom);
-      const double len = (u_bottom - u_top).norm();
-      if (len < 10) continue;
-      const Eigen::Vector2d dir = (u_bottom - u_top) / len;
-      int hits = 0, samples = 0;
-      // Start 3 px past the corner: the corner's own edgels are not a continuation.
-      for (double t = 3; t <= 3 + extension * len; t += 1.0) {
-        const Eigen::Vector2d u = u_bottom + t * dir;
-        const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
-        if (x < 0 || y < 0 || x >= edge_distance.cols || y >= edge_distance.rows) break;
-        ++samples;
-        hits += edge_distance.at<float>(y, x) <= 2.0f;
-      }
-      if (samples < 4) continue;
-      total += double(hits) / samples;
-      ++edges;
+      const bool x_side = sx * eye.x() > half.x(), y_side = sy * eye.y() > half.y();
+      if (x_side == y_side) continue;  // not a silhouette edge
+      const double v = continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension);
+      if (v >= 0) v_total += v, ++v_edges;
+      // The visible side at this silhouette edge; its bottom edge runs from the far corner
+      // (along the other axis) to this one and must stop here.
+      const Eigen::Vector3d from = x_side ? corner(sx, -sy, -1) : corner(-sx, sy, -1);
+      const double b = continuationSupport(from, corner(sx, sy, -1), extension);
+      if (b >= 0) b_total += b, ++b_edges;
     }
-    return edges ? total / edges : 0.0;
+    vertical = v_edges ? v_total / v_edges : 0.0;
+    bottom = b_edges ? b_total / b_edges : 0.0;
   }
 
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
@@ -235,9 +249,12 @@ struct DetectionSession::State {
       const double support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
-      if (cfg.max_edge_continuation < 1 &&
-          verticalEdgeContinuation(l, 0.3) > cfg.max_edge_continuation)
-        return false;
+      if (cfg.max_edge_continuation < 1) {
+        double vertical = 0, bottom = 0;
+        edgeContinuation(l, 0.3, vertical, bottom);
+        if (vertical > cfg.max_edge_continuation || bottom > cfg.max_edge_continuation)
+          return false;
+      }
     }
     const Eigen::Vector3d size =
         s.type == ShapeType::Cuboid

@@ -38,11 +38,13 @@ struct DetectorConfig {
   /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
   /// this share of its projected outline; its significance is scaled by that share.
   double min_outline_support = 0.7;
-  /// max_edge_continuation: a cuboid is dropped when image edges continue its vertical
-  /// silhouette edges below the ground corners (over 30% of their image length, within 2 px)
-  /// for more than this share on average: its bottom is then a printed band or shading edge
-  /// partway down a taller object, not the ground contact (1 disables). Playground at 400 ms:
-  /// 218 TP / 101 FP without, 219 / 89 at 0.75 (0.5: 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92).
+  /// max_edge_continuation: a cuboid is dropped when image edges run on where it must end,
+  /// more than this share on average (within 2 px, over 30% of each edge's image length):
+  /// below the ground corners of its vertical silhouette edges (its bottom is then a printed
+  /// band or shading edge partway down a taller object) or beyond the silhouette ends of its
+  /// visible bottom edges (an occluder's edge hides the real bottom). 1 disables. Playground
+  /// at 400 ms: 218 TP / 101 FP without; vertical edges only: 219 / 89 at 0.75 (0.5: 204 / 91,
+  /// 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86, 0.85: 218 / 85).
   double max_edge_continuation = 0.75;
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.

@@ -85,8 +85,9 @@ class Detector;
 class DetectionSession {
  public:
   /// Continues processing until `total_ms` since the session started (edge detection
-  /// included) or until the configured target count is reached. Returns false when all search
-  /// lines have left the image (nothing more can be found).
+  /// included), until the configured target count is reached or until max_search_steps have
+  /// been grown. Returns false when all search lines have left the image (nothing more can be
+  /// found).
   bool runUntil(double total_ms);
   /// Ranked, masked, 3D-lifted shapes found so far.
   DetectionResult result() const;

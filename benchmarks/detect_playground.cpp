@@ -58,20 +58,21 @@ int variantOf(const detector::DetectedShape& d) {
       return 5;
   }
 }
-using VariantTally = std::array<std::array<long long, 2>, kVariants>;  // [variant][tp, fp]
+
+/// Why a detection is false (kTrue: it is a true positive).
+enum FalseKind { kOtherKind = 0, kWrongSize = 1, kBackground = 2, kTrue = -1 };
+const char* const kFalseKindNames[3] = {"other kind", "wrong size", "background"};
 
 /// Greedy one-to-one matching (detections are ranked): same type, centre within 40% of the
-/// object's smaller footprint size.
-void matchDetections(const std::vector<detector::DetectedShape>& dets,
-                     const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
-                     std::vector<Match>* gt_matches, std::array<long long, 3>* fp_kinds = nullptr,
-                     VariantTally* by_variant = nullptr, std::vector<int>* fp_kind_of = nullptr) {
+/// object's smaller footprint size. Returns, per detection, why it is false (kTrue if matched).
+std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& dets,
+                                 const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
+                                 std::vector<Match>* gt_matches) {
   std::vector<bool> used(gt.size(), false);
+  std::vector<int> false_kind(dets.size(), kTrue);
   tp = fp = 0;
-  if (fp_kind_of) fp_kind_of->assign(dets.size(), -1);
-  size_t index = 0;
-  for (const auto& d : dets) {
-    const size_t det_index = index++;
+  for (size_t det_index = 0; det_index < dets.size(); ++det_index) {
+    const detector::DetectedShape& d = dets[det_index];
     int best = -1;
     double best_dist = 1e9;
     for (size_t k = 0; k < gt.size(); ++k) {
@@ -86,28 +87,23 @@ void matchDetections(const std::vector<detector::DetectedShape>& dets,
           (d.world_T_object.translation() - gt[k].world_T_object.translation()).head<2>().norm();
       if (dist < 0.4 * foot && dist < best_dist) best = int(k), best_dist = dist;
     }
-    if (by_variant) ++(*by_variant)[size_t(variantOf(d))][best < 0 ? 1 : 0];
     if (best < 0) {
       ++fp;
-      if (fp_kinds) {
-        // Why it is false: on an object of the other kind, on an already matched object of
-        // its kind (a duplicate), or on the background (ground texture, distractors).
-        int kind = 2;
-        for (size_t k = 0; k < gt.size(); ++k) {
-          const double r = gt[k].shape == test::PlayShape::Cuboid
-                               ? 0.5 * gt[k].dimensions.head<2>().norm()
-                               : gt[k].dimensions.x();
-          const double dist = (d.world_T_object.translation() - gt[k].world_T_object.translation())
-                                  .head<2>()
-                                  .norm();
-          if (dist > r + 0.01) continue;
-          const bool same =
-              (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
-          kind = std::min(kind, same ? 1 : 0);
-        }
-        ++(*fp_kinds)[kind];
-        if (fp_kind_of) (*fp_kind_of)[det_index] = kind;
+      // Why it is false: on an object of the other kind, on an already matched object of its
+      // kind (a duplicate), or on the background (ground texture, distractors).
+      int kind = kBackground;
+      for (size_t k = 0; k < gt.size(); ++k) {
+        const double r = gt[k].shape == test::PlayShape::Cuboid
+                             ? 0.5 * gt[k].dimensions.head<2>().norm()
+                             : gt[k].dimensions.x();
+        const double dist =
+            (d.world_T_object.translation() - gt[k].world_T_object.translation()).head<2>().norm();
+        if (dist > r + 0.01) continue;
+        const bool same =
+            (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
+        kind = std::min(kind, same ? int(kWrongSize) : int(kOtherKind));
       }
+      false_kind[det_index] = kind;
       continue;
     }
     used[size_t(best)] = true;
@@ -121,6 +117,7 @@ void matchDetections(const std::vector<detector::DetectedShape>& dets,
     }
   }
   fn = int(gt.size()) - tp;
+  return false_kind;
 }
 
 void usage() {
@@ -189,7 +186,8 @@ int main(int argc, char** argv) {
     // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
     long long type_views[3][2] = {}, type_tp[3][2] = {};
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
-    VariantTally by_variant{};            // at 400 ms
+    // At 400 ms, per grouping (variantOf): true and false positives.
+    std::array<std::array<long long, 2>, kVariants> by_variant{};
     auto typeOf = [](const test::PlayObject& o) {
       if (o.shape == test::PlayShape::Cylinder) return 2;
       return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
@@ -217,23 +215,21 @@ int main(int argc, char** argv) {
           const detector::DetectionResult r = session.result();
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
-          std::vector<int> fp_kind_of;
-          matchDetections(r.shapes, scene.objects, tp, fp, fn, &m,
-                          checkpoints[c] == 400 ? &fp_kinds : nullptr,
-                          checkpoints[c] == 400 ? &by_variant : nullptr, &fp_kind_of);
-          if (std::getenv("BLORT_DETECT_VERBOSE") && checkpoints[c] == 400)
-            for (size_t k = 0; k < r.shapes.size(); ++k)
-              if (fp_kind_of[k] >= 0)
-                std::fprintf(stderr,
-                             "scene %d frame %d: FP #%zu (%s) %s %.3f x %.3f x %.3f m, score "
-                             "%.3f, %.2f px\n",
-                             sc, f, k,
-                             fp_kind_of[k] == 0   ? "other kind"
-                             : fp_kind_of[k] == 1 ? "wrong size"
-                                                  : "background",
-                             kVariantNames[variantOf(r.shapes[k])], r.shapes[k].dimensions.x(),
-                             r.shapes[k].dimensions.y(), r.shapes[k].dimensions.z(),
-                             r.shapes[k].score, r.shapes[k].reprojection_px);
+          const std::vector<int> false_kind =
+              matchDetections(r.shapes, scene.objects, tp, fp, fn, &m);
+          for (size_t k = 0; checkpoints[c] == 400 && k < r.shapes.size(); ++k) {
+            const detector::DetectedShape& d = r.shapes[k];
+            ++by_variant[size_t(variantOf(d))][false_kind[k] == kTrue ? 0 : 1];
+            if (false_kind[k] == kTrue) continue;
+            ++fp_kinds[size_t(false_kind[k])];
+            if (std::getenv("BLORT_DETECT_VERBOSE"))
+              std::fprintf(stderr,
+                           "scene %d frame %d: FP #%zu (%s) %s %.3f x %.3f x %.3f m, score %.3f, "
+                           "%.2f px\n",
+                           sc, f, k, kFalseKindNames[false_kind[k]], kVariantNames[variantOf(d)],
+                           d.dimensions.x(), d.dimensions.y(), d.dimensions.z(), d.score,
+                           d.reprojection_px);
+          }
           TP[c] += tp, FP[c] += fp, FN[c] += fn;
           if (std::getenv("BLORT_DETECT_VERBOSE") && c + 1 == C)
             std::fprintf(stderr,

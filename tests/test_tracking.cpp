@@ -18,6 +18,7 @@ using namespace blort;
 namespace {
 
 constexpr double kDeg = M_PI / 180;
+const TrackerConfig kDefaults;  // named: temporaries of it made GCC 12 warn falsely
 
 Mesh texturedBox(unsigned seed) {
   const Eigen::Vector3f extents(0.09f, 0.06f, 0.04f);
@@ -297,11 +298,11 @@ TEST(TrackerStates, ATrackThatWandersOffWhileUnsureIsLostAndStaysLostElsewhere) 
         left_lost_after = i;
   };
   int lost_at = -1, left_after = -1, plain_lost_at = -1, plain_left_after = -1;
-  run(TrackerConfig{}.quality.lost_drift_rel, lost_at, left_after);
+  run(kDefaults.quality.lost_drift_rel, lost_at, left_after);
   run(0.0, plain_lost_at, plain_left_after);
   std::printf("drift rule: LOST at blank frame %d, left LOST after %d frames; without: %d, %d\n",
               lost_at, left_after, plain_lost_at, plain_left_after);
-  const int lost_frames = TrackerConfig{}.quality.lost_frames;
+  const int lost_frames = kDefaults.quality.lost_frames;
   EXPECT_GE(lost_at, 0);  // 1.2 radii per frame: 2 radii passed on the second blank frame
   EXPECT_LE(lost_at, 2);
   EXPECT_EQ(plain_lost_at, -1);  // 4 frames are not enough for the low-confidence rule
@@ -329,7 +330,7 @@ TEST(TrackerStates, ALostTrackLeavesLostWhenTheObjectReturnsWhereItWasLost) {
       left_after = i;
   std::printf("left LOST after %d frames of the object back in place\n", left_after);
   EXPECT_GE(left_after, 0);
-  EXPECT_LT(left_after, TrackerConfig{}.quality.lost_frames - 1);  // no wait where it was lost
+  EXPECT_LT(left_after, kDefaults.quality.lost_frames - 1);  // no wait where it was lost
 }
 
 TEST(TextureCapture, NeverRepaintsTheCallersMeshOrEarlierCopies) {

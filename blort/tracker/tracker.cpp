@@ -243,6 +243,8 @@ struct Tracker::Impl {
 Tracker::Tracker(const Camera& camera, const TrackerConfig& config)
     : impl_(std::make_unique<Impl>(camera, config)) {}
 
+Tracker::Tracker(const Camera& camera) : Tracker(camera, TrackerConfig{}) {}
+
 Tracker::~Tracker() {
   if (!impl_) return;
   // GL objects must be destroyed with their context current.

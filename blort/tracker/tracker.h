@@ -49,7 +49,10 @@ struct StageTimes {
 class Tracker {
  public:
   /// Throws blort::Error for an invalid config or when no GL context can be created.
-  Tracker(const Camera& camera, const TrackerConfig& config = {});
+  Tracker(const Camera& camera, const TrackerConfig& config);
+  /// With the default configuration (out of line: a default-argument temporary of the config
+  /// made GCC 12 at -O2 warn, falsely, about its strings in every caller).
+  explicit Tracker(const Camera& camera);
   ~Tracker();
   Tracker(const Tracker&) = delete;
   Tracker& operator=(const Tracker&) = delete;

@@ -5,6 +5,7 @@
 // positives, and writes the detection-rate-over-time curve as a PNG plot and a CSV.
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -22,6 +23,7 @@
 namespace {
 
 using namespace blort;
+constexpr double kPi = 3.14159265358979323846;
 
 struct Match {
   bool matched = false;
@@ -120,6 +122,103 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
   return false_kind;
 }
 
+/// Where the pipeline lost a missed object (the miss funnel at 400 ms): no image primitive of
+/// its top (rim ellipse / top quad) was grouped, the top was grouped but no hypothesis using it
+/// lifted to 3D, every lifted one was masked by a more significant shape, or an unmasked one
+/// was dropped later (footprint overlap) or lifted too far from the truth.
+constexpr int kMissStages = 4;
+const char* const kMissStageNames[kMissStages] = {"top not grouped", "no lifted hypothesis",
+                                                  "masked", "unmasked, footprint or misplaced"};
+
+/// For a cylinder whose top rim was not grouped: 0 when edgels cover less than 35% of the
+/// projected rim (within 2 px), 1 when edgels do but arcs do not, 2 when arcs do (the
+/// ellipse fit or the arc grouping rejected them).
+int rimEvidence(const detector::Primitives& prim, const std::vector<cv::Point2f>& rim) {
+  cv::Mat dist;
+  cv::distanceTransform(255 - prim.edges, dist, cv::DIST_L2, 3);
+  cv::Mat arc_mask = cv::Mat::zeros(prim.edges.size(), CV_8U);
+  for (const auto& arc : prim.arcs)
+    for (const auto& p : arc.points)
+      arc_mask.at<uchar>(cv::Point(int(std::lround(p.x())), int(std::lround(p.y())))) = 255;
+  cv::Mat arc_dist;
+  cv::distanceTransform(255 - arc_mask, arc_dist, cv::DIST_L2, 3);
+  int edge_hits = 0, arc_hits = 0, inside = 0;
+  for (const auto& p : rim) {
+    const cv::Point q(int(std::lround(p.x)), int(std::lround(p.y)));
+    if (q.x < 0 || q.y < 0 || q.x >= dist.cols || q.y >= dist.rows) continue;
+    ++inside;
+    edge_hits += dist.at<float>(q) <= 2;
+    arc_hits += arc_dist.at<float>(q) <= 2;
+  }
+  if (edge_hits < 0.35 * std::max(1, inside)) return 0;
+  return arc_hits < 0.35 * std::max(1, inside) ? 1 : 2;
+}
+
+int missStage(const detector::DetectionSession& session, const test::PlayObject& o,
+              const Camera& camera, const Isometry3d& world_T_camera, int* rim_detail) {
+  const Isometry3d camera_T_object = world_T_camera.inverse() * o.world_T_object;
+  const detector::Grouper& g = session.grouper();
+  const std::vector<detector::Shape2D> ranked = g.rankedShapes();
+  std::vector<bool> hyp(ranked.size(), false);
+  if (o.shape == test::PlayShape::Cylinder) {
+    std::vector<cv::Point2f> rim;
+    for (int k = 0; k < 36; ++k) {
+      const double t = 2 * kPi * k / 36;
+      const Eigen::Vector2d p =
+          camera.project(camera_T_object * Eigen::Vector3d(o.dimensions.x() * std::cos(t),
+                                                           o.dimensions.x() * std::sin(t),
+                                                           0.5 * o.dimensions.y()));
+      rim.emplace_back(float(p.x()), float(p.y()));
+    }
+    const cv::RotatedRect r = cv::fitEllipse(rim);
+    const double major = 0.5 * std::max(r.size.width, r.size.height);
+    std::vector<int> tops;
+    for (size_t e = 0; e < g.ellipses().size(); ++e) {
+      const detector::Ellipse& E = g.ellipses()[e];
+      if ((E.centre - Eigen::Vector2d(r.center.x, r.center.y)).norm() < 0.15 * major + 2 &&
+          std::fabs(E.major - major) < 0.2 * major)
+        tops.push_back(int(e));
+    }
+    if (tops.empty()) {
+      if (rim_detail) *rim_detail = rimEvidence(session.primitives(), rim);
+      return 0;
+    }
+    for (size_t k = 0; k < ranked.size(); ++k)
+      for (int e : ranked[k].ellipses)
+        hyp[k] = hyp[k] || (ranked[k].type != detector::ShapeType::Cuboid &&
+                            std::find(tops.begin(), tops.end(), e) != tops.end());
+  } else {
+    std::array<Eigen::Vector2d, 4> top;
+    for (int k = 0; k < 4; ++k)
+      top[size_t(k)] = camera.project(
+          camera_T_object * Eigen::Vector3d(((k == 1 || k == 2) ? 0.5 : -0.5) * o.dimensions.x(),
+                                            (k >= 2 ? 0.5 : -0.5) * o.dimensions.y(),
+                                            0.5 * o.dimensions.z()));
+    const double tol = std::max(4.0, 0.1 * (top[0] - top[2]).norm());
+    auto isTop = [&](const detector::Quad& q) {
+      for (const auto& c : top) {
+        double best = 1e9;
+        for (const auto& d : q.corners) best = std::min(best, (c - d).norm());
+        if (best > tol) return false;
+      }
+      return true;
+    };
+    bool grouped = false;
+    for (const auto& q : g.quads()) grouped = grouped || isTop(q);
+    if (!grouped) return 0;
+    for (size_t k = 0; k < ranked.size(); ++k)
+      for (int f = 0; f < ranked[k].face_count && ranked[k].type == detector::ShapeType::Cuboid;
+           ++f)
+        hyp[k] = hyp[k] || isTop(ranked[k].faces[size_t(f)]);
+  }
+  bool lifted = false, unmasked = false;
+  for (size_t k = 0; k < ranked.size(); ++k) {
+    lifted = lifted || (hyp[k] && ranked[k].user_index >= 0);
+    unmasked = unmasked || (hyp[k] && ranked[k].user_index >= 0 && !ranked[k].masked);
+  }
+  return unmasked ? 3 : (lifted ? 2 : 1);
+}
+
 void usage() {
   std::printf(
       "usage: blort_detect_bench [--scenes N] [--frames F] [--objects K] [--seed S]\n"
@@ -188,6 +287,9 @@ int main(int argc, char** argv) {
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
     // At 400 ms, per grouping (variantOf): true and false positives.
     std::array<std::array<long long, 2>, kVariants> by_variant{};
+    // At 400 ms, per object type (cube, box, cylinder): missed views by miss-funnel stage.
+    long long miss_stage[3][kMissStages] = {};
+    long long rim_detail[2][3] = {};  // [plain, textured] x rimEvidence
     auto typeOf = [](const test::PlayObject& o) {
       if (o.shape == test::PlayShape::Cylinder) return 2;
       return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
@@ -244,6 +346,11 @@ int main(int argc, char** argv) {
               const int t = typeOf(scene.objects[k]), tex = scene.objects[k].textured ? 1 : 0;
               ++type_views[t][tex];
               type_tp[t][tex] += m[k].matched;
+              int detail = -1;
+              if (!m[k].matched)
+                ++miss_stage[t][missStage(session, scene.objects[k], scene.camera,
+                                          scene.world_T_camera[size_t(f)], &detail)];
+              if (detail >= 0) ++rim_detail[tex][detail];
             }
             if (!overlays.empty())
               cv::imwrite(overlays + cv::format("/scene%03d_%d.png", sc, f),
@@ -278,6 +385,15 @@ int main(int argc, char** argv) {
         std::printf("  %-8s %-8s %4lld / %4lld  %5.1f%%\n", type_names[t],
                     tex ? "textured" : "plain", type_tp[t][tex], type_views[t][tex],
                     100.0 * type_tp[t][tex] / std::max(1LL, type_views[t][tex]));
+    std::printf("misses at 400 ms by where they were lost (cube / box / cylinder):\n");
+    for (int st = 0; st < kMissStages; ++st)
+      std::printf("  %-34s %4lld / %4lld / %4lld\n", kMissStageNames[st], miss_stage[0][st],
+                  miss_stage[1][st], miss_stage[2][st]);
+    std::printf(
+        "  cylinders whose top rim was not grouped (plain / textured): edgels on < 35%% of the "
+        "rim %lld / %lld, edgels but no arcs %lld / %lld, arcs but no ellipse %lld / %lld\n",
+        rim_detail[0][0], rim_detail[1][0], rim_detail[0][1], rim_detail[1][1], rim_detail[0][2],
+        rim_detail[1][2]);
     std::printf(
         "false positives at 400 ms: %lld on an object of the other kind, %lld duplicates "
         "or wrong-size copies of an object, %lld on the background\n",

@@ -217,6 +217,54 @@ TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
   }
 }
 
+TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {
+  // Plain and textured cylinders seen from above on six playground grounds. The top rim is a
+  // closed ellipse that the edgel chain follows for more than half its turn; before, the
+  // ellipse grouping's convexity test rejected every such arc and cv::fitEllipse's fits of
+  // short pieces stopped rims from growing into arcs, so almost no cylinder was found.
+  auto context = gl::Context::create();
+  DetectorConfig config;
+  config.max_search_steps = 150000;  // deterministic budget
+  config.budget_ms = 60000;
+  const Eigen::Vector3d dims(0.035, 0.10, 0);  // radius, height
+  for (bool textured : {false, true}) {
+    int found = 0;
+    double error_sum = 0;
+    for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
+      test::PlaygroundSpec spec;
+      spec.frames = 1;
+      spec.seed = seed;
+      test::PlayObject cylinder =
+          makeObject(test::PlayShape::Cylinder, dims, 0.0, 0.0, 0, textured);
+      if (textured)
+        cylinder.mesh = makeCylinder(0.035f, 0.10f, 48, synth::makeCylinderTexture(seed));
+      auto scene = test::makePlaygroundWith(spec, {cylinder});
+      const cv::Mat image = test::renderPlayground(*context, scene, 0);
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+      const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
+      for (const DetectedShape& d : r.shapes) {
+        const double error = (d.world_T_object.translation() - gt).norm();
+        if (d.type != ShapeType::Cylinder || error > 0.015 ||
+            std::fabs(d.dimensions.x() - dims.x()) > 0.1 * dims.x() ||
+            std::fabs(d.dimensions.y() - dims.y()) > 0.1 * dims.y())
+          continue;
+        EXPECT_NO_THROW(d.mesh.validate());
+        ++found;
+        error_sum += error;
+        break;
+      }
+    }
+    if (!textured) {
+      EXPECT_EQ(found, 6);
+      EXPECT_LT(error_sum / std::max(1, found), 0.01);
+    } else {
+      // The lid's printed rings can stand in for the rim (a smaller cylinder, 2-4 cm off).
+      EXPECT_GE(found, 3);
+    }
+  }
+}
+
 TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   // A tall box whose sides are light above and dark below 55% of their height: a two-face
   // hypothesis can close its side at the band, lifting to a box 45% too short standing behind

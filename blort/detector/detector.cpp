@@ -11,6 +11,7 @@
 namespace blort::detector {
 
 using Clock = std::chrono::steady_clock;
+constexpr double kPi = 3.14159265358979323846;
 
 // ---- configuration -------------------------------------------------------------------------
 
@@ -22,6 +23,8 @@ void DetectorConfig::validate() const {
   if (!(max_reprojection_px > 0)) bad("max_reprojection_px must be positive");
   if (!(min_outline_support >= 0 && min_outline_support <= 1))
     bad("min_outline_support must be in [0, 1]");
+  if (!(min_round_outline_support >= 0 && min_round_outline_support <= 1))
+    bad("min_round_outline_support must be in [0, 1]");
   if (!(max_edge_continuation >= 0 && max_edge_continuation <= 1))
     bad("max_edge_continuation must be in [0, 1]");
   if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
@@ -43,6 +46,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("max_search_steps", c.max_search_steps);
   v("max_reprojection_px", c.max_reprojection_px);
   v("min_outline_support", c.min_outline_support);
+  v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
   v("min_size_m", c.min_size_m);
@@ -168,6 +172,54 @@ struct DetectionSession::State {
     return all_samples ? double(all_hits) / all_samples : 1.0;
   }
 
+  /// Share of a lifted cylinder's or cone's projected outline that has an edgel within 3 px
+  /// (0..1): the cylinder's top rim, its two silhouette generators and the near half of its
+  /// bottom rim, where it stands on the ground; the cone's two silhouette generators and the
+  /// visible part of its base rim. An ellipse on a texture or a sheet joined to two unrelated
+  /// lines has no edge where the rest of such an outline would be.
+  double roundOutlineSupport(const LiftedShape& l) const {
+    const Camera& cam = detector->camera();
+    const double r = l.dimensions.x(), h = l.dimensions.y();
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
+    const double d = eye.head<2>().norm();
+    if (!(d > r)) return 0;  // camera over the top: not a view the detector forms hypotheses in
+    const double phi = std::atan2(eye.y(), eye.x());
+    // Silhouette generators touch the base rim at phi +- half_angle: for a cylinder where the
+    // view ray grazes the side (cos = r / d); for a cone where the tangent plane along the
+    // generator contains the eye, n(t) . (eye - B(t)) = 0 with n(t) ~ (h cos t, h sin t, r).
+    const bool cone = l.type == ShapeType::Cone;
+    const double cos_half = cone ? r * (0.5 * h - eye.z()) / (h * d) : r / d;
+    const bool generators = std::fabs(cos_half) < 1;
+    const double half_angle = generators ? std::acos(cos_half) : kPi;
+    int hits = 0, samples = 0;
+    auto sample = [&](const Eigen::Vector3d& p_object) {
+      const Eigen::Vector3d c = l.camera_T_object * p_object;
+      if (c.z() < 1e-3) return;
+      const Eigen::Vector2d u = cam.project(c);
+      const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+      ++samples;
+      if (x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows)
+        hits += edge_distance.at<float>(y, x) <= 3.0f;
+    };
+    auto rimPoint = [&](double t, double z) {
+      return Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z);
+    };
+    constexpr int kRimSamples = 72;
+    if (!cone)
+      for (int k = 0; k < kRimSamples; ++k) sample(rimPoint(2 * kPi * k / kRimSamples, 0.5 * h));
+    const int base_samples = kRimSamples / 2;
+    for (int k = 0; k <= base_samples; ++k)  // visible part of the bottom rim
+      sample(rimPoint(phi - half_angle + 2 * half_angle * k / base_samples, -0.5 * h));
+    if (!generators) return samples ? double(hits) / samples : 0.0;
+    const Eigen::Vector3d apex(0, 0, 0.5 * h);
+    for (double side : {-1.0, 1.0}) {  // generators, their ends left out (rims judge those)
+      const Eigen::Vector3d foot = rimPoint(phi + side * half_angle, -0.5 * h);
+      const Eigen::Vector3d top = cone ? apex : rimPoint(phi + side * half_angle, 0.5 * h);
+      for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0));
+    }
+    return samples ? double(hits) / samples : 0.0;
+  }
+
   /// Share of the image continuation of the segment a -> b beyond b (by `extension` of its
   /// image length, starting 3 px past b so that b's own edgels do not count) that lies within
   /// 2 px of an edgel; -1 when the segment is too short or the continuation leaves the image.
@@ -222,6 +274,28 @@ struct DetectionSession::State {
     bottom = b_edges ? b_total / b_edges : 0.0;
   }
 
+  /// How far image edges run on below the ground ends of a lifted cylinder's two silhouette
+  /// generators (mean share, as edgeContinuation's `vertical`): where they do, its bottom is a
+  /// printed band or shading step partway down a taller cylinder.
+  double generatorContinuation(const LiftedShape& l, double extension) const {
+    const double r = l.dimensions.x(), h = l.dimensions.y();
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
+    const double d = eye.head<2>().norm();
+    if (!(d > r)) return 0;
+    const double phi = std::atan2(eye.y(), eye.x()), half_angle = std::acos(r / d);
+    double total = 0;
+    int edges = 0;
+    for (double side : {-1.0, 1.0}) {
+      const double t = phi + side * half_angle;
+      const Eigen::Vector3d top(r * std::cos(t), r * std::sin(t), 0.5 * h);
+      const Eigen::Vector3d foot(top.x(), top.y(), -0.5 * h);
+      const double v =
+          continuationSupport(l.camera_T_object * top, l.camera_T_object * foot, extension);
+      if (v >= 0) total += v, ++edges;
+    }
+    return edges ? total / edges : 0.0;
+  }
+
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
   bool accept(Shape2D& s) {
     const Camera& cam = detector->camera();
@@ -256,6 +330,14 @@ struct DetectionSession::State {
           return false;
       }
     }
+    if (s.type != ShapeType::Cuboid) {
+      const double support = roundOutlineSupport(l);
+      if (support < cfg.min_round_outline_support) return false;
+      s.significance *= support;
+    }
+    if (s.type == ShapeType::Cylinder && cfg.max_edge_continuation < 1 &&
+        generatorContinuation(l, 0.3) > cfg.max_edge_continuation)
+      return false;
     const Eigen::Vector3d size =
         s.type == ShapeType::Cuboid
             ? l.dimensions

@@ -38,13 +38,22 @@ struct DetectorConfig {
   /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
   /// this share of its projected outline; its significance is scaled by that share.
   double min_outline_support = 0.7;
+  /// min_round_outline_support: the same for cylinders (top rim, silhouette generators, near
+  /// half of the bottom rim) and cones (generators, visible base rim). Stricter than for
+  /// cuboids: a round outline is smooth and fully edged on a real object, while an ellipse
+  /// from a print or a sheet joined to two unrelated lines matches it only in part.
+  /// Playground at 400 ms, cylinders (one rim) TP / FP: 0.7: 86 / 35; 0.8: 84 / 30;
+  /// 0.9: 88 / 15.
+  double min_round_outline_support = 0.9;
   /// max_edge_continuation: a cuboid is dropped when image edges run on where it must end,
   /// more than this share on average (within 2 px, over 30% of each edge's image length):
   /// below the ground corners of its vertical silhouette edges (its bottom is then a printed
   /// band or shading edge partway down a taller object) or beyond the silhouette ends of its
-  /// visible bottom edges (an occluder's edge hides the real bottom). 1 disables. Playground
-  /// at 400 ms: 218 TP / 101 FP without; vertical edges only: 219 / 89 at 0.75 (0.5: 204 / 91,
-  /// 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86, 0.85: 218 / 85).
+  /// visible bottom edges (an occluder's edge hides the real bottom); a cylinder likewise
+  /// below its silhouette generators (one-rim cylinders 92 / 27 -> 101 / 14). 1 disables.
+  /// Cuboids, playground at 400 ms: 218 TP / 101 FP without; vertical edges only: 219 / 89 at
+  /// 0.75 (0.5: 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86,
+  /// 0.85: 218 / 85).
   double max_edge_continuation = 0.75;
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.

@@ -557,7 +557,7 @@ void Grouper::tryEllipse(std::vector<int> arcs) {
   for (int a : arcs)
     for (const auto& p : prim_.arcs[a].points) pts.emplace_back(float(p.x()), float(p.y()));
   if (pts.size() < 12) return;
-  const cv::RotatedRect r = cv::fitEllipse(pts);
+  const cv::RotatedRect r = cv::fitEllipseDirect(pts);
   double A = r.size.width / 2.0, B = r.size.height / 2.0;
   double ang = r.angle * kPi / 180;
   if (!(std::isfinite(A) && std::isfinite(B)) || std::min(A, B) < 4 ||
@@ -581,13 +581,19 @@ void Grouper::tryEllipse(std::vector<int> arcs) {
   if (mean > opt_.ellipse_tolerance / 2 || worst > 2.5 * opt_.ellipse_tolerance) return;
   const double coverage = std::count(bins.begin(), bins.end(), true) / 72.0;
   if (coverage < opt_.min_ellipse_coverage) return;
-  // Every arc must bend around the ellipse centre (convex group).
+  // Every arc must bend around the ellipse centre (convex group): seen from the centre, its
+  // points sweep the same way as its tangent turns. (Comparing the arc's middle with its chord
+  // instead rejected every arc of more than half an ellipse, i.e. most closed top rims: 83 of
+  // the playground's 114 missed cylinders.)
+  const Eigen::Vector2d ctr(r.center.x, r.center.y);
   for (int a : arcs) {
     const Arc& arc = prim_.arcs[a];
-    const Eigen::Vector2d mid = arc.points[arc.points.size() / 2];
-    const Eigen::Vector2d chord_mid = (arc.points.front() + arc.points.back()) / 2;
-    const Eigen::Vector2d ctr(r.center.x, r.center.y);
-    if ((mid - chord_mid).dot(ctr - chord_mid) > 0 && (mid - chord_mid).norm() > 1.0) return;
+    double sweep = 0;
+    for (size_t k = 1; k < arc.points.size(); ++k) {
+      const Eigen::Vector2d u = arc.points[k - 1] - ctr, v = arc.points[k] - ctr;
+      sweep += std::atan2(cross(u, v), u.dot(v));
+    }
+    if (sweep * arc.turn_sign <= 0 || std::fabs(sweep) < 0.3 * arc.turning_rad) return;
   }
   Ellipse e;
   e.centre = {r.center.x, r.center.y};

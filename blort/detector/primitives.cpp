@@ -145,7 +145,11 @@ void segmentChain(const std::vector<cv::Point>& pts, const PrimitiveOptions& o, 
       std::vector<cv::Point2f> trial = group;
       for (int q = pieces[end + 1].first + 1; q <= pieces[end + 1].second; ++q)
         trial.emplace_back(pts[q]);
-      if (trial.size() >= 6 && ellipseResidual(cv::fitEllipse(trial), trial) > o.arc_tolerance)
+      // fitEllipseDirect (Fitzgibbon's direct fit): cv::fitEllipse returned wildly elongated
+      // ellipses for short, nearly circular groups of two or three pieces (residuals of
+      // 10-50 px on a clean 30 px rim), so top rims of cylinders never grew into arcs.
+      if (trial.size() >= 6 &&
+          ellipseResidual(cv::fitEllipseDirect(trial), trial) > o.arc_tolerance)
         break;
       group.swap(trial);
       sign = s;

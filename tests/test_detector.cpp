@@ -313,6 +313,7 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   EXPECT_GE(near_box, 1);
   // Without the test the band hypothesis is found (so the check above is not vacuous).
   config.max_edge_continuation = 1;
+  config.max_single_edge_continuation = 1;
   int near_without = 0;
   const std::vector<double> without = height_errors(config, near_without);
   EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));

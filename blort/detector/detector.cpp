@@ -27,6 +27,8 @@ void DetectorConfig::validate() const {
     bad("min_round_outline_support must be in [0, 1]");
   if (!(max_edge_continuation >= 0 && max_edge_continuation <= 1))
     bad("max_edge_continuation must be in [0, 1]");
+  if (!(max_single_edge_continuation >= 0 && max_single_edge_continuation <= 1))
+    bad("max_single_edge_continuation must be in [0, 1]");
   if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
     bad("flap_reprojection_factor must be in (0, 1]");
   if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
@@ -48,6 +50,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("min_outline_support", c.min_outline_support);
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
+  v("max_single_edge_continuation", c.max_single_edge_continuation);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
@@ -115,6 +118,23 @@ void saveWorldTCamera(const std::string& path, const Isometry3d& world_T_camera)
 }
 
 // ---- sessions --------------------------------------------------------------------------------
+
+namespace {
+
+/// How far image edges run on past where an object must end, over several of its edges:
+/// each edge's share of continuation samples near an edgel (0..1).
+struct Continuation {
+  double sum = 0, largest = 0;
+  int edges = 0;
+  /// Adds one edge's share; negative shares (edge too short or leaving the image) are skipped.
+  void add(double share) {
+    if (share < 0) return;
+    sum += share, ++edges, largest = std::max(largest, share);
+  }
+  double mean() const { return edges ? sum / edges : 0.0; }
+};
+
+}  // namespace
 
 struct DetectionSession::State {
   const Detector* detector;
@@ -242,58 +262,57 @@ struct DetectionSession::State {
     return samples < 4 ? -1 : double(hits) / samples;
   }
 
-  /// How far image edges run on where a lifted box must end (each the mean share over its
-  /// edges, 0 when none is visible): `vertical`, below the ground corners of its vertical
-  /// silhouette edges; `bottom`, beyond the outer (silhouette) ends of the bottom edges of its
-  /// visible sides. A real box ends at the ground and at its silhouette. Where a vertical edge
-  /// runs on, the hypothesis' bottom is a printed band or shading edge partway down a taller
-  /// object; where a bottom edge runs on, it is an occluder's edge hiding the real bottom.
-  void edgeContinuation(const LiftedShape& l, double extension, double& vertical,
-                        double& bottom) const {
+  /// How far image edges run on where a lifted box must end: `vertical` below the ground
+  /// corners of its vertical silhouette edges, `bottom` beyond the outer (silhouette) ends of
+  /// the bottom edges of its visible sides (each the mean and the largest share over its
+  /// edges, 0 when none is visible). A real box ends at the ground and at its silhouette. Where
+  /// a vertical edge runs on, the hypothesis' bottom is a printed band or shading edge partway
+  /// down a taller object; where a bottom edge runs on, it is an occluder's edge hiding the real
+  /// bottom.
+  void edgeContinuation(const LiftedShape& l, double extension, Continuation& vertical,
+                        Continuation& bottom) const {
     const Eigen::Vector3d half = l.dimensions / 2;
     const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
     const Isometry3d& T = l.camera_T_object;
     auto corner = [&](double sx, double sy, double sz) {
       return T * Eigen::Vector3d(sx * half.x(), sy * half.y(), sz * half.z());
     };
-    double v_total = 0, b_total = 0;
-    int v_edges = 0, b_edges = 0;
+    vertical = bottom = Continuation{};
     for (int e = 0; e < 4; ++e) {
       const double sx = e & 1 ? 1 : -1, sy = e & 2 ? 1 : -1;
       const bool x_side = sx * eye.x() > half.x(), y_side = sy * eye.y() > half.y();
       if (x_side == y_side) continue;  // not a silhouette edge
-      const double v = continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension);
-      if (v >= 0) v_total += v, ++v_edges;
+      vertical.add(continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension));
       // The visible side at this silhouette edge; its bottom edge runs from the far corner
       // (along the other axis) to this one and must stop here.
       const Eigen::Vector3d from = x_side ? corner(sx, -sy, -1) : corner(-sx, sy, -1);
-      const double b = continuationSupport(from, corner(sx, sy, -1), extension);
-      if (b >= 0) b_total += b, ++b_edges;
+      bottom.add(continuationSupport(from, corner(sx, sy, -1), extension));
     }
-    vertical = v_edges ? v_total / v_edges : 0.0;
-    bottom = b_edges ? b_total / b_edges : 0.0;
   }
 
   /// How far image edges run on below the ground ends of a lifted cylinder's two silhouette
-  /// generators (mean share, as edgeContinuation's `vertical`): where they do, its bottom is a
-  /// printed band or shading step partway down a taller cylinder.
-  double generatorContinuation(const LiftedShape& l, double extension) const {
+  /// generators (as edgeContinuation's `vertical`): where they do, its bottom is a printed band
+  /// or shading step partway down a taller cylinder.
+  Continuation generatorContinuation(const LiftedShape& l, double extension) const {
     const double r = l.dimensions.x(), h = l.dimensions.y();
     const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
     const double d = eye.head<2>().norm();
-    if (!(d > r)) return 0;
+    Continuation c;
+    if (!(d > r)) return c;
     const double phi = std::atan2(eye.y(), eye.x()), half_angle = std::acos(r / d);
-    double total = 0;
-    int edges = 0;
     for (double side : {-1.0, 1.0}) {
       const double t = phi + side * half_angle;
       const Eigen::Vector3d top(r * std::cos(t), r * std::sin(t), 0.5 * h);
       const Eigen::Vector3d foot(top.x(), top.y(), -0.5 * h);
-      const double v =
-          continuationSupport(l.camera_T_object * top, l.camera_T_object * foot, extension);
-      if (v >= 0) total += v, ++edges;
+      c.add(continuationSupport(l.camera_T_object * top, l.camera_T_object * foot, extension));
     }
-    return edges ? total / edges : 0.0;
+    return c;
+  }
+
+  /// True when edges run on where the object must end: on average over its edges more than
+  /// max_edge_continuation, or along any one edge more than max_single_edge_continuation.
+  static bool runsOn(const Continuation& c, const DetectorConfig& cfg) {
+    return c.mean() > cfg.max_edge_continuation || c.largest > cfg.max_single_edge_continuation;
   }
 
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
@@ -323,21 +342,16 @@ struct DetectionSession::State {
       const double support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
-      if (cfg.max_edge_continuation < 1) {
-        double vertical = 0, bottom = 0;
-        edgeContinuation(l, 0.3, vertical, bottom);
-        if (vertical > cfg.max_edge_continuation || bottom > cfg.max_edge_continuation)
-          return false;
-      }
+      Continuation vertical, bottom;
+      edgeContinuation(l, 0.3, vertical, bottom);
+      if (runsOn(vertical, cfg) || runsOn(bottom, cfg)) return false;
     }
     if (s.type != ShapeType::Cuboid) {
       const double support = roundOutlineSupport(l);
       if (support < cfg.min_round_outline_support) return false;
       s.significance *= support;
     }
-    if (s.type == ShapeType::Cylinder && cfg.max_edge_continuation < 1 &&
-        generatorContinuation(l, 0.3) > cfg.max_edge_continuation)
-      return false;
+    if (s.type == ShapeType::Cylinder && runsOn(generatorContinuation(l, 0.3), cfg)) return false;
     const Eigen::Vector3d size =
         s.type == ShapeType::Cuboid
             ? l.dimensions

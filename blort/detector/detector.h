@@ -55,6 +55,13 @@ struct DetectorConfig {
   /// 0.75 (0.5: 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86,
   /// 0.85: 218 / 85).
   double max_edge_continuation = 0.75;
+  /// max_single_edge_continuation: the same test on the single edge that runs on most. A flap
+  /// whose side closed at a printed line has one silhouette edge running on fully below its
+  /// "ground" corner while the other, against its own shaded face, does not, so the mean
+  /// stays under max_edge_continuation. Applied to each edge group (vertical, bottom,
+  /// cylinder generators). 1 disables. Playground at 400 ms, vertical edges only: off 302 TP /
+  /// 75 FP; 0.8: 289 / 61; 0.9: 301 / 59; 0.95: 302 / 59; every group at 0.9: 297 / 51.
+  double max_single_edge_continuation = 0.9;
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.
   double flap_reprojection_factor = 0.5;

@@ -17,13 +17,13 @@
 #include <vector>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 #include "blort/detector/detector.h"
 #include "support/playground.h"
 
 namespace {
 
 using namespace blort;
-constexpr double kPi = 3.14159265358979323846;
 
 struct Match {
   bool matched = false;

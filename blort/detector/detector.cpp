@@ -7,11 +7,11 @@
 
 #include "blort/core/config_file.h"
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 
 namespace blort::detector {
 
 using Clock = std::chrono::steady_clock;
-constexpr double kPi = 3.14159265358979323846;
 
 // ---- configuration -------------------------------------------------------------------------
 

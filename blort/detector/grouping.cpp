@@ -7,10 +7,11 @@
 #include <tuple>
 #include <unordered_map>
 
+#include "blort/core/math_constants.h"
+
 namespace blort::detector {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 double deg(double d) { return d * kPi / 180; }
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();

@@ -6,11 +6,11 @@
 #include <functional>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 
 namespace blort::detector {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 using Residuals = std::function<bool(const Eigen::VectorXd&, Eigen::VectorXd&)>;
 
 /// Small dense Levenberg-Marquardt with forward-difference Jacobians; returns the final RMS or

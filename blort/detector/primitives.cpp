@@ -6,12 +6,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 #include "blort/imgproc/edges.h"
 
 namespace blort::detector {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // 4-neighbours first: following them keeps chains thin around diagonal staircase steps.
 const int kDx[8] = {1, 0, -1, 0, 1, -1, -1, 1};

@@ -10,14 +10,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 #include "blort/core/pose_io.h"
 #include "blort/gl/renderer.h"
 
 namespace blort::synth {
 namespace fs = std::filesystem;
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // All randomness goes through cv::RNG: unlike std:: distributions its output is specified by
 // OpenCV itself, so a seed gives the same sequence on every platform and compiler.

@@ -5,13 +5,12 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 #include "blort/gl/renderer.h"
 #include "blort/synth/sequence.h"
 
 namespace blort::test {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 Isometry3d lookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target) {
   const Eigen::Vector3d f = (target - position).normalized();

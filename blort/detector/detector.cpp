@@ -147,6 +147,32 @@ struct DetectionSession::State {
 
   cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
 
+  /// True when the pixel nearest to `u` lies inside the image within `max_px` of an edgel.
+  bool nearEdgel(const Eigen::Vector2d& u, float max_px) const {
+    const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+    return x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows &&
+           edge_distance.at<float>(y, x) <= max_px;
+  }
+
+  /// Where a lifted cylinder's or cone's two silhouette generators touch its base rim, as
+  /// polar angles phi +- half_angle in the object frame (phi: azimuth of the camera). For a
+  /// cylinder the view ray grazes the side there (cos = r / d); for a cone the tangent plane
+  /// along the generator contains the eye, n(t) . (eye - B(t)) = 0 with
+  /// n(t) ~ (h cos t, h sin t, r). False when the camera is over the top (d <= r) or a cone
+  /// shows no generators (seen from above its apex cone); half_angle is then pi.
+  static bool silhouetteGenerators(const LiftedShape& l, double& phi, double& half_angle) {
+    const double r = l.dimensions.x(), h = l.dimensions.y();
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
+    const double d = eye.head<2>().norm();
+    phi = std::atan2(eye.y(), eye.x());
+    half_angle = kPi;
+    if (!(d > r)) return false;
+    const double cos_half = l.type == ShapeType::Cone ? r * (0.5 * h - eye.z()) / (h * d) : r / d;
+    if (!(std::fabs(cos_half) < 1)) return false;
+    half_angle = std::acos(cos_half);
+    return true;
+  }
+
   /// Share of the lifted box's projected outline (edges between a front- and a back-facing
   /// face, projected longer than 10 px) that has an edgel within 3 px (0..1). A box whose
   /// outline runs where the image has no edges (a quad that closed over a neighbouring object
@@ -181,11 +207,8 @@ struct DetectionSession::State {
         if (len < 10) continue;  // too short to judge
         int hits = 0, samples = 0;
         for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
-          const Eigen::Vector2d u = u0 + t * (u1 - u0);
-          const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
           ++samples;
-          if (x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows)
-            hits += edge_distance.at<float>(y, x) <= 3.0f;
+          hits += nearEdgel(u0 + t * (u1 - u0), 3.0f);
         }
         all_hits += hits, all_samples += samples;
       }
@@ -198,28 +221,18 @@ struct DetectionSession::State {
   /// visible part of its base rim. An ellipse on a texture or a sheet joined to two unrelated
   /// lines has no edge where the rest of such an outline would be.
   double roundOutlineSupport(const LiftedShape& l) const {
-    const Camera& cam = detector->camera();
     const double r = l.dimensions.x(), h = l.dimensions.y();
-    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
-    const double d = eye.head<2>().norm();
-    if (!(d > r)) return 0;  // camera over the top: not a view the detector forms hypotheses in
-    const double phi = std::atan2(eye.y(), eye.x());
-    // Silhouette generators touch the base rim at phi +- half_angle: for a cylinder where the
-    // view ray grazes the side (cos = r / d); for a cone where the tangent plane along the
-    // generator contains the eye, n(t) . (eye - B(t)) = 0 with n(t) ~ (h cos t, h sin t, r).
+    // Camera over the top: not a view the detector forms hypotheses in.
+    if (!(l.camera_T_object.inverse().translation().head<2>().norm() > r)) return 0;
     const bool cone = l.type == ShapeType::Cone;
-    const double cos_half = cone ? r * (0.5 * h - eye.z()) / (h * d) : r / d;
-    const bool generators = std::fabs(cos_half) < 1;
-    const double half_angle = generators ? std::acos(cos_half) : kPi;
+    double phi = 0, half_angle = kPi;
+    const bool generators = silhouetteGenerators(l, phi, half_angle);
     int hits = 0, samples = 0;
     auto sample = [&](const Eigen::Vector3d& p_object) {
       const Eigen::Vector3d c = l.camera_T_object * p_object;
       if (c.z() < 1e-3) return;
-      const Eigen::Vector2d u = cam.project(c);
-      const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
       ++samples;
-      if (x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows)
-        hits += edge_distance.at<float>(y, x) <= 3.0f;
+      hits += nearEdgel(detector->camera().project(c), 3.0f);
     };
     auto rimPoint = [&](double t, double z) {
       return Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z);
@@ -230,12 +243,13 @@ struct DetectionSession::State {
     const int base_samples = kRimSamples / 2;
     for (int k = 0; k <= base_samples; ++k)  // visible part of the bottom rim
       sample(rimPoint(phi - half_angle + 2 * half_angle * k / base_samples, -0.5 * h));
-    if (!generators) return samples ? double(hits) / samples : 0.0;
-    const Eigen::Vector3d apex(0, 0, 0.5 * h);
-    for (double side : {-1.0, 1.0}) {  // generators, their ends left out (rims judge those)
-      const Eigen::Vector3d foot = rimPoint(phi + side * half_angle, -0.5 * h);
-      const Eigen::Vector3d top = cone ? apex : rimPoint(phi + side * half_angle, 0.5 * h);
-      for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0));
+    if (generators) {
+      const Eigen::Vector3d apex(0, 0, 0.5 * h);
+      for (double side : {-1.0, 1.0}) {  // generators, their ends left out (rims judge those)
+        const Eigen::Vector3d foot = rimPoint(phi + side * half_angle, -0.5 * h);
+        const Eigen::Vector3d top = cone ? apex : rimPoint(phi + side * half_angle, 0.5 * h);
+        for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0));
+      }
     }
     return samples ? double(hits) / samples : 0.0;
   }
@@ -295,11 +309,9 @@ struct DetectionSession::State {
   /// or shading step partway down a taller cylinder.
   Continuation generatorContinuation(const LiftedShape& l, double extension) const {
     const double r = l.dimensions.x(), h = l.dimensions.y();
-    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
-    const double d = eye.head<2>().norm();
     Continuation c;
-    if (!(d > r)) return c;
-    const double phi = std::atan2(eye.y(), eye.x()), half_angle = std::acos(r / d);
+    double phi = 0, half_angle = 0;
+    if (!silhouetteGenerators(l, phi, half_angle)) return c;
     for (double side : {-1.0, 1.0}) {
       const double t = phi + side * half_angle;
       const Eigen::Vector3d top(r * std::cos(t), r * std::sin(t), 0.5 * h);
@@ -345,8 +357,7 @@ struct DetectionSession::State {
       Continuation vertical, bottom;
       edgeContinuation(l, 0.3, vertical, bottom);
       if (runsOn(vertical, cfg) || runsOn(bottom, cfg)) return false;
-    }
-    if (s.type != ShapeType::Cuboid) {
+    } else {
       const double support = roundOutlineSupport(l);
       if (support < cfg.min_round_outline_support) return false;
       s.significance *= support;

@@ -221,17 +221,18 @@ int missStage(const detector::DetectionSession& session, const test::PlayObject&
 
 void usage() {
   std::printf(
-      "usage: blort_detect_bench [--scenes N] [--frames F] [--objects K] [--seed S]\n"
-      "                          [--plot rate.png] [--csv rate.csv] [--overlays DIR]\n"
-      "                          [--config det.yaml]\n"
+      "usage: blort_detect_bench [--scenes N] [--first-scene K] [--frames F] [--objects K]\n"
+      "                          [--seed S] [--plot rate.png] [--csv rate.csv]\n"
+      "                          [--overlays DIR] [--config det.yaml]\n"
       "  Generates N scenes x F camera poses (default 37 x 4 = 148 images, 3 objects each),\n"
+      "  scenes K .. K+N-1 (--first-scene, 0 by default, to look at one scene alone),\n"
       "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  int scenes = 37, frames = 4, objects = 3;
+  int scenes = 37, first_scene = 0, frames = 4, objects = 3;
   unsigned seed = 1;
   std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays, config_path;
   for (int i = 1; i < argc; ++i) {
@@ -245,6 +246,8 @@ int main(int argc, char** argv) {
     };
     if (a == "--scenes")
       scenes = std::atoi(next().c_str());
+    else if (a == "--first-scene")
+      first_scene = std::atoi(next().c_str());
     else if (a == "--frames")
       frames = std::atoi(next().c_str());
     else if (a == "--objects")
@@ -266,7 +269,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (scenes < 1 || frames < 1 || objects < 1) {
+  if (scenes < 1 || first_scene < 0 || frames < 1 || objects < 1) {
     std::fprintf(stderr, "blort_detect_bench: counts must be positive\n");
     return 2;
   }
@@ -294,13 +297,20 @@ int main(int argc, char** argv) {
       if (o.shape == test::PlayShape::Cylinder) return 2;
       return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
     };
-    for (int sc = 0; sc < scenes; ++sc) {
+    for (int sc = first_scene; sc < first_scene + scenes; ++sc) {
       test::PlaygroundSpec spec;
       spec.seed = seed * 1000 + unsigned(sc);
       spec.frames = frames;
       spec.objects = objects;
       const test::PlaygroundScene scene = test::makePlayground(spec);
       const detector::Detector det(scene.camera, config);
+      if (std::getenv("BLORT_DETECT_VERBOSE"))
+        for (const auto& o : scene.objects)
+          std::fprintf(stderr, "scene %d object %s%s %.3f x %.3f x %.3f m at %.3f %.3f\n", sc,
+                       o.shape == test::PlayShape::Cylinder ? "cylinder" : "cuboid",
+                       o.textured ? " textured" : "", o.dimensions.x(), o.dimensions.y(),
+                       o.dimensions.z(), o.world_T_object.translation().x(),
+                       o.world_T_object.translation().y());
       for (const auto& o : scene.objects) {
         if (o.shape == test::PlayShape::Cylinder)
           ++cylinders;
@@ -363,7 +373,7 @@ int main(int argc, char** argv) {
         total_gt += long(scene.objects.size());
         ++images;
       }
-      std::fprintf(stderr, "\rscene %d/%d", sc + 1, scenes);
+      std::fprintf(stderr, "\rscene %d/%d", sc + 1 - first_scene, scenes);
     }
     std::fprintf(stderr, "\n");
     std::printf(

@@ -269,7 +269,8 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   // A tall box whose sides are light above and dark below 55% of their height: a two-face
   // hypothesis can close its side at the band, lifting to a box 45% too short standing behind
   // the real one. Its vertical silhouette edges run on below its "ground" corners, so the
-  // edge-continuation test rejects it.
+  // edge-continuation test rejects it, and where it outranks the full-height box with the same
+  // top, that one is reported instead (taller_min_ratio).
   auto context = gl::Context::create();
   const Eigen::Vector3d dims(0.06, 0.06, 0.14);
   // 3x2 atlas (makeBox): cells 0-3 are the sides with image-down = -z, cells 4, 5 top/bottom.
@@ -317,6 +318,15 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   int near_without = 0;
   const std::vector<double> without = height_errors(config, near_without);
   EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));
+  // The taller-explanation rule on its own (continuation tests still off): where the band
+  // hypothesis outranks the full side (seed 7), the masked full-height box with the same top
+  // is reported instead; without the rule no detection has the right height.
+  auto right_height = [](const std::vector<double>& errors) {
+    return std::count_if(errors.begin(), errors.end(), [](double e) { return e < 0.15; });
+  };
+  EXPECT_GE(right_height(without), 1);
+  config.taller_min_support = 2;
+  EXPECT_EQ(right_height(height_errors(config, near_without)), 0);
 }
 
 TEST(Detector, AnytimeSessionOnlyGrows) {

@@ -1,6 +1,7 @@
 #include "blort/detector/detector.h"
 
 #include <Eigen/Dense>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -29,6 +30,8 @@ void DetectorConfig::validate() const {
     bad("max_edge_continuation must be in [0, 1]");
   if (!(max_single_edge_continuation >= 0 && max_single_edge_continuation <= 1))
     bad("max_single_edge_continuation must be in [0, 1]");
+  if (!(taller_min_support >= 0)) bad("taller_min_support must be >= 0");
+  if (!(taller_min_ratio >= 1)) bad("taller_min_ratio must be >= 1");
   if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
     bad("flap_reprojection_factor must be in (0, 1]");
   if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
@@ -51,6 +54,8 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
   v("max_single_edge_continuation", c.max_single_edge_continuation);
+  v("taller_min_support", c.taller_min_support);
+  v("taller_min_ratio", c.taller_min_ratio);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
@@ -141,6 +146,9 @@ struct DetectionSession::State {
   Isometry3d world_T_camera;
   Primitives primitives;
   std::vector<LiftedShape> lifted;
+  /// Per lifted shape: its outline support and the mean continuation below its vertical
+  /// silhouette edges (cuboids; 0 / 1 for round shapes).
+  std::vector<double> lifted_support, lifted_runs_on;
   std::unique_ptr<Grouper> grouper;
   Clock::time_point start;
   double preprocess_ms = 0;
@@ -327,6 +335,59 @@ struct DetectionSession::State {
     return c.mean() > cfg.max_edge_continuation || c.largest > cfg.max_single_edge_continuation;
   }
 
+  /// The image corners of a lifted cuboid's top face.
+  std::array<Eigen::Vector2d, 4> topCornersPx(const LiftedShape& l) const {
+    const Eigen::Vector3d half = l.dimensions / 2;
+    std::array<Eigen::Vector2d, 4> out;
+    for (int k = 0; k < 4; ++k)
+      out[size_t(k)] = detector->camera().project(
+          l.camera_T_object *
+          Eigen::Vector3d((k & 1 ? 1 : -1) * half.x(), (k & 2 ? 1 : -1) * half.y(), half.z()));
+    return out;
+  }
+
+  /// Index in `ranked` of the shape to report for the unmasked cuboid `winner`: a masked
+  /// cuboid with the same top face in the image that stands clearly taller, is as fully
+  /// supported by image edges and ends where the image edges end, or the winner itself. A
+  /// closed quad between the top edge and a printed band (or a shading step) partway down a
+  /// box's side often outranks the side's full quad, whose lower silhouette is broken by the
+  /// contact shadow and the ground texture; the taller box explains the band as print, the
+  /// short one cannot explain the silhouette running on below it.
+  size_t tallerExplanation(const std::vector<Shape2D>& ranked, const Shape2D& winner) const {
+    const size_t self = size_t(&winner - ranked.data());
+    const DetectorConfig& cfg = detector->config();
+    if (winner.type != ShapeType::Cuboid || !(cfg.taller_min_support <= 1)) return self;
+    const size_t w = size_t(winner.user_index);
+    const LiftedShape& a = lifted[w];
+    const std::array<Eigen::Vector2d, 4> top = topCornersPx(a);
+    double shortest = 1e18;
+    for (int k = 0; k < 4; ++k)
+      for (int j = k + 1; j < 4; ++j)
+        shortest = std::min(shortest, (top[size_t(k)] - top[size_t(j)]).norm());
+    const double tolerance = std::max(4.0, 0.1 * shortest);
+    size_t best = self;
+    for (size_t i = 0; i < ranked.size(); ++i) {
+      const Shape2D& c = ranked[i];
+      if (!c.masked || c.user_index < 0 || c.type != ShapeType::Cuboid) continue;
+      const size_t k = size_t(c.user_index);
+      const LiftedShape& b = lifted[k];
+      if (!(b.dimensions.z() >= cfg.taller_min_ratio * a.dimensions.z())) continue;
+      const std::array<Eigen::Vector2d, 4> other = topCornersPx(b);
+      bool same_top = true;
+      for (const Eigen::Vector2d& p : top) {
+        double nearest = 1e18;
+        for (const Eigen::Vector2d& q : other) nearest = std::min(nearest, (p - q).norm());
+        same_top &= nearest <= tolerance;
+      }
+      if (!same_top) continue;
+      if (!(lifted_support[k] >= std::max(cfg.taller_min_support, lifted_support[w] - 0.03)))
+        continue;
+      if (!(lifted_runs_on[k] < lifted_runs_on[w])) continue;
+      if (best == self || c.significance > ranked[best].significance) best = i;
+    }
+    return best;
+  }
+
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
   bool accept(Shape2D& s) {
     const Camera& cam = detector->camera();
@@ -345,20 +406,22 @@ struct DetectionSession::State {
         break;
     }
     if (!ok || !(l.reprojection_rms_px <= cfg.max_reprojection_px)) return false;
+    double support = 0, runs_on = 1;
     // A flap has fewer redundant vertices than a full cuboid, so a fit that is merely
     // acceptable for seven vertices is suspicious for six.
     if (s.type == ShapeType::Cuboid && s.face_count < 3 &&
         !(l.reprojection_rms_px <= cfg.flap_reprojection_factor * cfg.max_reprojection_px))
       return false;
     if (s.type == ShapeType::Cuboid) {
-      const double support = outlineSupport(l);
+      support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
       Continuation vertical, bottom;
       edgeContinuation(l, 0.3, vertical, bottom);
       if (runsOn(vertical, cfg) || runsOn(bottom, cfg)) return false;
+      runs_on = vertical.mean();
     } else {
-      const double support = roundOutlineSupport(l);
+      support = roundOutlineSupport(l);
       if (support < cfg.min_round_outline_support) return false;
       s.significance *= support;
     }
@@ -370,6 +433,8 @@ struct DetectionSession::State {
     if (!(size.minCoeff() >= cfg.min_size_m) || !(size.maxCoeff() <= cfg.max_size_m)) return false;
     s.user_index = int(lifted.size());
     lifted.push_back(l);
+    lifted_support.push_back(support);
+    lifted_runs_on.push_back(runs_on);
     return true;
   }
 };
@@ -453,8 +518,10 @@ DetectionResult DetectionSession::result() const {
   r.quads = st.grouper->quads().size();
   r.ellipses = st.grouper->ellipses().size();
   r.hypotheses = st.lifted.size();
-  for (const Shape2D& s : st.grouper->rankedShapes()) {
-    if (s.masked || s.user_index < 0) continue;
+  const std::vector<Shape2D> ranked = st.grouper->rankedShapes();
+  for (const Shape2D& ranked_shape : ranked) {
+    if (ranked_shape.masked || ranked_shape.user_index < 0) continue;
+    const Shape2D& s = ranked[size_t(st.tallerExplanation(ranked, ranked_shape))];
     const LiftedShape& l = st.lifted[size_t(s.user_index)];
     // Masking works on shared image features; two hypotheses built from disjoint features of
     // one object (e.g. its silhouette and a printed frame on it, or a two-face box reaching

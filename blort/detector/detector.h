@@ -62,6 +62,17 @@ struct DetectorConfig {
   /// cylinder generators). 1 disables. Playground at 400 ms, vertical edges only: off 302 TP /
   /// 75 FP; 0.8: 289 / 61; 0.9: 301 / 59; 0.95: 302 / 59; every group at 0.9: 297 / 51.
   double max_single_edge_continuation = 0.9;
+  /// taller_min_support, taller_min_ratio: an unmasked cuboid is reported as a masked one with
+  /// the same top face in the image (corners within 10% of its shortest top side, >= 4 px)
+  /// instead when that one is at least taller_min_ratio x as tall, has an outline support of at
+  /// least taller_min_support and within 0.03 of the winner's, and less image edge running on
+  /// below its vertical silhouette edges: the winner's bottom was then a printed band or a
+  /// shading step partway down the box. taller_min_support > 1 disables. Playground at 400 ms:
+  /// off 297 TP / 49 FP; ratio 1.12: 302 / 45, 1.25: 304 / 42, 1.5: 308 / 37, 2: 308 / 38;
+  /// support 0.85 / 0.9 / 0.95 made no difference (with the winner's support as a hard floor:
+  /// 305 / 44, since the band quad's closed outline is often fully supported).
+  double taller_min_support = 0.95;
+  double taller_min_ratio = 1.5;
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.
   double flap_reprojection_factor = 0.5;

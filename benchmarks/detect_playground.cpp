@@ -45,15 +45,16 @@ double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
 
 /// Which grouping produced a detection: full cuboid, flap (two faces), one-face cuboid,
 /// two-rim cylinder, one-rim cylinder, cone.
-constexpr int kVariants = 6;
+constexpr int kVariants = 7;
 const char* const kVariantNames[kVariants] = {"cuboid (3 faces)",       "cuboid (flap, 2 faces)",
                                               "cuboid (1 face + edge)", "cylinder (2 rims)",
-                                              "cylinder (1 rim)",       "cone"};
+                                              "cylinder (1 rim)",       "cone",
+                                              "cuboid (outline)"};
 int variantOf(const detector::DetectedShape& d) {
   const detector::Shape2D& s = d.image_shape;
   switch (d.type) {
     case detector::ShapeType::Cuboid:
-      return s.face_count == 3 ? 0 : (s.face_count == 2 ? 1 : 2);
+      return s.face_count == 3 ? 0 : s.face_count == 2 ? 1 : s.face_count == 1 ? 2 : 6;
     case detector::ShapeType::Cylinder:
       return s.ellipses[1] >= 0 ? 3 : 4;
     default:
@@ -126,6 +127,7 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
 /// its top (rim ellipse / top quad) was grouped, the top was grouped but no hypothesis using it
 /// lifted to 3D, every lifted one was masked by a more significant shape, or an unmasked one
 /// was dropped later (footprint overlap) or lifted too far from the truth.
+const char* const kTypeNames[3] = {"cube", "box", "cylinder"};
 constexpr int kMissStages = 4;
 const char* const kMissStageNames[kMissStages] = {"top not grouped", "no lifted hypothesis",
                                                   "masked", "unmasked, footprint or misplaced"};
@@ -357,9 +359,14 @@ int main(int argc, char** argv) {
               ++type_views[t][tex];
               type_tp[t][tex] += m[k].matched;
               int detail = -1;
-              if (!m[k].matched)
-                ++miss_stage[t][missStage(session, scene.objects[k], scene.camera,
-                                          scene.world_T_camera[size_t(f)], &detail)];
+              if (!m[k].matched) {
+                const int stage = missStage(session, scene.objects[k], scene.camera,
+                                            scene.world_T_camera[size_t(f)], &detail);
+                ++miss_stage[t][stage];
+                if (std::getenv("BLORT_DETECT_VERBOSE"))
+                  std::fprintf(stderr, "scene %d frame %d: missed object %zu (%s): %s\n", sc, f, k,
+                               kTypeNames[t], kMissStageNames[stage]);
+              }
               if (detail >= 0) ++rim_detail[tex][detail];
             }
             if (!overlays.empty())
@@ -389,7 +396,7 @@ int main(int argc, char** argv) {
                   100.0 * TP[c] / total_gt, 100.0 * TP[c] / std::max(1LL, TP[c] + FP[c]));
     }
     std::printf("detected at 400 ms by type (TP / views):\n");
-    const char* type_names[3] = {"cube", "box", "cylinder"};
+    const char* const* type_names = kTypeNames;
     for (int t = 0; t < 3; ++t)
       for (int tex = 0; tex < 2; ++tex)
         std::printf("  %-8s %-8s %4lld / %4lld  %5.1f%%\n", type_names[t],

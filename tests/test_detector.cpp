@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
+#include "blort/core/math_constants.h"
 #include "blort/core/pose_io.h"
 #include "blort/detector/detect_and_track.h"
 #include "blort/detector/detector.h"
@@ -132,6 +133,53 @@ TEST(Detector, CuboidLiftingIsExactOnSyntheticProjection) {
             1e-6);
 }
 
+TEST(Detector, OutlineCuboidLiftingIsExactOnSyntheticProjection) {
+  // A box whose inner edges show no contrast is only its silhouette: a hexagon with three
+  // bottom corners (two sides and the top seen) or two (one side and the top). The lifting
+  // must find the labelling itself, from any start corner and either contour direction.
+  const Camera cam = testCamera();
+  const Eigen::Vector3d ext(0.09, 0.06, 0.05);
+  Isometry3d w_T_o = Isometry3d::Identity();
+  w_T_o.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  w_T_o.translation() = Eigen::Vector3d(0.02, -0.01, ext.z() / 2);
+  struct View {
+    Eigen::Vector3d eye;
+    std::array<Eigen::Vector3d, 6> outline;  // corner signs in contour order
+  };
+  const Eigen::Vector3d front_of_minus_y =
+      w_T_o * Eigen::Vector3d(0, -0.45, 0.3) - Eigen::Vector3d(0, 0, ext.z() / 2);
+  const View views[2] = {
+      // From -x, -y: the top and the -x and -y sides; the inner top corner (-,-,+) is hidden.
+      {{-0.45, -0.35, 0.5},
+       {{{-1, 1, -1}, {-1, -1, -1}, {1, -1, -1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}}}},
+      // Straight in front of the -y side: the top and that side only.
+      {front_of_minus_y,
+       {{{-1, -1, -1}, {1, -1, -1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}, {-1, -1, 1}}}}};
+  for (int v = 0; v < 2; ++v) {
+    const Isometry3d w_T_c = lookAt(views[v].eye, w_T_o.translation());
+    for (int start : {0, 2, 5})
+      for (int step : {1, 5}) {
+        Shape2D s;
+        s.type = ShapeType::Cuboid;
+        s.face_count = 0;
+        for (int k = 0; k < 6; ++k) {
+          const Eigen::Vector3d& c = views[v].outline[size_t((start + step * k) % 6)];
+          s.outline[size_t(k)] = projectWorld(cam, w_T_c, w_T_o * ext.cwiseProduct(c / 2));
+        }
+        LiftedShape l;
+        ASSERT_TRUE(liftCuboid(s, cam, w_T_c, l)) << "view " << v << " start " << start;
+        EXPECT_LT(l.reprojection_rms_px, 1e-4) << "view " << v << " start " << start;
+        EXPECT_LT((l.world_T_object.translation() - w_T_o.translation()).norm(), 1e-6)
+            << "view " << v << " start " << start << " step " << step;
+        double a[2] = {l.dimensions.x(), l.dimensions.y()};
+        std::sort(a, a + 2);
+        EXPECT_NEAR(a[0], 0.06, 1e-6);
+        EXPECT_NEAR(a[1], 0.09, 1e-6);
+        EXPECT_NEAR(l.dimensions.z(), 0.05, 1e-6);
+      }
+  }
+}
+
 TEST(Detector, CylinderLiftingIsExactOnSyntheticProjection) {
   const Camera cam = testCamera();
   const Isometry3d w_T_c = lookAt({-0.4, 0.3, 0.45}, {0.0, 0.0, 0});
@@ -215,6 +263,60 @@ TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
     EXPECT_LT((c_T_o.matrix() - d.camera_T_object.matrix()).norm(), 1e-9);
     EXPECT_NO_THROW(d.mesh.validate());
   }
+}
+
+TEST(Detector, APlainCubeWithEquallyLitSidesIsDetectedFromItsOutline) {
+  // A one-colour cube turned so that its two visible sides face the playground's light at the
+  // same angle: Lambert shading gives them one shade and the vertical edge between them vanishes,
+  // so no side quad closes. The silhouette hexagon still lifts to the cube.
+  auto context = gl::Context::create();
+  const Eigen::Vector3d dims(0.07, 0.07, 0.07);
+  const double light_azimuth = std::atan2(-0.3, -0.4);  // renderPlayground's light, seen from above
+  auto detect = [&](unsigned seed, bool outlines, bool& from_outline) {
+    test::PlaygroundSpec spec;
+    spec.frames = 1;
+    spec.seed = seed;
+    test::PlayObject cube = makeObject(test::PlayShape::Cuboid, dims, 0.0, 0.0, 0, false);
+    // One grey for all faces (untextured faces get a grey per face), shaded by the light.
+    cube.mesh = makeBox(dims.cast<float>(), cv::Mat(256, 384, CV_8UC3, cv::Scalar(150, 150, 150)));
+    auto scene = test::makePlaygroundWith(spec, {cube});
+    // Put the camera on the light's side (turn it about the cube's vertical axis), then turn
+    // the cube so that the bisector of its two visible sides points at the camera and light.
+    Isometry3d& w_T_c = scene.world_T_camera[0];
+    const Eigen::Vector3d eye = w_T_c.translation();
+    const double turn = light_azimuth - std::atan2(eye.y(), eye.x());
+    w_T_c = Isometry3d(Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ())) * w_T_c;
+    scene.objects[0].world_T_object.linear() =
+        Eigen::AngleAxisd(light_azimuth - blort::kPi / 4, Eigen::Vector3d::UnitZ())
+            .toRotationMatrix();
+    const cv::Mat image = test::renderPlayground(*context, scene, 0);
+    DetectorConfig config = firstShapeConfig();
+    config.target_shapes = 0;
+    config.max_search_steps = 150000;  // deterministic budget
+    config.grouping.outline_cuboids = outlines;
+    const DetectionResult r = Detector(scene.camera, config).detect(image, w_T_c);
+    const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
+    for (const DetectedShape& d : r.shapes) {
+      if (d.type != ShapeType::Cuboid || (d.world_T_object.translation() - gt).norm() > 0.01)
+        continue;
+      if ((d.dimensions - dims).cwiseAbs().maxCoeff() > 0.1 * dims.x()) continue;
+      from_outline = d.image_shape.face_count == 0;
+      return true;
+    }
+    return false;
+  };
+  int found = 0, found_from_outline = 0, found_without = 0;
+  for (unsigned seed : {3u, 5u, 9u, 14u}) {
+    bool from_outline = false, unused = false;
+    found += detect(seed, true, from_outline);
+    found_from_outline += from_outline;
+    found_without += detect(seed, false, unused);
+  }
+  std::printf("found %d of 4 (%d from the outline), without outlines %d\n", found,
+              found_from_outline, found_without);
+  EXPECT_GE(found, 3);
+  EXPECT_GE(found_from_outline, 2);
+  EXPECT_LT(found_without, found);
 }
 
 TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {

@@ -67,6 +67,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("min_line_length", c.primitives.min_line_length);
   v("parallel_deg", c.grouping.parallel_deg);
   v("collinear_angle_deg", c.grouping.collinear_angle_deg);
+  v("outline_cuboids", c.grouping.outline_cuboids);
 }
 
 }  // namespace

@@ -297,7 +297,7 @@ void Grouper::onLineJunction(int jid) {
         const int s = turnSign(n.line, n.exit_end, y, fy);
         if (sign && s != sign) continue;
         sign = s;
-        if (++corners > 4) continue;
+        if (++corners > (opt_.outline_cuboids ? 6 : 4)) continue;  // quads, box silhouettes
       }
       const double c = cost + K.gap + 1.0;
       if (y == J.a) {
@@ -313,15 +313,21 @@ void Grouper::onLineJunction(int jid) {
         into.push_back(jj);
         std::reverse(closure.begin(), closure.end());
         std::reverse(into.begin(), into.end());
-        // Count corners: must be exactly four L junctions for a quad.
+        // Count corners: four L junctions make a quad, six a box silhouette.
         int nl = 0;
         for (int q : into) nl += junctions_[q].type == JunctionType::L;
-        if (nl != 4) continue;  // not a quad: keep searching for a longer closure
+        if (nl != 4 && nl != 6) continue;  // keep searching for a longer closure
         std::vector<std::pair<int, int>> with_types;
         for (size_t q = 0; q < closure.size(); ++q)
           with_types.push_back({closure[q].first, junctions_[into[q]].type == JunctionType::L});
+        if (nl == 6) {
+          // A hexagon does not end the search: a quad through this junction (a face) is the
+          // stronger hypothesis and may be a little longer.
+          tryHexagon(with_types);
+          continue;
+        }
         tryQuad(with_types);
-        return;  // shortest closure through this junction found
+        return;  // shortest quad through this junction found
       }
       if (n.depth + 1 > opt_.max_closure_lines) continue;
       bool repeated = false;
@@ -391,6 +397,61 @@ void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
   quad_neighbours_.emplace_back();
   tryCuboids(int(quads_.size()) - 1);
   tryTopAndEdge(int(quads_.size()) - 1);
+}
+
+void Grouper::tryHexagon(const std::vector<std::pair<int, int>>& closure) {
+  std::vector<int> key;
+  for (const auto& c : closure) key.push_back(c.first);
+  std::sort(key.begin(), key.end());
+  key.push_back(-6);  // distinct from a quad on the same lines
+  if (!quad_keys_.insert(key).second) return;
+  const size_t n = closure.size();
+  size_t start = 0;
+  while (!closure[start].second) ++start;
+  std::vector<std::vector<LineSegment>> sides;
+  for (size_t k = 0; k < n; ++k) {
+    const auto& c = closure[(start + k) % n];
+    if (c.second) sides.emplace_back();
+    sides.back().push_back(prim_.lines[c.first]);
+  }
+  if (sides.size() != 6) return;
+  std::array<Eigen::Vector2d, 6> pt, dir, corner;
+  double edge_len = 0;
+  for (int s = 0; s < 6; ++s) {
+    fitSide(sides[s], pt[s], dir[s]);
+    for (const auto& seg : sides[s]) edge_len += seg.length();
+  }
+  for (int k = 0; k < 6; ++k)
+    if (!intersect(pt[(k + 5) % 6], dir[(k + 5) % 6], pt[k], dir[k], corner[k])) return;
+  double perimeter = 0;
+  int sign = 0;
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Vector2d e0 = corner[(k + 1) % 6] - corner[k];
+    const Eigen::Vector2d e1 = corner[(k + 2) % 6] - corner[(k + 1) % 6];
+    if (e0.norm() < opt_.min_side_px) return;
+    perimeter += e0.norm();
+    const double c = cross(e0, e1);
+    const int s = c > 0 ? 1 : -1;
+    if (sign && s != sign) return;  // not convex
+    sign = s;
+    if (std::asin(std::min(1.0, std::fabs(c) / (e0.norm() * e1.norm()))) <
+        deg(opt_.min_corner_angle_deg))
+      return;
+  }
+  for (const auto& c : corner)
+    if (c.x() < -2 || c.y() < -2 || c.x() > width_ + 1 || c.y() > height_ + 1) return;
+  Shape2D s;
+  s.type = ShapeType::Cuboid;
+  s.face_count = 0;
+  s.outline = corner;
+  for (const auto& c : closure) s.lines.push_back(c.first);
+  std::sort(s.lines.begin(), s.lines.end());
+  s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+  // Below flaps and one-face cuboids: an outline explains no inner edge. The 3D fit on the
+  // ground (six corners, six unknowns' worth of redundancy) is what makes it a box.
+  const double closeness = std::min(1.0, edge_len / perimeter);
+  s.significance = 0.4 * closeness * closeness;
+  addShape(std::move(s));
 }
 
 // ---- cuboids: three quads pairwise sharing a side, meeting at one inner vertex ---------------

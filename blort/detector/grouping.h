@@ -70,8 +70,11 @@ struct Shape2D {
   /// vertex B, private corner next to B, private corner next to A.
   /// A one-face cuboid (face_count 1) is its top, faces[0], with corner 0 above the vertical
   /// silhouette edge whose lower end is base[0].
+  /// An outline cuboid (face_count 0) is a closed convex hexagon, `outline` in contour order:
+  /// the silhouette of a box whose inner edges show no contrast (plain sides of one shade).
   std::array<Quad, 3> faces;
   int face_count = 3;
+  std::array<Eigen::Vector2d, 6> outline{};
   /// Cylinder: ellipses 0 and 1 (or ellipse 0, the top rim, and `base`); cone: ellipse 0 and
   /// the apex.
   std::array<int, 2> ellipses{-1, -1};
@@ -95,6 +98,9 @@ struct GroupingOptions {
   double ellipse_tolerance = 2.0;  ///< max edgel distance from a grouped ellipse
   double min_ellipse_coverage = 0.35;
   int max_arcs_per_ellipse = 6;
+  /// Closures with six corners become outline cuboids (a box's silhouette hexagon, for boxes
+  /// whose sides have one shade and show no inner edge).
+  bool outline_cuboids = true;
 };
 
 /// The incremental grouping engine over one image's primitives.
@@ -158,6 +164,8 @@ class Grouper {
   void tryCuboids(int quad);
   void tryFlap(int quad, int side, int other, int other_side);
   void tryTopAndEdge(int quad);
+  /// A closed convex six-corner closure: an outline cuboid hypothesis.
+  void tryHexagon(const std::vector<std::pair<int, int>>& closure);
   void tryCylindersAndCones(int ellipse);
   void addShape(Shape2D shape);
   double nowMs() const;

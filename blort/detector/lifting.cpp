@@ -295,6 +295,68 @@ bool liftTopAndEdge(const Shape2D& s, const Camera& cam, const Isometry3d& world
   return std::isfinite(best_rms);
 }
 
+/// Outline cuboid (a hexagonal silhouette): tries every start corner and both directions
+/// around the hexagon under the two ways a box on the ground shows six outline corners:
+/// three bottom corners on the ground (two sides and the top seen; the inner top corner is
+/// hidden by no edge) or two (one side and the top). The bottom corners on the ground give
+/// the footprint, the corners above them the height; refined on all six corners.
+bool liftOutline(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
+                 LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  double best_rms = INFINITY;
+  for (int start = 0; start < 6; ++start)
+    for (int step : {1, 5}) {
+      std::vector<Eigen::Vector2d> o(6);
+      for (int k = 0; k < 6; ++k) o[size_t(k)] = s.outline[size_t((start + step * k) % 6)];
+      // Three bottom corners o0 (-x end of the front side), o1 (front corner), o2, then the
+      // top corners above o2, the far top corner, and the top corner above o0.
+      Eigen::Vector3d Ga, Gb, Gc;
+      if (intersectGround(cam, world_T_camera, o[0], 0, Ga) &&
+          intersectGround(cam, world_T_camera, o[1], 0, Gb) &&
+          intersectGround(cam, world_T_camera, o[2], 0, Gc)) {
+        const double w = (Gb - Ga).norm(), d = (Gb - Gc).norm();
+        const double h = 0.5 * (heightAlongVertical(cam, world_T_camera, Ga, o[5]) +
+                                heightAlongVertical(cam, world_T_camera, Gc, o[3]));
+        if (w > 1e-4 && d > 1e-4 && h > 1e-4) {
+          const Eigen::Vector3d xdir = (Gb - Ga) / w, ydir = (Gb - Gc) / d;
+          if (xdir.cross(ydir).z() > 0) {  // else this direction is the mirrored labelling
+            const Eigen::Vector3d c = Gb - xdir * w / 2 - ydir * d / 2;
+            const std::vector<CornerSigns> corners = {{-1, 1, 0}, {1, 1, 0},   {1, -1, 0},
+                                                      {1, -1, 1}, {-1, -1, 1}, {-1, 1, 1}};
+            keepBetterCuboid(c, std::atan2(xdir.y(), xdir.x()), w, d, h, cam, camera_T_world,
+                             corners, o, best_rms, out);
+          }
+        }
+      }
+      // Two bottom corners o0, o1 (the seen side), the top corner above o1, the two far top
+      // corners, the top corner above o0.
+      Eigen::Vector3d Gl, Gr;
+      if (!intersectGround(cam, world_T_camera, o[0], 0, Gl) ||
+          !intersectGround(cam, world_T_camera, o[1], 0, Gr))
+        continue;
+      const double w = (Gr - Gl).norm();
+      const double h = 0.5 * (heightAlongVertical(cam, world_T_camera, Gl, o[5]) +
+                              heightAlongVertical(cam, world_T_camera, Gr, o[2]));
+      if (!(w > 1e-4 && h > 1e-4)) continue;
+      const Eigen::Vector3d xdir = (Gr - Gl) / w;
+      Eigen::Vector3d far_top;
+      if (!intersectGround(cam, world_T_camera, o[4], h, far_top)) continue;
+      Eigen::Vector3d v = Gl + Eigen::Vector3d(0, 0, h) - far_top;  // from the back to the front
+      v -= v.dot(xdir) * xdir;
+      v.z() = 0;
+      const double d = v.norm();
+      if (!(d > 1e-4)) continue;
+      const Eigen::Vector3d ydir = v / d;
+      if (!(xdir.cross(ydir).z() > 0)) continue;  // the mirrored labelling
+      const Eigen::Vector3d c = (Gl + Gr) / 2 - ydir * d / 2;
+      const std::vector<CornerSigns> corners = {{-1, 1, 0}, {1, 1, 0},   {1, 1, 1},
+                                                {1, -1, 1}, {-1, -1, 1}, {-1, 1, 1}};
+      keepBetterCuboid(c, std::atan2(xdir.y(), xdir.x()), w, d, h, cam, camera_T_world, corners, o,
+                       best_rms, out);
+    }
+  return std::isfinite(best_rms);
+}
+
 }  // namespace
 
 bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
@@ -302,6 +364,7 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
   if (s.type != ShapeType::Cuboid) return false;
   if (s.face_count == 2) return liftFlap(s, cam, world_T_camera, out);
   if (s.face_count == 1) return liftTopAndEdge(s, cam, world_T_camera, out);
+  if (s.face_count == 0) return liftOutline(s, cam, world_T_camera, out);
   const Isometry3d camera_T_world = world_T_camera.inverse();
   // Visible vertices: V (shared by all faces), H[a][b] shared by faces a and b, P[k] private.
   Eigen::Vector2d V = Eigen::Vector2d::Zero();

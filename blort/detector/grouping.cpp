@@ -343,12 +343,9 @@ void Grouper::onLineJunction(int jid) {
   }
 }
 
-void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
+bool Grouper::convexPolygon(const std::vector<std::pair<int, int>>& closure, size_t corners,
+                            std::vector<Eigen::Vector2d>& corner, double& closeness) const {
   // closure[q] = (line, 1 if the junction entering it is a corner). Sides start at corners.
-  std::vector<int> key;
-  for (const auto& c : closure) key.push_back(c.first);
-  std::sort(key.begin(), key.end());
-  if (!quad_keys_.insert(key).second) return;
   const size_t n = closure.size();
   size_t start = 0;
   while (!closure[start].second) ++start;
@@ -358,38 +355,53 @@ void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
     if (c.second) sides.emplace_back();
     sides.back().push_back(prim_.lines[c.first]);
   }
-  if (sides.size() != 4) return;
-  std::array<Eigen::Vector2d, 4> pt, dir;
+  if (sides.size() != corners) return false;
+  std::vector<Eigen::Vector2d> pt(corners), dir(corners);
   double edge_len = 0;
-  for (int s = 0; s < 4; ++s) {
+  for (size_t s = 0; s < corners; ++s) {
     fitSide(sides[s], pt[s], dir[s]);
     for (const auto& seg : sides[s]) edge_len += seg.length();
   }
-  Quad q;
   // Corner k is where side k-1 meets side k (side k starts at corner k).
-  for (int k = 0; k < 4; ++k)
-    if (!intersect(pt[(k + 3) % 4], dir[(k + 3) % 4], pt[k], dir[k], q.corners[k])) return;
+  corner.assign(corners, Eigen::Vector2d::Zero());
+  for (size_t k = 0; k < corners; ++k) {
+    const size_t prev = (k + corners - 1) % corners;
+    if (!intersect(pt[prev], dir[prev], pt[k], dir[k], corner[k])) return false;
+  }
   double perimeter = 0;
   int sign = 0;
-  for (int k = 0; k < 4; ++k) {
-    const Eigen::Vector2d e0 = q.corners[(k + 1) % 4] - q.corners[k];
-    const Eigen::Vector2d e1 = q.corners[(k + 2) % 4] - q.corners[(k + 1) % 4];
-    if (e0.norm() < opt_.min_side_px) return;
+  for (size_t k = 0; k < corners; ++k) {
+    const Eigen::Vector2d e0 = corner[(k + 1) % corners] - corner[k];
+    const Eigen::Vector2d e1 = corner[(k + 2) % corners] - corner[(k + 1) % corners];
+    if (e0.norm() < opt_.min_side_px) return false;
     perimeter += e0.norm();
     const double c = cross(e0, e1);
     const int s = c > 0 ? 1 : -1;
-    if (sign && s != sign) return;  // not convex
+    if (sign && s != sign) return false;  // not convex
     sign = s;
     if (std::asin(std::min(1.0, std::fabs(c) / (e0.norm() * e1.norm()))) <
         deg(opt_.min_corner_angle_deg))
-      return;
+      return false;
   }
-  for (const auto& c : q.corners)
-    if (c.x() < -2 || c.y() < -2 || c.x() > width_ + 1 || c.y() > height_ + 1) return;
+  for (const auto& c : corner)
+    if (c.x() < -2 || c.y() < -2 || c.x() > width_ + 1 || c.y() > height_ + 1) return false;
+  closeness = std::min(1.0, edge_len / perimeter);
+  return true;
+}
+
+void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
+  std::vector<int> key;
+  for (const auto& c : closure) key.push_back(c.first);
+  std::sort(key.begin(), key.end());
+  if (!quad_keys_.insert(key).second) return;
+  std::vector<Eigen::Vector2d> corner;
+  double closeness = 0;
+  if (!convexPolygon(closure, 4, corner, closeness)) return;
+  Quad q;
+  std::copy(corner.begin(), corner.end(), q.corners.begin());
   const double dev0 = lineAngle(q.corners[1] - q.corners[0], q.corners[2] - q.corners[3]);
   const double dev1 = lineAngle(q.corners[2] - q.corners[1], q.corners[3] - q.corners[0]);
   if (dev0 > deg(opt_.parallel_deg) || dev1 > deg(opt_.parallel_deg)) return;
-  const double closeness = std::min(1.0, edge_len / perimeter);
   const double parallelism = 1 - (dev0 + dev1) / (4 * deg(opt_.parallel_deg));
   q.significance = closeness * closeness * parallelism;
   for (const auto& c : closure) q.lines.push_back(c.first);
@@ -405,51 +417,18 @@ void Grouper::tryHexagon(const std::vector<std::pair<int, int>>& closure) {
   std::sort(key.begin(), key.end());
   key.push_back(-6);  // distinct from a quad on the same lines
   if (!quad_keys_.insert(key).second) return;
-  const size_t n = closure.size();
-  size_t start = 0;
-  while (!closure[start].second) ++start;
-  std::vector<std::vector<LineSegment>> sides;
-  for (size_t k = 0; k < n; ++k) {
-    const auto& c = closure[(start + k) % n];
-    if (c.second) sides.emplace_back();
-    sides.back().push_back(prim_.lines[c.first]);
-  }
-  if (sides.size() != 6) return;
-  std::array<Eigen::Vector2d, 6> pt, dir, corner;
-  double edge_len = 0;
-  for (int s = 0; s < 6; ++s) {
-    fitSide(sides[s], pt[s], dir[s]);
-    for (const auto& seg : sides[s]) edge_len += seg.length();
-  }
-  for (int k = 0; k < 6; ++k)
-    if (!intersect(pt[(k + 5) % 6], dir[(k + 5) % 6], pt[k], dir[k], corner[k])) return;
-  double perimeter = 0;
-  int sign = 0;
-  for (int k = 0; k < 6; ++k) {
-    const Eigen::Vector2d e0 = corner[(k + 1) % 6] - corner[k];
-    const Eigen::Vector2d e1 = corner[(k + 2) % 6] - corner[(k + 1) % 6];
-    if (e0.norm() < opt_.min_side_px) return;
-    perimeter += e0.norm();
-    const double c = cross(e0, e1);
-    const int s = c > 0 ? 1 : -1;
-    if (sign && s != sign) return;  // not convex
-    sign = s;
-    if (std::asin(std::min(1.0, std::fabs(c) / (e0.norm() * e1.norm()))) <
-        deg(opt_.min_corner_angle_deg))
-      return;
-  }
-  for (const auto& c : corner)
-    if (c.x() < -2 || c.y() < -2 || c.x() > width_ + 1 || c.y() > height_ + 1) return;
+  std::vector<Eigen::Vector2d> corner;
+  double closeness = 0;
+  if (!convexPolygon(closure, 6, corner, closeness)) return;
   Shape2D s;
   s.type = ShapeType::Cuboid;
   s.face_count = 0;
-  s.outline = corner;
+  std::copy(corner.begin(), corner.end(), s.outline.begin());
   for (const auto& c : closure) s.lines.push_back(c.first);
   std::sort(s.lines.begin(), s.lines.end());
   s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
   // Below flaps and one-face cuboids: an outline explains no inner edge. The 3D fit on the
-  // ground (six corners, six unknowns' worth of redundancy) is what makes it a box.
-  const double closeness = std::min(1.0, edge_len / perimeter);
+  // ground (six corners for six unknowns, twelve measurements) is what makes it a box.
   s.significance = 0.4 * closeness * closeness;
   addShape(std::move(s));
 }

@@ -160,6 +160,11 @@ class Grouper {
   void onArcJunction(int a, int b);
   void onEllipseJunction(int e, int vertex, int line, int end);
   void tryEllipse(std::vector<int> arcs);
+  /// The corners of a closure with `corners` corners when it is a convex polygon inside the
+  /// image with sides of at least min_side_px and corners of at least min_corner_angle_deg;
+  /// closeness = share of its perimeter covered by its segments.
+  bool convexPolygon(const std::vector<std::pair<int, int>>& closure, size_t corners,
+                     std::vector<Eigen::Vector2d>& corner, double& closeness) const;
   void tryQuad(const std::vector<std::pair<int, int>>& closure);  // (line, entry end) in order
   void tryCuboids(int quad);
   void tryFlap(int quad, int side, int other, int other_side);

@@ -161,8 +161,11 @@ TEST(TrackerApi, RejectsBadInput) {
 
 TEST(TrackerApi, PoseCandidatesAreDecidedByTheLikelihood) {
   // Re-initialisation from near-tied recognition hypotheses: the true pose and one tilted
-  // 25 deg about the camera's x axis through the box centre. The first track() picks the truth,
-  // in either order; from the tilted pose alone it stays off.
+  // kTiltDeg about the camera's x axis through the box centre. The first track() picks the
+  // truth, in either order; from the tilted pose alone it stays off. (At 25 deg the tracker
+  // alone now climbs back to the truth within the frame, since its camera edges include the
+  // faint print; so the tilt is larger than one frame's search reaches.)
+  constexpr double kTiltDeg = 40;
   const Mesh box = texturedBox(3);
   synth::SequenceSpec spec;
   spec.seed = 21;
@@ -175,7 +178,7 @@ TEST(TrackerApi, PoseCandidatesAreDecidedByTheLikelihood) {
   const cv::Mat frame = renderer.renderFrame(0, truth);
   Isometry3d tilt = Isometry3d::Identity();
   const Eigen::Vector3d centre = truth * box.boundingCenter().cast<double>();
-  tilt.linear() = so3Exp(Eigen::Vector3d(25 * kDeg, 0, 0));
+  tilt.linear() = so3Exp(Eigen::Vector3d(kTiltDeg * kDeg, 0, 0));
   tilt.translation() = centre - tilt.linear() * centre;
   const Isometry3d tilted = tilt * truth;
   for (int order = 0; order < 3; ++order) {

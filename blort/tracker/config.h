@@ -100,7 +100,14 @@ struct TrackerConfig {
   ScheduleConfig schedule;
   QualityConfig quality;
   EdgeSourceConfig edge_source;
-  EdgeParams camera_edges;                      ///< camera image edge chain (spread over K levels)
+  /// Camera image edge chain (spread over K levels). min_gradient 0.015 rather than the
+  /// chain's generic 0.03: a dim frame (gain 0.5) scales every gradient down, and at 0.03 the
+  /// fine print and cap rings of small or dimly lit objects fell below the threshold while
+  /// the outline stayed; the estimate then slid along the directions only the print
+  /// determines. Evaluation suites, vs 0.03: full 86.0 -> 89.7% (paired +3.8, 95% interval
+  /// +0.7..+7.0; light 84.3 -> 93.5%), holdout 89.1 -> 95.7%, quick 88.1 -> 94.9%; 0.02 gave
+  /// 88.8 / 95.7 / 94.6%. Same ms/frame (measured side by side on the holdout suite).
+  EdgeParams camera_edges{1.0, 0.015f};
   EdgeParams model_edges{1.0, 0.04f, 0, 1.0f};  ///< rendered model edge chain (thin, no spread)
   int max_model_edge_points = 2500;  ///< edge-texture samples per object and frame (CPU backend)
   /// Weight of one explicit geometry-edge sample (silhouette / crease, one per projected pixel)

@@ -383,10 +383,11 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   }
   test::PlayObject box = makeObject(test::PlayShape::Cuboid, dims, 0.0, 0.0, 0, true);
   box.mesh = makeBox(dims.cast<float>(), atlas);
-  auto height_errors = [&](const DetectorConfig& config, int& near_box) {
+  auto height_errors = [&](const DetectorConfig& config, int& near_box,
+                           std::vector<unsigned> seeds = {4u, 7u}) {
     std::vector<double> errors;
     near_box = 0;
-    for (unsigned seed : {4u, 7u}) {
+    for (unsigned seed : seeds) {
       test::PlaygroundSpec spec;
       spec.frames = 1;
       spec.seed = seed;
@@ -422,13 +423,13 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));
   // The taller-explanation rule on its own (continuation tests still off): where the band
   // hypothesis outranks the full side (seed 7), the masked full-height box with the same top
-  // is reported instead; without the rule no detection has the right height.
+  // is reported instead; without the rule no detection there has the right height.
   auto right_height = [](const std::vector<double>& errors) {
     return std::count_if(errors.begin(), errors.end(), [](double e) { return e < 0.15; });
   };
   EXPECT_GE(right_height(without), 1);
   config.taller_min_support = 2;
-  EXPECT_EQ(right_height(height_errors(config, near_without)), 0);
+  EXPECT_EQ(right_height(height_errors(config, near_without, {7u})), 0);
 }
 
 TEST(Detector, AnytimeSessionOnlyGrows) {

@@ -298,7 +298,7 @@ bool liftTopAndEdge(const Shape2D& s, const Camera& cam, const Isometry3d& world
 /// Outline cuboid (a hexagonal silhouette): tries every start corner and both directions
 /// around the hexagon under the two ways a box on the ground shows six outline corners:
 /// three bottom corners on the ground (two sides and the top seen; the inner top corner is
-/// hidden by no edge) or two (one side and the top). The bottom corners on the ground give
+/// not on the outline) or two (one side and the top). The bottom corners on the ground give
 /// the footprint, the corners above them the height; refined on all six corners.
 bool liftOutline(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
                  LiftedShape& out) {

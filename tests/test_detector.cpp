@@ -3,6 +3,8 @@
 // detection (DetectAndTrack), bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -14,6 +16,8 @@
 #include "blort/core/pose_io.h"
 #include "blort/detector/detect_and_track.h"
 #include "blort/detector/detector.h"
+#include "blort/detector/grouping.h"
+#include "blort/detector/primitives.h"
 #include "blort/synth/sequence.h"
 #include "support/playground.h"
 #include "support/test_util.h"
@@ -315,7 +319,10 @@ TEST(Detector, APlainCubeWithEquallyLitSidesIsDetectedFromItsOutline) {
   std::printf("found %d of 4 (%d from the outline), without outlines %d\n", found,
               found_from_outline, found_without);
   EXPECT_GE(found, 3);
-  EXPECT_GE(found_from_outline, 2);
+  // Measured: 3 of 4, one from the outline and two from the top with a vertical silhouette
+  // edge hanging from it (before that grouping accepted edges continuing the top's sides, the
+  // outline found 3); without outlines 2.
+  EXPECT_GE(found_from_outline, 1);
   EXPECT_LT(found_without, found);
 }
 
@@ -418,6 +425,7 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   // Without the test the band hypothesis is found (so the check above is not vacuous).
   config.max_edge_continuation = 1;
   config.max_single_edge_continuation = 1;
+  config.max_closed_side_continuation = 1;
   int near_without = 0;
   const std::vector<double> without = height_errors(config, near_without);
   EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));
@@ -609,5 +617,86 @@ TEST(Detector, BadInputIsReported) {
     loadWorldTCamera((dir / "nokey.yaml").string());
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("nokey.yaml"), std::string::npos);
+  }
+}
+
+namespace {
+
+/// Top-and-edge hypotheses (face_count 1) that the grouping forms from `lines` alone, with
+/// their base points.
+std::vector<Eigen::Vector2d> hangingBases(const std::vector<LineSegment>& lines) {
+  Primitives prim;
+  prim.edges = cv::Mat::zeros(240, 320, CV_8U);
+  prim.lines = lines;
+  Grouper grouper(prim, 320, 240, GroupingOptions{});
+  grouper.run(std::chrono::steady_clock::now() + std::chrono::seconds(10));
+  std::vector<Eigen::Vector2d> bases;
+  for (const Shape2D& s : grouper.rankedShapes())
+    if (s.type == ShapeType::Cuboid && s.face_count == 1) bases.push_back(s.base[0]);
+  return bases;
+}
+
+bool hasBaseNear(const std::vector<Eigen::Vector2d>& bases, const Eigen::Vector2d& p) {
+  return std::any_of(bases.begin(), bases.end(),
+                     [&](const Eigen::Vector2d& b) { return (b - p).norm() < 1.5; });
+}
+
+LineSegment segment(double ax, double ay, double bx, double by) {
+  LineSegment l;
+  l.a = {ax, ay};
+  l.b = {bx, by};
+  return l;
+}
+
+}  // namespace
+
+TEST(Detector, TopAndHangingEdgeHypothesesFollowTheVerticalEdge) {
+  // A top face seen from above (corners A B C D) and below its front-left corner A a
+  // vertical silhouette edge down to the ground at G, in three forms: its own line; a line
+  // collinear with the top's left side D-A (the camera's azimuth can line the two up in the
+  // image); and split into two collinear pieces where the side's shading changes.
+  const Eigen::Vector2d A(100, 120), B(180, 110), C(170, 70), D(95, 75), G(104, 180);
+  std::vector<LineSegment> top{
+      segment(A.x(), A.y(), B.x(), B.y()), segment(B.x(), B.y(), C.x(), C.y()),
+      segment(C.x(), C.y(), D.x(), D.y()), segment(D.x(), D.y(), A.x(), A.y())};
+  std::vector<LineSegment> own_line = top;
+  own_line.push_back(segment(A.x(), A.y(), G.x(), G.y()));
+  EXPECT_TRUE(hasBaseNear(hangingBases(own_line), G));
+
+  std::vector<LineSegment> collinear = top;
+  const Eigen::Vector2d G2 = A + (A - D).normalized() * 60;
+  collinear.push_back(segment(A.x(), A.y() + 2, G2.x(), G2.y()));
+  EXPECT_TRUE(hasBaseNear(hangingBases(collinear), G2));
+
+  std::vector<LineSegment> split = top;
+  const Eigen::Vector2d mid = A + 0.45 * (G - A);
+  split.push_back(segment(A.x(), A.y(), mid.x(), mid.y()));
+  split.push_back(segment(mid.x() + 0.5, mid.y() + 1, G.x(), G.y()));
+  EXPECT_TRUE(hasBaseNear(hangingBases(split), G));
+
+  // No hanging edge: no such hypothesis.
+  EXPECT_TRUE(hangingBases(top).empty());
+}
+
+TEST(Detector, ColourEdgesSeparateEqualLuminances) {
+  // A grey square on a green ground of the same luminance (Y = 113): no grey-level edge, but a
+  // strong one in the red and blue channels.
+  cv::Mat image(120, 160, CV_8UC3, cv::Scalar(60, 150, 60));
+  image(cv::Rect(50, 30, 60, 60)).setTo(cv::Scalar(113, 113, 113));
+  cv::Mat grey;
+  cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  ASSERT_LE(std::abs(int(grey.at<uint8_t>(10, 10)) - int(grey.at<uint8_t>(60, 80))), 1);
+  PrimitiveOptions options;
+  options.colour_edges = false;
+  EXPECT_TRUE(extractPrimitives(image, options).lines.empty());
+  options.colour_edges = true;
+  const Primitives colour = extractPrimitives(image, options);
+  EXPECT_GE(colour.lines.size(), 4u);
+  for (const LineSegment& l : colour.lines) {
+    // Every line lies on the square's border.
+    const Eigen::Vector2d m = (l.a + l.b) / 2;
+    const double to_border = std::min({std::fabs(m.x() - 49.5), std::fabs(m.x() - 109.5),
+                                       std::fabs(m.y() - 29.5), std::fabs(m.y() - 89.5)});
+    EXPECT_LT(to_border, 2.0);
   }
 }

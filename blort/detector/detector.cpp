@@ -30,10 +30,14 @@ void DetectorConfig::validate() const {
     bad("max_edge_continuation must be in [0, 1]");
   if (!(max_single_edge_continuation >= 0 && max_single_edge_continuation <= 1))
     bad("max_single_edge_continuation must be in [0, 1]");
+  if (!(max_closed_side_continuation >= 0 && max_closed_side_continuation <= 1))
+    bad("max_closed_side_continuation must be in [0, 1]");
   if (!(taller_min_support >= 0)) bad("taller_min_support must be >= 0");
   if (!(taller_min_ratio >= 1)) bad("taller_min_ratio must be >= 1");
   if (!(flap_reprojection_factor > 0 && flap_reprojection_factor <= 1))
     bad("flap_reprojection_factor must be in (0, 1]");
+  if (!(top_edge_reprojection_factor > 0 && top_edge_reprojection_factor <= 1))
+    bad("top_edge_reprojection_factor must be in (0, 1]");
   if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
   if (mesh_segments < 3) bad("mesh_segments must be >= 3");
   if (!(primitives.high_quantile > 0 && primitives.high_quantile < 1))
@@ -54,13 +58,16 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
   v("max_single_edge_continuation", c.max_single_edge_continuation);
+  v("max_closed_side_continuation", c.max_closed_side_continuation);
   v("taller_min_support", c.taller_min_support);
   v("taller_min_ratio", c.taller_min_ratio);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
+  v("top_edge_reprojection_factor", c.top_edge_reprojection_factor);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
   v("blur_sigma", c.primitives.blur_sigma);
+  v("colour_edges", c.primitives.colour_edges);
   v("high_quantile", c.primitives.high_quantile);
   v("low_ratio", c.primitives.low_ratio);
   v("line_tolerance", c.primitives.line_tolerance);
@@ -413,13 +420,23 @@ struct DetectionSession::State {
     if (s.type == ShapeType::Cuboid && s.face_count < 3 &&
         !(l.reprojection_rms_px <= cfg.flap_reprojection_factor * cfg.max_reprojection_px))
       return false;
+    if (s.type == ShapeType::Cuboid && s.face_count == 1 &&
+        !(l.reprojection_rms_px <= cfg.top_edge_reprojection_factor * cfg.max_reprojection_px))
+      return false;
     if (s.type == ShapeType::Cuboid) {
       support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
       Continuation vertical, bottom;
       edgeContinuation(l, 0.3, vertical, bottom);
-      if (runsOn(vertical, cfg) || runsOn(bottom, cfg)) return false;
+      // Below a closed side quad, contact shadows and ground print run on as often for real
+      // boxes as for wrong ones: such cuboids are rejected only when one vertical silhouette
+      // edge runs on almost entirely (a side closed at a printed band); the others, whose
+      // bottom nothing else confirms, by the mean as well.
+      if (s.face_count >= 2 ? vertical.largest > cfg.max_closed_side_continuation
+                            : runsOn(vertical, cfg))
+        return false;
+      if (runsOn(bottom, cfg)) return false;
       runs_on = vertical.mean();
     } else {
       support = roundOutlineSupport(l);
@@ -471,16 +488,14 @@ DetectionSession::DetectionSession(const Detector& detector, const cv::Mat& imag
     throw Error(cv::format("detector: image is %dx%d but the camera is %dx%d", image.cols,
                            image.rows, cam.width(), cam.height()));
   if (!world_T_camera.matrix().allFinite()) throw Error("detector: world_T_camera is not finite");
-  cv::Mat gray;
-  if (image.type() == CV_8UC3)
-    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
-  else if (image.type() == CV_8UC4)
-    cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
-  else if (image.type() == CV_8UC1)
-    gray = image;
+  cv::Mat input;
+  if (image.type() == CV_8UC4)
+    cv::cvtColor(image, input, cv::COLOR_BGRA2BGR);
+  else if (image.type() == CV_8UC3 || image.type() == CV_8UC1)
+    input = image;
   else
     throw Error("detector: image must be 8-bit grey, BGR or BGRA");
-  st.primitives = extractPrimitives(gray, detector.config().primitives);
+  st.primitives = extractPrimitives(input, detector.config().primitives);
   cv::distanceTransform(255 - st.primitives.edges, st.edge_distance, cv::DIST_L2, 3);
   State* raw = state_.get();
   st.grouper = std::make_unique<Grouper>(st.primitives, cam.width(), cam.height(),

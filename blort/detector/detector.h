@@ -50,10 +50,12 @@ struct DetectorConfig {
   /// below the ground corners of its vertical silhouette edges (its bottom is then a printed
   /// band or shading edge partway down a taller object) or beyond the silhouette ends of its
   /// visible bottom edges (an occluder's edge hides the real bottom); a cylinder likewise
-  /// below its silhouette generators (one-rim cylinders 92 / 27 -> 101 / 14). 1 disables.
-  /// Cuboids, playground at 400 ms: 218 TP / 101 FP without; vertical edges only: 219 / 89 at
-  /// 0.75 (0.5: 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86,
-  /// 0.85: 218 / 85).
+  /// below its silhouette generators (one-rim cylinders 92 / 27 -> 101 / 14). For cuboids
+  /// with a closed side quad (flaps, three-face cuboids) the vertical edges are judged by
+  /// max_closed_side_continuation instead. 1 disables. Cuboids, playground at 400 ms, an
+  /// early version: 218 TP / 101 FP without; vertical edges only: 219 / 89 at 0.75 (0.5:
+  /// 204 / 91, 0.7: 217 / 89, 0.8: 218 / 92); both: 220 / 84 at 0.75 (0.6: 216 / 86, 0.85:
+  /// 218 / 85).
   double max_edge_continuation = 0.75;
   /// max_single_edge_continuation: the same test on the single edge that runs on most. A flap
   /// whose side closed at a printed line has one silhouette edge running on fully below its
@@ -62,6 +64,15 @@ struct DetectorConfig {
   /// cylinder generators). 1 disables. Playground at 400 ms, vertical edges only: off 302 TP /
   /// 75 FP; 0.8: 289 / 61; 0.9: 301 / 59; 0.95: 302 / 59; every group at 0.9: 297 / 51.
   double max_single_edge_continuation = 0.9;
+  /// max_closed_side_continuation: a cuboid with a closed side quad is dropped only when one
+  /// of its vertical silhouette edges runs on below its ground corner over more than this
+  /// share (the side closed at a printed band or a shading step, not at the ground). Its side
+  /// has found its bottom edge, and below that contact shadows and ground print run on as
+  /// often for real boxes as for wrong ones. Playground at 400 ms: the mean and single-edge
+  /// tests as for the others 331 TP / 39 FP; this test at 0.9: 336 / 39, 0.99: 338 / 39; no
+  /// vertical test for them: 345 / 40, but then a textured cube's side closed at its printed
+  /// frame outranks the cube (Detector.RenderedCubeOnTheGroundIsDetectedAndLifted).
+  double max_closed_side_continuation = 0.99;
   /// taller_min_support, taller_min_ratio: an unmasked cuboid is reported as a masked one with
   /// the same top face in the image (corners within 10% of its shortest top side, >= 4 px)
   /// instead when that one is at least taller_min_ratio x as tall, has an outline support of at
@@ -76,6 +87,12 @@ struct DetectorConfig {
   /// flap_reprojection_factor: two-face cuboids (top + one side) must fit within this fraction
   /// of max_reprojection_px.
   double flap_reprojection_factor = 0.5;
+  /// top_edge_reprojection_factor: one-face cuboids (a top and one vertical edge hanging from
+  /// it) must fit within this fraction of max_reprojection_px. Their fit has the fewest
+  /// redundant observations (four top corners and one base point for six parameters), and
+  /// real boxes fit them to 0.1-0.2 px where printed quads on the ground with a stray line
+  /// reach 0.7-1.2 px.
+  double top_edge_reprojection_factor = 0.16;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

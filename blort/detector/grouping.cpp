@@ -20,6 +20,17 @@ double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
 double lineAngle(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return std::acos(std::min(1.0, std::fabs(a.normalized().dot(b.normalized()))));
 }
+/// Whether direction d lies strictly inside the convex cone spanned by a and b (angle < pi).
+bool pointsBetween(const Eigen::Vector2d& d, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  const double den = cross(a, b);
+  if (std::fabs(den) < 1e-12) return false;
+  // d = s a + t b: inside when both coefficients are positive.
+  return cross(d, b) / den > 0 && cross(a, d) / den > 0;
+}
+/// Angle between two directions (radians, [0, pi]).
+double directedAngle(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0));
+}
 /// Intersection of the infinite lines p + s*u and q + t*v; false when (nearly) parallel.
 bool intersect(const Eigen::Vector2d& p, const Eigen::Vector2d& u, const Eigen::Vector2d& q,
                const Eigen::Vector2d& v, Eigen::Vector2d& out) {
@@ -541,40 +552,78 @@ void Grouper::tryTopAndEdge(int qi) {
   // sides did not close (two sides of similar shade show no edge between them); the line is a
   // vertical silhouette edge whose lower end stands on the ground.
   const Quad& q = quads_[qi];
-  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-  for (const auto& c : q.corners) centre += c / 4;
   for (int k = 0; k < 4; ++k) {
     const Eigen::Vector2d& corner = q.corners[k];
-    const double side = std::min((q.corners[(k + 1) % 4] - corner).norm(),
-                                 (q.corners[(k + 3) % 4] - corner).norm());
+    const Eigen::Vector2d next = q.corners[(k + 1) % 4] - corner;
+    const Eigen::Vector2d prev = q.corners[(k + 3) % 4] - corner;
+    const double side = std::min(next.norm(), prev.norm());
+    const double min_length = std::max(opt_.min_side_px, 0.3 * side);
     for (size_t li = 0; li < prim_.lines.size(); ++li) {
       if (std::find(q.lines.begin(), q.lines.end(), int(li)) != q.lines.end()) continue;
       const LineSegment& l = prim_.lines[li];
-      if (l.length() < std::max(opt_.min_side_px, 0.3 * side)) continue;
       for (int e = 0; e < 2; ++e) {
         if ((l.end(e) - corner).norm() > 6) continue;
         const Eigen::Vector2d down = l.end(1 - e) - l.end(e);
-        // Pointing out of the quad, and not along one of its sides.
-        if (down.dot(corner - centre) <= 0) continue;
-        if (lineAngle(down, q.corners[(k + 1) % 4] - corner) < deg(opt_.min_corner_angle_deg) ||
-            lineAngle(down, q.corners[(k + 3) % 4] - corner) < deg(opt_.min_corner_angle_deg))
+        if (down.norm() < min_length) continue;
+        // Not into the quad (between its two sides at this corner) and not along one of them
+        // (directed: a line continuing a side beyond the corner is allowed, as the vertical
+        // edge below a front corner can be collinear with the top's receding side). Seen from
+        // above, a vertical edge hanging from a far corner of the top runs within 15-20
+        // degrees of the top's receding side, so only near-parallel lines are excluded here;
+        // the lift (base below the corner along the world vertical, fitted within
+        // top_edge_reprojection_factor) and the outline tests judge the rest.
+        if (pointsBetween(down, next, prev)) continue;
+        if (directedAngle(down, next) < deg(kMinHangingAngleDeg) ||
+            directedAngle(down, prev) < deg(kMinHangingAngleDeg))
           continue;
-        Shape2D s;
-        s.type = ShapeType::Cuboid;
-        s.face_count = 1;
-        for (int c = 0; c < 4; ++c) s.faces[0].corners[c] = q.corners[(k + c) % 4];
-        s.faces[0].lines = q.lines;
-        s.faces[0].significance = q.significance;
-        s.base = {l.end(1 - e), l.end(1 - e)};
-        s.lines = q.lines;
-        s.lines.push_back(int(li));
-        std::sort(s.lines.begin(), s.lines.end());
-        // Below flaps: one face and one edge explain the least of the image.
-        s.significance = 0.5 * q.significance;
-        addShape(std::move(s));
+        // The silhouette edge is often split where a side's shading changes: every lower end
+        // along up to two collinear continuations is a candidate base.
+        std::vector<int> chain{int(li)};
+        int far_end = 1 - e;
+        for (int step = 0; step < 3; ++step) {
+          if (step > 0 && !extendCollinear(chain, far_end)) break;
+          Shape2D s;
+          s.type = ShapeType::Cuboid;
+          s.face_count = 1;
+          for (int c = 0; c < 4; ++c) s.faces[0].corners[c] = q.corners[(k + c) % 4];
+          s.faces[0].lines = q.lines;
+          s.faces[0].significance = q.significance;
+          const Eigen::Vector2d& base = prim_.lines[size_t(chain.back())].end(far_end);
+          s.base = {base, base};
+          s.lines = q.lines;
+          s.lines.insert(s.lines.end(), chain.begin(), chain.end());
+          std::sort(s.lines.begin(), s.lines.end());
+          s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+          // Below flaps: one face and one edge explain the least of the image.
+          s.significance = 0.5 * q.significance;
+          addShape(std::move(s));
+        }
       }
     }
   }
+}
+
+bool Grouper::extendCollinear(std::vector<int>& chain, int& far_end) const {
+  const LineSegment& last = prim_.lines[size_t(chain.back())];
+  const Eigen::Vector2d tip = last.end(far_end), dir = last.outward(far_end);
+  int best = -1, best_end = 0;
+  double best_reach = 0;
+  for (size_t li = 0; li < prim_.lines.size(); ++li) {
+    if (std::find(chain.begin(), chain.end(), int(li)) != chain.end()) continue;
+    const LineSegment& l = prim_.lines[li];
+    for (int e = 0; e < 2; ++e) {
+      // Starts at the tip (a gap or an overlap of a few pixels) and carries on its way.
+      if ((l.end(e) - tip).norm() > 4) continue;
+      const Eigen::Vector2d on = l.end(1 - e) - l.end(e);
+      if (on.dot(dir) <= 0 || lineAngle(on, dir) > deg(opt_.collinear_angle_deg)) continue;
+      const double reach = (l.end(1 - e) - tip).dot(dir);
+      if (reach > best_reach) best = int(li), best_end = 1 - e, best_reach = reach;
+    }
+  }
+  if (best < 0) return false;
+  chain.push_back(best);
+  far_end = best_end;
+  return true;
 }
 
 // ---- ellipses from convex groups of arcs --------------------------------------------------

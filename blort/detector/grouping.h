@@ -169,6 +169,12 @@ class Grouper {
   void tryCuboids(int quad);
   void tryFlap(int quad, int side, int other, int other_side);
   void tryTopAndEdge(int quad);
+  /// Appends to `chain` the line that continues its last line beyond end `far_end` (starting
+  /// within 4 px of it, within collinear_angle_deg) and reaches farthest; updates far_end to
+  /// the new line's far end. False when no line continues it.
+  bool extendCollinear(std::vector<int>& chain, int& far_end) const;
+  /// Least angle (degrees) between a hanging vertical edge and the top's sides at its corner.
+  static constexpr double kMinHangingAngleDeg = 14;
   /// A closed convex six-corner closure: an outline cuboid hypothesis.
   void tryHexagon(const std::vector<std::pair<int, int>>& closure);
   void tryCylindersAndCones(int ellipse);

@@ -212,12 +212,15 @@ std::vector<std::vector<cv::Point>> traceChains(const cv::Mat& edges, int min_le
   return chains;
 }
 
-Primitives extractPrimitives(const cv::Mat& gray, const PrimitiveOptions& o) {
-  if (gray.empty()) throw Error("detector: empty image");
-  if (gray.type() != CV_8UC1) throw Error("detector: image must be 8-bit single channel");
+Primitives extractPrimitives(const cv::Mat& image, const PrimitiveOptions& o) {
+  if (image.empty()) throw Error("detector: empty image");
+  if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
+    throw Error("detector: image must be 8-bit grey or BGR");
+  cv::Mat input = image;
+  if (image.channels() == 3 && !o.colour_edges) cv::cvtColor(image, input, cv::COLOR_BGR2GRAY);
   Primitives out;
   AdaptiveCanny canny =
-      adaptiveCanny(gray, o.blur_sigma, o.high_quantile, o.low_ratio, o.min_high_threshold);
+      adaptiveCanny(input, o.blur_sigma, o.high_quantile, o.low_ratio, o.min_high_threshold);
   out.edges = std::move(canny.edges);
   out.high_threshold = canny.high_threshold;
   out.low_threshold = canny.low_threshold;

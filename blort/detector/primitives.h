@@ -32,6 +32,13 @@ struct Arc {
 /// Edge detection and segmentation parameters (pixels unless stated).
 struct PrimitiveOptions {
   double blur_sigma = 1.0;  ///< Gaussian pre-smoothing before the gradient
+  /// Gradients of colour images per channel, the strongest one per pixel (not in the paper,
+  /// which works on grey): an object whose side has the ground's luminance but not its colour
+  /// keeps its outline. Off by default: on the playground benchmark at 400 ms it found more
+  /// three-face cuboids (60 -> 79) but colourful print gave 3x the lines on textured boxes
+  /// and the search ran out of time there (331 TP / 39 FP -> 322 / 57). Grey images are
+  /// unaffected.
+  bool colour_edges = false;
   /// The high hysteresis threshold is this quantile of the gradient magnitudes of all pixels
   /// (self-adjusting to contrast and texture); the low threshold is low_ratio times it.
   double high_quantile = 0.88;
@@ -53,9 +60,10 @@ struct Primitives {
   double high_threshold = 0, low_threshold = 0;  ///< the thresholds chosen for this image
 };
 
-/// Canny edges (thresholds from the gradient statistics of `gray`), edgel chains, line
-/// segments and arcs. gray: CV_8U. Throws blort::Error on an empty or wrong-type image.
-Primitives extractPrimitives(const cv::Mat& gray, const PrimitiveOptions& options = {});
+/// Canny edges (thresholds from the gradient statistics of the image), edgel chains, line
+/// segments and arcs. image: CV_8UC1 grey or CV_8UC3 BGR (used as grey unless
+/// options.colour_edges). Throws blort::Error on an empty or wrong-type image.
+Primitives extractPrimitives(const cv::Mat& image, const PrimitiveOptions& options = {});
 
 /// Traces 8-connected edgel chains in a binary edge image, breaking them at branch points.
 std::vector<std::vector<cv::Point>> traceChains(const cv::Mat& edges, int min_length);

@@ -201,25 +201,61 @@ const float* edgeCorrelationTable() {
   return table.data();
 }
 
-AdaptiveCanny adaptiveCanny(const cv::Mat& grey, double blur_sigma, double high_quantile,
+namespace {
+
+/// Per pixel, the gradient of the channel with the largest magnitude (Sobel, CV_16S): a grey
+/// side in front of a green ground of the same luminance still shows its outline.
+void strongestChannelGradient(const cv::Mat& smooth, cv::Mat& dx, cv::Mat& dy) {
+  cv::Mat gx, gy;
+  cv::Sobel(smooth, gx, CV_16S, 1, 0, 3);
+  cv::Sobel(smooth, gy, CV_16S, 0, 1, 3);
+  const int channels = smooth.channels();
+  if (channels == 1) {
+    dx = gx;
+    dy = gy;
+    return;
+  }
+  dx.create(smooth.size(), CV_16SC1);
+  dy.create(smooth.size(), CV_16SC1);
+  for (int y = 0; y < smooth.rows; ++y) {
+    const int16_t* px = gx.ptr<int16_t>(y);
+    const int16_t* py = gy.ptr<int16_t>(y);
+    int16_t* ox = dx.ptr<int16_t>(y);
+    int16_t* oy = dy.ptr<int16_t>(y);
+    for (int x = 0; x < smooth.cols; ++x) {
+      int best = 0, best_m = -1;
+      for (int c = 0; c < channels; ++c) {
+        const int i = x * channels + c;
+        const int m = int(px[i]) * px[i] + int(py[i]) * py[i];
+        if (m > best_m) best_m = m, best = i;
+      }
+      ox[x] = px[best];
+      oy[x] = py[best];
+    }
+  }
+}
+
+}  // namespace
+
+AdaptiveCanny adaptiveCanny(const cv::Mat& image, double blur_sigma, double high_quantile,
                             double low_ratio, double min_high) {
-  if (grey.empty()) throw Error("adaptiveCanny: empty image");
-  if (grey.type() != CV_8UC1) throw Error("adaptiveCanny: image must be 8-bit single channel");
+  if (image.empty()) throw Error("adaptiveCanny: empty image");
+  if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
+    throw Error("adaptiveCanny: image must be 8-bit grey or BGR");
   cv::Mat smooth, dx, dy;
-  cv::GaussianBlur(grey, smooth, cv::Size(), blur_sigma);
-  cv::Sobel(smooth, dx, CV_16S, 1, 0, 3);
-  cv::Sobel(smooth, dy, CV_16S, 0, 1, 3);
+  cv::GaussianBlur(image, smooth, cv::Size(), blur_sigma);
+  strongestChannelGradient(smooth, dx, dy);
   // The high threshold follows the magnitude histogram, so contrast and texture set it.
   std::vector<int> hist(2048, 0);
-  for (int y = 0; y < grey.rows; ++y) {
+  for (int y = 0; y < image.rows; ++y) {
     const int16_t* px = dx.ptr<int16_t>(y);
     const int16_t* py = dy.ptr<int16_t>(y);
-    for (int x = 0; x < grey.cols; ++x) {
+    for (int x = 0; x < image.cols; ++x) {
       const int m = int(std::sqrt(double(px[x]) * px[x] + double(py[x]) * py[x]));
       ++hist[std::min(m, 2047)];
     }
   }
-  const double target = high_quantile * double(grey.total());
+  const double target = high_quantile * double(image.total());
   double acc = 0;
   int q = 0;
   while (q < 2047 && acc + hist[q] < target) acc += hist[q++];

@@ -82,8 +82,9 @@ struct AdaptiveCanny {
   cv::Mat edges;                                 ///< CV_8U, 255 on edgels
   double high_threshold = 0, low_threshold = 0;  ///< chosen for this image (Sobel L2 units)
 };
-/// grey: CV_8U single channel; throws blort::Error otherwise.
-AdaptiveCanny adaptiveCanny(const cv::Mat& grey, double blur_sigma, double high_quantile,
+/// image: CV_8UC1 grey, or CV_8UC3 BGR (per pixel the gradient of the channel with the
+/// largest magnitude, as cv::Canny does for colour); throws blort::Error otherwise.
+AdaptiveCanny adaptiveCanny(const cv::Mat& image, double blur_sigma, double high_quantile,
                             double low_ratio, double min_high);
 
 /// Phi of the paper as 8-bit lookup: 1 - 2*delta/pi with delta the orientation difference

@@ -226,9 +226,12 @@ void usage() {
       "usage: blort_detect_bench [--scenes N] [--first-scene K] [--frames F] [--objects K]\n"
       "                          [--seed S] [--plot rate.png] [--csv rate.csv]\n"
       "                          [--overlays DIR] [--config det.yaml]\n"
+      "                          [--plain per-face|one-colour]\n"
       "  Generates N scenes x F camera poses (default 37 x 4 = 148 images, 3 objects each),\n"
       "  scenes K .. K+N-1 (--first-scene, 0 by default, to look at one scene alone),\n"
-      "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n");
+      "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n"
+      "  --plain: plain objects with a grey per face (default, the README's tables) or in\n"
+      "  one colour, their faces differing only by shading (harder).\n");
 }
 
 }  // namespace
@@ -236,6 +239,7 @@ void usage() {
 int main(int argc, char** argv) {
   int scenes = 37, first_scene = 0, frames = 4, objects = 3;
   unsigned seed = 1;
+  bool one_colour_plain = false;
   std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays, config_path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -264,7 +268,14 @@ int main(int argc, char** argv) {
       csv = next();
     else if (a == "--overlays")
       overlays = next();
-    else if (a == "--help" || a == "-h")
+    else if (a == "--plain") {
+      const std::string v = next();
+      if (v != "per-face" && v != "one-colour") {
+        std::fprintf(stderr, "blort_detect_bench: --plain must be per-face or one-colour\n");
+        return 2;
+      }
+      one_colour_plain = v == "one-colour";
+    } else if (a == "--help" || a == "-h")
       return usage(), 0;
     else {
       std::fprintf(stderr, "blort_detect_bench: unknown option %s\n", a.c_str());
@@ -302,6 +313,7 @@ int main(int argc, char** argv) {
     for (int sc = first_scene; sc < first_scene + scenes; ++sc) {
       test::PlaygroundSpec spec;
       spec.seed = seed * 1000 + unsigned(sc);
+      spec.one_colour_plain = one_colour_plain;
       spec.frames = frames;
       spec.objects = objects;
       const test::PlaygroundScene scene = test::makePlayground(spec);

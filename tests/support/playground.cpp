@@ -181,13 +181,19 @@ PlaygroundScene makePlayground(const PlaygroundSpec& spec) {
               footprintRadius(q) + footprintRadius(o) + 0.03;
       if (!ok) continue;
       const unsigned tex_seed = unsigned(rng.uniform(0, 1 << 30));
+      // One colour: a grey from the texture seed, so the scene's random sequence is the same
+      // either way. Otherwise the untextured mesh gives every face its own grey.
+      const double grey = 90 + double(tex_seed % 131);
+      const cv::Mat plain = spec.one_colour_plain
+                                ? cv::Mat(64, 96, CV_8UC3, cv::Scalar(grey, grey, grey))
+                                : cv::Mat();
       if (o.shape == PlayShape::Cuboid)
         o.mesh = makeBox(
             o.dimensions.cast<float>(),
-            o.textured ? synth::makeBoxTexture(o.dimensions.cast<float>(), tex_seed) : cv::Mat());
+            o.textured ? synth::makeBoxTexture(o.dimensions.cast<float>(), tex_seed) : plain);
       else
         o.mesh = makeCylinder(float(o.dimensions.x()), float(o.dimensions.y()), 48,
-                              o.textured ? synth::makeCylinderTexture(tex_seed) : cv::Mat());
+                              o.textured ? synth::makeCylinderTexture(tex_seed) : plain);
       s.objects.push_back(std::move(o));
       break;
     }

@@ -44,6 +44,11 @@ struct PlaygroundSpec {
   double tilt_deg = 45;           ///< mean angle of the optical axis below the horizon
   double orbit_deg = 12;          ///< azimuth swept by the camera over the frames
   bool cylinders = true;          ///< include cylinders (else cuboids only)
+  /// Plain objects in one colour, their faces differing only by shading (harder, and what a
+  /// real plain object looks like); false: the renderer's well-separated grey per face (a
+  /// plain cylinder then shows its 48 facets as grey stripes). The benchmark's tables use
+  /// false; blort_detect_bench --plain one-colour measures the other.
+  bool one_colour_plain = false;
   unsigned seed = 1;
 };
 

@@ -512,6 +512,14 @@ TEST_F(cliBadInput, MissingTrackerConfig) {
   expectRejected(track({"--config", path("no_such_config.yaml")}), {"no_such_config.yaml"});
 }
 
+TEST_F(cliBadInput, MisspeltConfigKey) {
+  // A key the configuration does not have is named, not ignored.
+  const std::string typo = path("typo_config.yaml");
+  writeFile(typo, "%YAML:1.0\n---\nfilter_particles: 150\nfilter_iteratoins: 3\n");
+  expectRejected(track({"--config", typo}),
+                 {"typo_config.yaml", "unknown key 'filter_iteratoins'"});
+}
+
 TEST_F(cliBadInput, FramesOfDifferentSizeThanCamera) {
   const GeneratedSequence seq = generate(3);
   const std::string small = path("camera_320x240.yaml");

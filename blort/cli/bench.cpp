@@ -35,7 +35,7 @@ constexpr const char* kUsage =
     "usage: blort bench [--objects LIST] [--budgets LIST] [--frames N] [--csv out.csv]\n"
     "                   [--plot fig10.png] [--plot-particles LIST] [--memory-frames N]\n"
     "                   [--schedule BUDGET_MS] [--recognition-frames N]\n"
-    "                   [--backend auto|cpu|gl] [--gl-backend B]\n\n"
+    "                   [--config cfg.yaml] [--backend auto|cpu|gl] [--gl-backend B]\n\n"
     "Reproduces the paper's Table II on this machine: each object is tracked through a generated\n"
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
     "apparent size, about 110 px, the scene at 0.6 m) at each particle budget\n"
@@ -45,7 +45,7 @@ constexpr const char* kUsage =
     "  --objects LIST        box,cylinder-low,cylinder-mid,cylinder-high,scene [all five]\n"
     "                        (6, 24, 96, 384 and 1536 faces)\n"
     "  --budgets LIST        particle budgets [2x50,3x100,4x300,default]; 'default' = the\n"
-    "                        default configuration's budget\n"
+    "                        configuration's own budget\n"
     "  --frames N            frames per sequence [100]\n"
     "  --csv FILE            one row per object and budget (fps, stages, accuracy, renderer,\n"
     "                        CPU, build type)\n"
@@ -60,7 +60,9 @@ constexpr const char* kUsage =
     "                        is learned from 18 rendered turntable views and recognised in N\n"
     "                        frames of its sequence (SIFT, codebook matching, pose RANSAC) [10;\n"
     "                        0 = off]\n"
-    "  --backend B           likelihood backend auto|cpu|gl [auto]\n"
+    "  --config cfg.yaml     tracker configuration (as for track) every cell starts from; the\n"
+    "                        budgets override its particles [built-in defaults]\n"
+    "  --backend B           likelihood backend auto|cpu|gl [auto; overrides the config]\n"
     "  --gl-backend B        auto|egl-device|egl-surfaceless|osmesa [auto]\n";
 
 std::string cpuModel() {
@@ -281,8 +283,7 @@ std::vector<std::string> nonEmptyList(const std::string& text) {
   return out;
 }
 
-std::string defaultBudget() {
-  const ParticleFilterConfig f;
+std::string budgetOf(const ParticleFilterConfig& f) {
   return std::to_string(f.iterations) + "x" + std::to_string(f.particles);
 }
 
@@ -568,7 +569,7 @@ int runBench(int argc, char** argv) {
     }
   const Args args(argc, argv, 2,
                   {"objects", "budgets", "frames", "csv", "plot", "plot-particles", "memory-frames",
-                   "schedule", "recognition-frames", "backend", "gl-backend"},
+                   "schedule", "recognition-frames", "config", "backend", "gl-backend"},
                   {});
   const int frames = args.integer("frames", 100);
   if (frames < 2) throw Error("--frames must be at least 2");
@@ -577,13 +578,14 @@ int runBench(int argc, char** argv) {
   const int recognition_frames = args.integer("recognition-frames", 10);
   if (recognition_frames < 0) throw Error("--recognition-frames must not be negative");
   TrackerConfig base;
+  if (args.has("config")) base = TrackerConfig::load(args.get("config"));
   if (args.has("backend")) base.backend = args.get("backend");
   if (args.has("gl-backend")) base.gl_backend = args.get("gl-backend");
   base.validate();
 
   std::vector<std::string> budgets;
   for (const std::string& b : nonEmptyList(args.get("budgets", "2x50,3x100,4x300,default"))) {
-    const std::string budget = b == "default" ? defaultBudget() : b;
+    const std::string budget = b == "default" ? budgetOf(base.filter) : b;
     ParticleFilterConfig check;
     parseParticleBudget(budget, check);  // rejects bad budgets before any work
     if (std::find(budgets.begin(), budgets.end(), budget) == budgets.end())

@@ -2,6 +2,7 @@
 // Typed reading and writing of flat YAML configuration files (cv::FileStorage), shared by every
 // module's Config::load/save so that all configs report bad files and bad keys the same way.
 #include <opencv2/core.hpp>
+#include <set>
 #include <string>
 #include <type_traits>
 
@@ -72,12 +73,28 @@ struct ConfigWriter {
   }
 };
 
+/// Visitor that only records the keys a Config has.
+struct ConfigKeys {
+  std::set<std::string>& keys;
+  template <typename T>
+  void operator()(const char* key, const T&) const {
+    keys.insert(key);
+  }
+};
+
 /// Reads a Config from a YAML file through visit_fields(config, visitor) (one call per key; keys
-/// not in the file keep their defaults) and validates it; errors name the file.
+/// not in the file keep their defaults) and validates it; errors name the file. A key the
+/// Config does not have is an error (a misspelt key would otherwise be ignored silently).
 template <typename Config, typename VisitFields>
 Config loadConfigFile(const std::string& path, const std::string& what, VisitFields visit_fields) {
   const cv::FileStorage fs = openConfigForRead(path, what);
   Config config;
+  std::set<std::string> known;
+  visit_fields(config, ConfigKeys{known});
+  const cv::FileNode root = fs.root();
+  if (root.isMap())
+    for (const std::string& key : root.keys())
+      if (!known.count(key)) throw Error(path + ": unknown key '" + key + "' in " + what);
   visit_fields(config, ConfigReader{fs, path});
   try {
     config.validate();

@@ -154,9 +154,12 @@ struct DetectionSession::State {
   Isometry3d world_T_camera;
   Primitives primitives;
   std::vector<LiftedShape> lifted;
-  /// Per lifted shape: its outline support and the mean continuation below its vertical
-  /// silhouette edges (cuboids; 0 / 1 for round shapes).
-  std::vector<double> lifted_support, lifted_runs_on;
+  /// Per lifted shape, what its image evidence said of it.
+  struct Evidence {
+    double support = 0;  ///< share of its projected outline on edgels
+    double runs_on = 1;  ///< mean continuation below its vertical silhouette edges (cuboids)
+  };
+  std::vector<Evidence> evidence;
   std::unique_ptr<Grouper> grouper;
   Clock::time_point start;
   double preprocess_ms = 0;
@@ -388,9 +391,9 @@ struct DetectionSession::State {
         same_top &= nearest <= tolerance;
       }
       if (!same_top) continue;
-      if (!(lifted_support[k] >= std::max(cfg.taller_min_support, lifted_support[w] - 0.03)))
+      if (!(evidence[k].support >= std::max(cfg.taller_min_support, evidence[w].support - 0.03)))
         continue;
-      if (!(lifted_runs_on[k] < lifted_runs_on[w])) continue;
+      if (!(evidence[k].runs_on < evidence[w].runs_on)) continue;
       if (best == self || c.significance > ranked[best].significance) best = i;
     }
     return best;
@@ -451,8 +454,7 @@ struct DetectionSession::State {
     if (!(size.minCoeff() >= cfg.min_size_m) || !(size.maxCoeff() <= cfg.max_size_m)) return false;
     s.user_index = int(lifted.size());
     lifted.push_back(l);
-    lifted_support.push_back(support);
-    lifted_runs_on.push_back(runs_on);
+    evidence.push_back({support, runs_on});
     return true;
   }
 };

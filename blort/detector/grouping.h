@@ -173,7 +173,8 @@ class Grouper {
   /// within 4 px of it, within collinear_angle_deg) and reaches farthest; updates far_end to
   /// the new line's far end. False when no line continues it.
   bool extendCollinear(std::vector<int>& chain, int& far_end) const;
-  /// Least angle (degrees) between a hanging vertical edge and the top's sides at its corner.
+  /// Least angle (degrees) between a hanging vertical edge and either of the top's sides at its
+  /// corner, as directions from the corner (a continuation of a side beyond it is 180 deg).
   static constexpr double kMinHangingAngleDeg = 14;
   /// A closed convex six-corner closure: an outline cuboid hypothesis.
   void tryHexagon(const std::vector<std::pair<int, int>>& closure);

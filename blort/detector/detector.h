@@ -91,7 +91,7 @@ struct DetectorConfig {
   /// it) must fit within this fraction of max_reprojection_px. Their fit has the fewest
   /// redundant observations (four top corners and one base point for six parameters), and
   /// real boxes fit them to 0.1-0.2 px where printed quads on the ground with a stray line
-  /// reach 0.7-1.2 px.
+  /// mostly reach 0.4-1.2 px (README, "Basic-shape detection", for the measured variants).
   double top_edge_reprojection_factor = 0.16;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height

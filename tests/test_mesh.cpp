@@ -361,6 +361,51 @@ TEST(MeshPrimitives, BlockSceneHasThePapersFaceCount) {
   EXPECT_THROW(blort::makeBlockScene(4, -1.0f, 3), blort::Error);
 }
 
+TEST(MeshPrimitives, MergedPartsKeepTheirOwnTexturesInOneAtlas) {
+  std::vector<blort::MeshPart> parts;
+  parts.push_back({makeBox(Vector3f(0.05f, 0.04f, 0.03f), testTexture(96, 64, 1)),
+                   Eigen::Isometry3f(Eigen::Translation3f(0.1f, 0, 0))});
+  parts.push_back({makeCylinder(0.02f, 0.05f, 12), Eigen::Isometry3f::Identity()});
+  parts.push_back({makeCylinder(0.02f, 0.05f, 16, testTexture(128, 128, 2)),
+                   Eigen::Isometry3f(Eigen::AngleAxisf(0.5f, Vector3f::UnitX()))});
+  const Mesh merged = blort::mergeMeshes(parts, "merged");
+  EXPECT_NO_THROW(merged.validate());
+  ASSERT_EQ(merged.faceCount(), 6u + 14u + 18u);
+  ASSERT_FALSE(merged.texture.empty());
+
+  // Every textured triangle samples in the atlas what it sampled in its own texture (centroid,
+  // bilinear); the untextured part stays untextured; vertices moved by their part's transform.
+  size_t first_triangle = 0, first_vertex = 0;
+  for (const blort::MeshPart& part : parts) {
+    const Mesh& m = part.mesh;
+    for (size_t t = 0; t < m.triangles.size(); ++t) {
+      const size_t mt = first_triangle + t;
+      EXPECT_EQ(merged.triangles[mt][0], m.triangles[t][0] + first_vertex);
+      if (m.texture.empty()) {
+        EXPECT_FALSE(merged.face_textured[merged.triangle_face[mt]]);
+        continue;
+      }
+      auto centroidColour = [](const cv::Mat& tex, const std::array<Vector2f, 3>& uv) {
+        const Vector2f c = (uv[0] + uv[1] + uv[2]) / 3.0f;
+        cv::Mat patch;
+        cv::getRectSubPix(tex, {1, 1}, {c.x() * tex.cols - 0.5f, c.y() * tex.rows - 0.5f}, patch);
+        return cv::Vec3d(patch.at<cv::Vec3b>(0, 0));
+      };
+      const cv::Vec3d own = centroidColour(m.texture, m.triangle_uvs[t]);
+      const cv::Vec3d atlas = centroidColour(merged.texture, merged.triangle_uvs[mt]);
+      EXPECT_LE(cv::norm(own - atlas, cv::NORM_INF), 2.0) << "triangle " << mt;
+    }
+    for (size_t v = 0; v < m.vertices.size(); ++v)
+      EXPECT_LE((merged.vertices[first_vertex + v] - part.into_T_part * m.vertices[v]).norm(),
+                1e-6f);
+    first_triangle += m.triangles.size();
+    first_vertex += m.vertices.size();
+  }
+  Mesh broken = makeBox(Vector3f(0.05f, 0.04f, 0.03f));
+  broken.triangles[0][0] = 999;
+  EXPECT_THROW(blort::mergeMeshes({{broken, Eigen::Isometry3f::Identity()}}, "x"), blort::Error);
+}
+
 TEST(MeshEdges, BoxHasTwelveCreases) {
   const auto edges = creaseEdges(makeBox(kBoxSize), 30.0 * M_PI / 180);
   ASSERT_EQ(edges.size(), 12u);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -358,4 +359,28 @@ TEST_F(SynthTest, WriteSequenceProducesFilesTheCliReads) {
   SequenceRenderer renderer(*context_, mesh, spec);
   const cv::Mat f3 = renderer.renderFrame(3, seq.camera_T_object[3]);
   EXPECT_EQ(cv::norm(f3, cv::imread((dir / "frames" / "0003.png").string()), cv::NORM_INF), 0);
+}
+
+TEST(Synth, TableSceneHasThePapersFaceCountAndTexturedParts) {
+  const Mesh scene = makeTableScene(1);
+  EXPECT_NO_THROW(scene.validate());
+  EXPECT_EQ(scene.faceCount(), 1536u);
+  EXPECT_TRUE(std::all_of(scene.face_textured.begin(), scene.face_textured.end(),
+                          [](bool textured) { return textured; }));
+  // Origin at the bounding-box centre; a table top about 13 x 9 x 8 cm.
+  EXPECT_LE(scene.boundingCenter().norm(), 1e-6f);
+  Eigen::Vector3f lo = scene.vertices[0], hi = scene.vertices[0];
+  for (const Eigen::Vector3f& v : scene.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  EXPECT_NEAR(hi.x() - lo.x(), 0.13f, 1e-4f);
+  EXPECT_NEAR(hi.y() - lo.y(), 0.09f, 1e-4f);
+  EXPECT_NEAR(hi.z() - lo.z(), 0.078f, 1e-4f);
+  // Deterministic per seed; another seed prints other labels on the same geometry.
+  EXPECT_EQ(cv::norm(makeTableScene(1).texture, scene.texture, cv::NORM_INF), 0.0);
+  const Mesh other = makeTableScene(2);
+  EXPECT_EQ(other.vertices, scene.vertices);
+  ASSERT_EQ(other.texture.size(), scene.texture.size());
+  EXPECT_GT(cv::norm(other.texture, scene.texture, cv::NORM_L1), 0.0);
 }

@@ -38,12 +38,14 @@ constexpr const char* kUsage =
     "                   [--config cfg.yaml] [--backend auto|cpu|gl] [--gl-backend B]\n\n"
     "Reproduces the paper's Table II on this machine: each object is tracked through a generated\n"
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
-    "apparent size, about 110 px, the scene at 0.6 m) at each particle budget\n"
+    "apparent size, about 110 px; the block grid at 0.6 m) at each particle budget\n"
     "(R iterations x N particles). Prints fps per cell as Markdown, a per-stage breakdown and\n"
     "accuracy; frames are rendered in memory first (decoding excluded, image processing "
     "included).\n\n"
-    "  --objects LIST        box,cylinder-low,cylinder-mid,cylinder-high,scene [all five]\n"
-    "                        (6, 24, 96, 384 and 1536 faces)\n"
+    "  --objects LIST        box,cylinder-low,cylinder-mid,cylinder-high,scene [these five]\n"
+    "                        (6, 24, 96, 384 and 1536 faces; scene: a table top of 4 boxes\n"
+    "                        and 4 cylinders), or blocks (1536 faces: a 16x16 grid of 1 cm\n"
+    "                        blocks, seen at 0.6 m)\n"
     "  --budgets LIST        particle budgets [2x50,3x100,4x300,default]; 'default' = the\n"
     "                        configuration's own budget\n"
     "  --frames N            frames per sequence [100]\n"
@@ -139,14 +141,18 @@ BenchObject makeBenchObject(const std::string& name, unsigned seed) {
   else if (name == "cylinder-high")
     mesh = cylinder(384);
   else if (name == "scene")
+    mesh = synth::makeTableScene(seed);
+  else if (name == "blocks")
     mesh = makeBlockScene(16, 0.16f, seed,
                           synth::makeBoxTexture(Eigen::Vector3f(0.03f, 0.03f, 0.03f), seed + 7));
-  // The scene's 256 blocks would be 5 px wide at the box's apparent size, too fine to track
-  // (its texture and most of its edges vanish): it is seen at 0.6 m, about 1.6x the box's size.
-  if (name == "scene") return {name, mesh, 0.6};
+  // The block grid's 256 blocks would be 5 px wide at the box's apparent size, too fine to
+  // track (its texture and most of its edges vanish): it is seen at 0.6 m, about 1.6x the
+  // box's size, so it measures screen area as much as faces. The table scene's parts are
+  // 1-7 cm and it is seen at the box's apparent size like every other object.
+  if (name == "blocks") return {name, mesh, 0.6};
   if (!mesh.vertices.empty()) return {name, mesh, distanceForBoxSize(mesh)};
   throw Error("unknown bench object '" + name +
-              "' (box, cylinder-low, cylinder-mid, cylinder-high, scene)");
+              "' (box, cylinder-low, cylinder-mid, cylinder-high, scene, blocks)");
 }
 
 /// Frames and ground truth of one object's sequence.

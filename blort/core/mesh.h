@@ -80,6 +80,20 @@ Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& textu
 /// otherwise, since one mesh holds one atlas.
 void appendMesh(Mesh& into, const Mesh& part,
                 const Eigen::Isometry3f& into_T_part = Eigen::Isometry3f::Identity());
+/// One part of a model assembled by mergeMeshes: a mesh (with its own texture or none) and where
+/// it sits in the merged model's frame.
+struct MeshPart {
+  Mesh mesh;
+  Eigen::Isometry3f into_T_part = Eigen::Isometry3f::Identity();
+};
+/// Merges parts with different textures into one rigid mesh: the textures are packed into one
+/// atlas (packTextureAtlas) and each part's UVs remapped into its tile; faces keep their order,
+/// part by part. Untextured parts stay untextured. Throws blort::Error when a part is invalid.
+Mesh mergeMeshes(const std::vector<MeshPart>& parts, const std::string& name);
+/// Packs 8-bit BGR images into one atlas (shelf packing, tallest first, 2 px replicated border
+/// around each so bilinear sampling does not bleed); rects receives each image's place. A
+/// single image is returned as is.
+cv::Mat packTextureAtlas(const std::vector<cv::Mat>& images, std::vector<cv::Rect>& rects);
 /// A table-top "block world" scene as one rigid model: a blocks_per_side^2 grid of boxes of
 /// random heights (seeded) on a square footprint (metres), all textured with the same 3x2 box
 /// atlas (may be empty). 6 faces per block: 256 blocks give the paper's 1536-face complex scene.

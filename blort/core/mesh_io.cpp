@@ -316,51 +316,6 @@ class TextureCache {
   std::map<std::string, int> index_;
 };
 
-/// Packs images into one atlas with simple shelf packing (tallest first). Each image gets a
-/// replicated border so bilinear sampling near a tile edge does not bleed in a neighbour.
-/// A single image is used as is, so UVs of single-texture models stay exactly as in the file.
-cv::Mat packAtlas(const std::vector<cv::Mat>& images, std::vector<cv::Rect>& rects) {
-  rects.assign(images.size(), cv::Rect());
-  if (images.empty()) return cv::Mat();
-  if (images.size() == 1) {
-    rects[0] = cv::Rect(0, 0, images[0].cols, images[0].rows);
-    return images[0].clone();
-  }
-  const int pad = 2;
-  std::vector<size_t> order(images.size());
-  double area = 0;
-  int width = 0;
-  for (size_t i = 0; i < images.size(); ++i) {
-    order[i] = i;
-    area += double(images[i].cols + 2 * pad) * (images[i].rows + 2 * pad);
-    width = std::max(width, images[i].cols + 2 * pad);
-  }
-  width = std::max(width, static_cast<int>(std::ceil(std::sqrt(area))));
-  std::sort(order.begin(), order.end(),
-            [&](size_t a, size_t b) { return images[a].rows > images[b].rows; });
-  std::vector<cv::Rect> padded(images.size());
-  int x = 0, y = 0, shelf_h = 0;
-  for (size_t i : order) {
-    const int w = images[i].cols + 2 * pad, h = images[i].rows + 2 * pad;
-    if (x + w > width) {  // shelf full: open the next one below
-      x = 0;
-      y += shelf_h;
-      shelf_h = 0;
-    }
-    padded[i] = cv::Rect(x, y, w, h);
-    x += w;
-    shelf_h = std::max(shelf_h, h);
-  }
-  cv::Mat atlas(y + shelf_h, width, CV_8UC3, cv::Scalar(128, 128, 128));
-  for (size_t i = 0; i < images.size(); ++i) {
-    cv::Mat tile;
-    cv::copyMakeBorder(images[i], tile, pad, pad, pad, pad, cv::BORDER_REPLICATE);
-    tile.copyTo(atlas(padded[i]));
-    rects[i] = cv::Rect(padded[i].x + pad, padded[i].y + pad, images[i].cols, images[i].rows);
-  }
-  return atlas;
-}
-
 /// Brings a triangle's UVs into [0,1]^2: shifts a tiled (repeating) triangle by whole periods
 /// when it fits one period, otherwise clamps (an atlas cannot repeat a tile).
 void normaliseUvs(std::array<Eigen::Vector2f, 3>& uv) {
@@ -378,7 +333,7 @@ void normaliseUvs(std::array<Eigen::Vector2f, 3>& uv) {
 /// Replaces per-source-texture UVs with atlas UVs and stores the atlas in the mesh.
 void buildAtlas(MeshAssembler& as, const std::vector<cv::Mat>& images) {
   std::vector<cv::Rect> rects;
-  as.mesh.texture = packAtlas(images, rects);
+  as.mesh.texture = packTextureAtlas(images, rects);
   const float W = float(as.mesh.texture.cols), H = float(as.mesh.texture.rows);
   for (size_t t = 0; t < as.mesh.triangles.size(); ++t) {
     const int tex = as.triangle_texture[t];
@@ -823,6 +778,51 @@ void writeOrThrow(bool ok, const std::string& path) {
 }
 
 }  // namespace
+
+// Packs images into one atlas with simple shelf packing (tallest first). Each image gets a
+// replicated border so bilinear sampling near a tile edge does not bleed in a neighbour.
+// A single image is used as is, so UVs of single-texture models stay exactly as in the file.
+cv::Mat packTextureAtlas(const std::vector<cv::Mat>& images, std::vector<cv::Rect>& rects) {
+  rects.assign(images.size(), cv::Rect());
+  if (images.empty()) return cv::Mat();
+  if (images.size() == 1) {
+    rects[0] = cv::Rect(0, 0, images[0].cols, images[0].rows);
+    return images[0].clone();
+  }
+  const int pad = 2;
+  std::vector<size_t> order(images.size());
+  double area = 0;
+  int width = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    order[i] = i;
+    area += double(images[i].cols + 2 * pad) * (images[i].rows + 2 * pad);
+    width = std::max(width, images[i].cols + 2 * pad);
+  }
+  width = std::max(width, static_cast<int>(std::ceil(std::sqrt(area))));
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return images[a].rows > images[b].rows; });
+  std::vector<cv::Rect> padded(images.size());
+  int x = 0, y = 0, shelf_h = 0;
+  for (size_t i : order) {
+    const int w = images[i].cols + 2 * pad, h = images[i].rows + 2 * pad;
+    if (x + w > width) {  // shelf full: open the next one below
+      x = 0;
+      y += shelf_h;
+      shelf_h = 0;
+    }
+    padded[i] = cv::Rect(x, y, w, h);
+    x += w;
+    shelf_h = std::max(shelf_h, h);
+  }
+  cv::Mat atlas(y + shelf_h, width, CV_8UC3, cv::Scalar(128, 128, 128));
+  for (size_t i = 0; i < images.size(); ++i) {
+    cv::Mat tile;
+    cv::copyMakeBorder(images[i], tile, pad, pad, pad, pad, cv::BORDER_REPLICATE);
+    tile.copyTo(atlas(padded[i]));
+    rects[i] = cv::Rect(padded[i].x + pad, padded[i].y + pad, images[i].cols, images[i].rows);
+  }
+  return atlas;
+}
 
 // ================================================================================================
 // Public API.

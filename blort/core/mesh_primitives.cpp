@@ -169,6 +169,48 @@ void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_pa
                             part.face_textured.end());
 }
 
+Mesh mergeMeshes(const std::vector<MeshPart>& parts, const std::string& name) {
+  std::vector<cv::Mat> images;
+  std::vector<int> tile_of_part(parts.size(), -1);
+  for (size_t i = 0; i < parts.size(); ++i) {
+    parts[i].mesh.validate();
+    if (parts[i].mesh.texture.empty()) continue;
+    tile_of_part[i] = static_cast<int>(images.size());
+    images.push_back(toBgr(parts[i].mesh.texture, "mergeMeshes"));
+  }
+  Mesh merged;
+  merged.name = name;
+  std::vector<cv::Rect> tiles;
+  merged.texture = packTextureAtlas(images, tiles);
+  const float atlas_w = static_cast<float>(merged.texture.cols);
+  const float atlas_h = static_cast<float>(merged.texture.rows);
+  for (size_t i = 0; i < parts.size(); ++i) {
+    const Mesh& part = parts[i].mesh;
+    const auto vertex_offset = static_cast<uint32_t>(merged.vertices.size());
+    const auto face_offset = static_cast<uint32_t>(merged.faceCount());
+    for (const Eigen::Vector3f& v : part.vertices)
+      merged.vertices.push_back(parts[i].into_T_part * v);
+    for (size_t t = 0; t < part.triangles.size(); ++t) {
+      const auto& tri = part.triangles[t];
+      std::array<Eigen::Vector2f, 3> uv = part.triangle_uvs[t];
+      if (tile_of_part[i] >= 0) {
+        const cv::Rect& r = tiles[static_cast<size_t>(tile_of_part[i])];
+        for (Eigen::Vector2f& c : uv)
+          c = Eigen::Vector2f((r.x + c.x() * r.width) / atlas_w,
+                              (r.y + c.y() * r.height) / atlas_h);
+      } else {
+        uv.fill(Eigen::Vector2f::Zero());
+      }
+      addTriangle(merged, {tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset},
+                  uv, part.triangle_face[t] + face_offset);
+    }
+    for (size_t f = 0; f < part.faceCount(); ++f)
+      merged.face_textured.push_back(part.face_textured[f] && tile_of_part[i] >= 0);
+  }
+  merged.validate();
+  return merged;
+}
+
 Mesh makeBlockScene(int blocks_per_side, float footprint_m, unsigned seed, const cv::Mat& texture) {
   if (blocks_per_side < 1 || blocks_per_side > 64)
     throw Error("makeBlockScene: blocks_per_side must be 1..64");

@@ -677,6 +677,60 @@ cv::Mat makeCylinderLabelTexture(unsigned seed, int width_px) {
   return atlas;
 }
 
+Mesh makeTableScene(unsigned seed) {
+  // Layout on a 13 x 9 cm plate whose top is z = 0 (metres): four boxes (one stacked, turned
+  // 30 deg) and four cylinders (one lying), each with its own print. Cylinder segments are
+  // chosen so the faces add up to the paper's 1536: 6 + 4 x 6 + 3 x 384 + 360 (a cylinder has
+  // segments + 2 faces).
+  struct BoxSpec {
+    Eigen::Vector3f extents, centre;
+    float yaw_deg;
+  };
+  const BoxSpec boxes[] = {
+      {{0.13f, 0.09f, 0.008f}, {0.0f, 0.0f, -0.004f}, 0.0f},  // plate
+      {{0.045f, 0.035f, 0.055f}, {-0.038f, 0.02f, 0.0275f}, 6.0f},
+      {{0.04f, 0.03f, 0.025f}, {0.039f, -0.024f, 0.0125f}, -8.0f},
+      {{0.045f, 0.022f, 0.015f}, {0.039f, -0.024f, 0.0325f}, 30.0f},  // lying on the previous
+  };
+  struct CylinderSpec {
+    float radius, height;
+    int segments;
+    Eigen::Vector3f centre;
+    bool lying;  // axis along y instead of z
+  };
+  const CylinderSpec cylinders[] = {
+      {0.016f, 0.07f, 382, {0.045f, 0.025f, 0.035f}, false},
+      {0.012f, 0.04f, 382, {-0.05f, -0.028f, 0.02f}, false},
+      {0.018f, 0.025f, 382, {-0.014f, -0.026f, 0.0125f}, false},
+      {0.01f, 0.05f, 358, {0.01f, 0.018f, 0.01f}, true},
+  };
+  std::vector<MeshPart> parts;
+  unsigned part_seed = seed * 16u;
+  for (const BoxSpec& b : boxes) {
+    MeshPart part{makeBox(b.extents, makeBoxTexture(b.extents, ++part_seed, 128)),
+                  Eigen::Isometry3f::Identity()};
+    part.into_T_part.translate(b.centre);
+    part.into_T_part.rotate(
+        Eigen::AngleAxisf(static_cast<float>(b.yaw_deg * kPi / 180.0), Eigen::Vector3f::UnitZ()));
+    parts.push_back(std::move(part));
+  }
+  for (const CylinderSpec& c : cylinders) {
+    MeshPart part{
+        makeCylinder(c.radius, c.height, c.segments, makeCylinderLabelTexture(++part_seed, 512)),
+        Eigen::Isometry3f::Identity()};
+    part.into_T_part.translate(c.centre);
+    if (c.lying)
+      part.into_T_part.rotate(
+          Eigen::AngleAxisf(static_cast<float>(kPi / 2), Eigen::Vector3f::UnitX()));
+    parts.push_back(std::move(part));
+  }
+  // Object origin at the centre of the bounding box, as for the other procedural models.
+  Mesh scene = mergeMeshes(parts, "table_scene");
+  const Eigen::Vector3f centre = scene.boundingCenter();
+  for (Eigen::Vector3f& v : scene.vertices) v -= centre;
+  return scene;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Sequence renderer
 

@@ -117,6 +117,12 @@ cv::Mat makeCylinderTexture(unsigned seed, int width_px = 1024);
 /// makeCylinderTexture's label repeats its stripes and logos and shares its band layout across
 /// seeds, which is fine for edge tracking but leaves SIFT recognition little to tell apart.
 cv::Mat makeCylinderLabelTexture(unsigned seed, int width_px = 1024);
+/// A table-top scene as one rigid 1536-face model (the paper's "complex scene" of Table II):
+/// four textured boxes (a 13 x 9 cm base plate, two standing, one stacked) and four cylinders
+/// with their own labels (382 / 382 / 382 / 358 segments, one lying), about 8 cm tall, origin
+/// at the bounding-box centre. Its parts are 1-7 cm, so at the bench box's apparent size its
+/// structure stays trackable, unlike makeBlockScene's grid of 1 cm blocks.
+Mesh makeTableScene(unsigned seed);
 
 /// Writes everything the CLI needs under dir (created if missing):
 ///   frames/%04d.png, camera.yaml (Camera::save), groundtruth.csv (formatPose per frame),

@@ -1,28 +1,18 @@
 #version 430 core
 // GlLikelihood camera edge spreading, pass 2 of 2: the nearest thin edge pixel within R rows
-// (smallest dx^2 + dy^2). Its offset is measured with the 5x5 chamfer metric that
-// cv::distanceTransform uses when it also returns labels (as spreadEdges() on the CPU does),
-// and quantised like EdgeImage::distance (quarter pixels). Output (distance px, orientation),
-// distance -1 beyond reach. The strength decay^distance is applied by the particle pass, so
-// the coarse-to-fine schedule needs no new spreading.
+// (smallest dx^2 + dy^2), its Euclidean distance quantised like EdgeImage::distance (quarter
+// pixels), as spreadEdges() on the CPU computes it (blort::nearestSeeds, exact). Output
+// (distance px, orientation), distance -1 beyond reach. The strength decay^distance is applied
+// by the particle pass, so the coarse-to-fine schedule needs no new spreading.
 uniform sampler2D u_rows;  // output of gll_spread_h
 uniform ivec2 u_size;      // ROI size
 uniform int u_reach;       // R
 
 layout(location = 0) out vec2 out_edge;
 
-// Chamfer weights of OpenCV's DIST_MASK_5 for DIST_L2: axial, diagonal, knight's move.
-const float A = 1.0, B = 1.4, C = 2.1969;
-
-float chamfer(ivec2 d) {
-  int x = max(abs(d.x), abs(d.y)), y = min(abs(d.x), abs(d.y));
-  return x >= 2 * y ? C * float(y) + A * float(x - 2 * y) : C * float(x - y) + B * float(2 * y - x);
-}
-
 void main() {
   ivec2 p = ivec2(gl_FragCoord.xy);
   int best = 1 << 30;
-  ivec2 offset = ivec2(0);
   float angle = 0.0;
   for (int dy = -u_reach; dy <= u_reach; ++dy) {
     int y = p.y + dy;
@@ -33,13 +23,12 @@ void main() {
     int d2 = dx * dx + dy * dy;
     if (d2 < best) {
       best = d2;
-      offset = ivec2(dx, dy);
       angle = row.y;
     }
   }
   out_edge = vec2(-1.0, 0.0);
   if (best == 1 << 30) return;
-  float distance = chamfer(offset);
+  float distance = sqrt(float(best));
   if (distance > float(u_reach) + 0.5) return;
   out_edge = vec2(min(round(distance * 4.0), 254.0) / 4.0, angle);
 }

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <random>
@@ -245,6 +246,51 @@ TEST(OrientationCode, AgreesWithAtan2OnEveryDirection) {
   EXPECT_EQ(orientationCode(-1, -1), 64);
   EXPECT_EQ(orientationCode(-1, 1), 192);
   EXPECT_EQ(orientationCode(0, 0), 0);
+}
+
+TEST(NearestSeeds, MatchesBruteForce) {
+  std::mt19937 rng(5);
+  for (const double density : {0.002, 0.02, 0.2}) {
+    cv::Mat seeds(61, 97, CV_8U, cv::Scalar(0));
+    std::bernoulli_distribution is_seed(density);
+    for (int y = 0; y < seeds.rows; ++y)
+      for (int x = 0; x < seeds.cols; ++x) seeds.at<uint8_t>(y, x) = is_seed(rng) ? 255 : 0;
+    seeds.at<uint8_t>(30, 0) = 255;  // at least one seed, on the border
+    const float max_distance = 10.5f;
+    cv::Mat nearest, squared;
+    blort::nearestSeeds(seeds, max_distance, nearest, squared);
+    int mismatches = 0, reached = 0;
+    for (int y = 0; y < seeds.rows; ++y)
+      for (int x = 0; x < seeds.cols; ++x) {
+        int best = std::numeric_limits<int>::max();
+        for (int v = 0; v < seeds.rows; ++v)
+          for (int u = 0; u < seeds.cols; ++u)
+            if (seeds.at<uint8_t>(v, u))
+              best = std::min(best, (u - x) * (u - x) + (v - y) * (v - y));
+        const cv::Vec2i seed = nearest.at<cv::Vec2i>(y, x);
+        if (best > max_distance * max_distance) {
+          mismatches += seed != cv::Vec2i(-1, -1);
+          continue;
+        }
+        ++reached;
+        if (seed[0] < 0 || seed[1] < 0) {
+          ++mismatches;
+          continue;
+        }
+        const int u = seed[0], v = seed[1];
+        const int d = (u - x) * (u - x) + (v - y) * (v - y);
+        mismatches += !seeds.at<uint8_t>(v, u) || d != best || squared.at<int>(y, x) != best;
+      }
+    EXPECT_EQ(mismatches, 0) << "density " << density;
+    EXPECT_GT(reached, 300) << "density " << density;
+  }
+  cv::Mat nearest, squared;
+  blort::nearestSeeds(cv::Mat::zeros(8, 8, CV_8U), 5.0f, nearest, squared);
+  cv::Mat none;
+  cv::extractChannel(nearest, none, 0);
+  EXPECT_EQ(cv::countNonZero(none == -1), 64);
+  EXPECT_THROW(blort::nearestSeeds(cv::Mat::zeros(8, 8, CV_32F), 5.0f, nearest, squared),
+               blort::Error);
 }
 
 TEST_F(LikelihoodTest, CameraEdgesMatchCpuChain) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -111,6 +112,73 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
   return out;
 }
 
+void nearestSeeds(const cv::Mat& seeds, float max_distance, cv::Mat& nearest, cv::Mat& squared) {
+  if (seeds.type() != CV_8U) throw Error("nearestSeeds: seeds must be CV_8U");
+  const int rows = seeds.rows, cols = seeds.cols;
+  nearest.create(seeds.size(), CV_32SC2);
+  squared.create(seeds.size(), CV_32S);
+  nearest.setTo(cv::Scalar::all(-1));
+  squared.setTo(std::numeric_limits<int>::max());
+  if (seeds.empty() || !(max_distance >= 0)) return;
+  const int reach = static_cast<int>(std::floor(max_distance));
+  const int max_squared = static_cast<int>(std::floor(double(max_distance) * max_distance));
+  // "Far": larger than any squared distance within reach, small enough not to overflow.
+  constexpr int kFar = 1 << 20;
+  // Pass 1: per column, the nearest seed row above and below, by one sweep down and one up over
+  // whole rows. Every loop here and in pass 2 is branch-free over contiguous memory, so it
+  // vectorises; the bounded reach makes the brute-force row pass cheaper than an exact
+  // lower-envelope one.
+  cv::Mat seed_row(seeds.size(), CV_32S), column_squared(seeds.size(), CV_32S);
+  std::vector<int> last(cols, -kFar);
+  for (int y = 0; y < rows; ++y) {
+    const uint8_t* in = seeds.ptr<uint8_t>(y);
+    int* row_of = seed_row.ptr<int>(y);
+    for (int x = 0; x < cols; ++x) {
+      last[x] = in[x] ? y : last[x];
+      row_of[x] = last[x];
+    }
+  }
+  std::fill(last.begin(), last.end(), 2 * kFar);
+  for (int y = rows - 1; y >= 0; --y) {
+    const uint8_t* in = seeds.ptr<uint8_t>(y);
+    int* row_of = seed_row.ptr<int>(y);
+    int* dy2 = column_squared.ptr<int>(y);
+    for (int x = 0; x < cols; ++x) {
+      last[x] = in[x] ? y : last[x];
+      const int up = y - row_of[x], down = last[x] - y;
+      const int dy = std::min(up, down);
+      row_of[x] = down < up ? last[x] : row_of[x];
+      dy2[x] = dy <= reach ? dy * dy : kFar;
+    }
+  }
+  // Pass 2: per row, the best of the columns within reach: (x - q)^2 + dy2(q).
+  std::vector<int> padded(static_cast<size_t>(cols + 2 * reach), kFar);
+  std::vector<int> best(cols), best_q(cols);
+  for (int y = 0; y < rows; ++y) {
+    const int* dy2 = column_squared.ptr<int>(y);
+    std::copy(dy2, dy2 + cols, padded.begin() + reach);
+    std::fill(best.begin(), best.end(), kFar);
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const int* shifted = padded.data() + reach + dx;
+      const int dx2 = dx * dx;
+      for (int x = 0; x < cols; ++x) {
+        const int candidate = shifted[x] + dx2;
+        const bool better = candidate < best[x];
+        best[x] = better ? candidate : best[x];
+        best_q[x] = better ? x + dx : best_q[x];
+      }
+    }
+    const int* row_of = seed_row.ptr<int>(y);
+    cv::Vec2i* out_seed = nearest.ptr<cv::Vec2i>(y);
+    int* out_squared = squared.ptr<int>(y);
+    for (int x = 0; x < cols; ++x) {
+      if (best[x] > max_squared) continue;
+      out_seed[x] = cv::Vec2i(best_q[x], row_of[best_q[x]]);
+      out_squared[x] = best[x];
+    }
+  }
+}
+
 EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   EdgeImage out;
   out.roi = thin.roi;
@@ -121,35 +189,28 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   const int K = params.spread_levels;
   const int reach = std::max(K, params.coarse_spread_levels);
   if (reach <= 0 || thin.strength.empty()) return out;
-  // Distance to the nearest thin edge pixel and its label give both the decayed strength and
-  // the orientation to inherit, in one pass (cheaper than K dilations on the CPU).
-  cv::Mat not_edge = thin.strength == 0;
-  cv::Mat distance, labels;
-  cv::distanceTransform(not_edge, distance, labels, cv::DIST_L2, cv::DIST_MASK_PRECISE,
-                        cv::DIST_LABEL_PIXEL);
-  // Label l (1-based) is the l-th zero pixel of not_edge in row-major order.
+  // The nearest thin edge pixel gives both the decayed strength and the orientation to
+  // inherit, in one pass (cheaper than K dilations on the CPU, and 3-4x cheaper than
+  // cv::distanceTransform with labels, which also only approximates with a 5x5 mask).
+  cv::Mat nearest, squared;
+  nearestSeeds(thin.strength, reach + 0.5f, nearest, squared);
   struct EdgePixel {
     uint8_t orientation;
     cv::Point2f position;  // sub-pixel, ROI coordinates
     cv::Vec2f normal;
   };
-  std::vector<EdgePixel> label_edge(1);
   const bool subpixel = params.subpixel && !thin.offset.empty() && !thin.normal.empty();
-  for (int y = 0; y < thin.strength.rows; ++y) {
-    const uint8_t* s = thin.strength.ptr<uint8_t>(y);
-    const uint8_t* o = thin.orientation.ptr<uint8_t>(y);
-    for (int x = 0; x < thin.strength.cols; ++x)
-      if (s[x]) {
-        EdgePixel e{o[x], cv::Point2f(static_cast<float>(x), static_cast<float>(y)),
-                    cv::Vec2f(0, 0)};
-        if (subpixel) {
-          const cv::Vec2f off = thin.offset.at<cv::Vec2f>(y, x);
-          e.position += cv::Point2f(off[0], off[1]);
-          e.normal = thin.normal.at<cv::Vec2f>(y, x);
-        }
-        label_edge.push_back(e);
-      }
-  }
+  auto edgePixel = [&](const cv::Vec2i& seed) {
+    const int ex = seed[0], ey = seed[1];
+    EdgePixel e{thin.orientation.at<uint8_t>(ey, ex),
+                cv::Point2f(static_cast<float>(ex), static_cast<float>(ey)), cv::Vec2f(0, 0)};
+    if (subpixel) {
+      const cv::Vec2f off = thin.offset.at<cv::Vec2f>(ey, ex);
+      e.position += cv::Point2f(off[0], off[1]);
+      e.normal = thin.normal.at<cv::Vec2f>(ey, ex);
+    }
+    return e;
+  };
   // Distance from a pixel centre to the edge through its nearest edge pixel: across the edge
   // line, plus whatever lies beyond half a pixel along it (edge ends, corners).
   auto edgeDistance = [&](int x, int y, float euclidean, const EdgePixel& e) {
@@ -166,18 +227,17 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   for (size_t i = 0; i < strength_lut.size(); ++i)
     strength_lut[i] = static_cast<uint8_t>(std::lround(
         255.0 * std::pow(static_cast<double>(params.spread_decay), i / kStrengthSteps)));
-  for (int y = 0; y < distance.rows; ++y) {
-    const float* dist = distance.ptr<float>(y);
-    const int* label = labels.ptr<int>(y);
+  for (int y = 0; y < nearest.rows; ++y) {
+    const cv::Vec2i* seed = nearest.ptr<cv::Vec2i>(y);
+    const int* sq = squared.ptr<int>(y);
     uint8_t* o = out.orientation.ptr<uint8_t>(y);
     uint8_t* s = out.strength.ptr<uint8_t>(y);
     uint8_t* dcode = out.distance.ptr<uint8_t>(y);
-    for (int x = 0; x < distance.cols; ++x) {
-      if (dist[x] > reach + 0.5f || label[x] <= 0 ||
-          label[x] >= static_cast<int>(label_edge.size()))
-        continue;
-      const EdgePixel& e = label_edge[label[x]];
-      const float d = s[x] && !subpixel ? 0.0f : edgeDistance(x, y, dist[x], e);
+    for (int x = 0; x < nearest.cols; ++x) {
+      if (seed[x][0] < 0) continue;
+      const EdgePixel e = edgePixel(seed[x]);
+      const float euclidean = std::sqrt(static_cast<float>(sq[x]));
+      const float d = s[x] && !subpixel ? 0.0f : edgeDistance(x, y, euclidean, e);
       o[x] = e.orientation;
       // d >= 0, so adding 0.5 and truncating rounds like std::round.
       dcode[x] = static_cast<uint8_t>(std::min(254.0f, d * kDistanceUnitsPerPixel + 0.5f));

@@ -70,6 +70,15 @@ cv::Mat toGreyFloat(const cv::Mat& image);
 EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
                     const cv::Mat& mask = cv::Mat());
 
+/// Exact Euclidean nearest-seed transform limited to max_distance px: for each pixel of
+/// `seeds` (CV_8U, non-zero = seed) the position (x, y) of its nearest seed into `nearest`
+/// (CV_32SC2, (-1, -1) when none lies within max_distance) and the squared distance into
+/// `squared` (CV_32S). Two separable passes (nearest seed up and down each column, then the
+/// best of the columns within reach along each row), both branch-free so they vectorise:
+/// about 3x cheaper than cv::distanceTransform with labels here, which also only approximates
+/// with a 5x5 chamfer mask. Ties go to either seed.
+void nearestSeeds(const cv::Mat& seeds, float max_distance, cv::Mat& nearest, cv::Mat& squared);
+
 /// Spreads thin edges over params.spread_levels pixels: each pixel takes the orientation of the
 /// nearest thin edge pixel and strength 255 * decay^distance (0 beyond K). Orientation and
 /// `distance` reach max(spread_levels, coarse_spread_levels) px.

@@ -10,6 +10,7 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <set>
 
 #include "blort/core/error.h"
 #include "blort/core/math_constants.h"
@@ -677,6 +678,52 @@ TEST(Detector, TopAndHangingEdgeHypothesesFollowTheVerticalEdge) {
 
   // No hanging edge: no such hypothesis.
   EXPECT_TRUE(hangingBases(top).empty());
+}
+
+TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
+  // A box side from y = 100 to 200 with a printed band edge at y = 150: its vertical edges are
+  // split there and the band's line meets them at both ends, so the same corners close the two
+  // half-height quads and the whole side over several line sets.
+  const std::vector<LineSegment> lines{
+      segment(100, 100, 200, 100),                               // top
+      segment(100, 100, 100, 150), segment(100, 150, 100, 200),  // left, split at the band
+      segment(200, 100, 200, 150), segment(200, 150, 200, 200),  // right, split at the band
+      segment(100, 150, 200, 150),                               // band edge
+      segment(100, 200, 200, 200),                               // bottom
+  };
+  auto quadLineSets = [&](int quads_per_junction) {
+    Primitives prim;
+    prim.edges = cv::Mat::zeros(240, 320, CV_8U);
+    prim.lines = lines;
+    GroupingOptions options;
+    options.max_quads_per_junction = quads_per_junction;
+    Grouper grouper(prim, 320, 240, options);
+    grouper.run(std::chrono::steady_clock::now() + std::chrono::seconds(10));
+    std::set<std::vector<int>> sets;
+    int whole = 0, halves = 0;
+    for (const Quad& q : grouper.quads()) {
+      std::vector<int> key = q.lines;
+      std::sort(key.begin(), key.end());
+      sets.insert(key);
+      int on_whole = 0;
+      for (const Eigen::Vector2d& c : q.corners)
+        on_whole += std::abs(c.y() - 100) < 2 || std::abs(c.y() - 200) < 2;
+      whole += on_whole == 4;
+      halves += on_whole == 2;
+    }
+    EXPECT_GE(whole, 1) << quads_per_junction << " quads per junction";
+    EXPECT_EQ(halves, 2) << quads_per_junction << " quads per junction";
+    return sets;
+  };
+  const auto shortest_only = quadLineSets(1);
+  const auto several = quadLineSets(GroupingOptions{}.max_quads_per_junction);
+  // Going on past the shortest closure only adds closures.
+  EXPECT_TRUE(
+      std::includes(several.begin(), several.end(), shortest_only.begin(), shortest_only.end()));
+  EXPECT_GT(several.size(), shortest_only.size());
+  DetectorConfig config;
+  config.grouping.max_quads_per_junction = 0;
+  EXPECT_THROW(config.validate(), Error);
 }
 
 TEST(Detector, ColourEdgesSeparateEqualLuminances) {

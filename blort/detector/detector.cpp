@@ -44,6 +44,7 @@ void DetectorConfig::validate() const {
     bad("high_quantile must be in (0, 1)");
   if (!(primitives.low_ratio > 0 && primitives.low_ratio <= 1)) bad("low_ratio must be in (0, 1]");
   if (!(primitives.line_tolerance > 0)) bad("line_tolerance must be positive");
+  if (grouping.max_quads_per_junction < 1) bad("max_quads_per_junction must be >= 1");
 }
 
 namespace {
@@ -75,6 +76,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("parallel_deg", c.grouping.parallel_deg);
   v("collinear_angle_deg", c.grouping.collinear_angle_deg);
   v("outline_cuboids", c.grouping.outline_cuboids);
+  v("max_quads_per_junction", c.grouping.max_quads_per_junction);
 }
 
 }  // namespace

@@ -292,7 +292,7 @@ void Grouper::onLineJunction(int jid) {
   const int s0 = J.type == JunctionType::L ? turnSign(J.a, J.ea, J.b, J.eb) : 0;
   nodes.push_back({J.b, 1 - J.eb, s0, J.type == JunctionType::L ? 1 : 0, 1, -1, jid, 0.0});
   pq.push({0.0, 0});
-  int expansions = 0;
+  int expansions = 0, quads_found = 0;
   while (!pq.empty() && expansions < 200) {
     const auto [cost, ni] = pq.top();
     pq.pop();
@@ -338,7 +338,10 @@ void Grouper::onLineJunction(int jid) {
           continue;
         }
         tryQuad(with_types);
-        return;  // shortest quad through this junction found
+        // The shortest closure is not always the face: in clutter it often runs over a stray
+        // line or a small gap, and the face is a longer closure through the same corner.
+        if (++quads_found >= opt_.max_quads_per_junction) return;
+        continue;
       }
       if (n.depth + 1 > opt_.max_closure_lines) continue;
       bool repeated = false;

@@ -95,6 +95,10 @@ struct GroupingOptions {
   double parallel_deg = 28;          ///< max deviation of opposite quad sides / cylinder sides
   double min_side_px = 10;           ///< quads with a shorter side are ignored
   int max_closure_lines = 12;
+  /// Quads tried per new L junction, shortest closures first. Playground at 400 ms (TP / FP):
+  /// 1: 340 / 40, 2: 343 / 40, 3: 344 / 37, 4: 343 / 38; 150 ms: 331 / 37, 338 / 38,
+  /// 336 / 39, 335 / 38.
+  int max_quads_per_junction = 3;
   double ellipse_tolerance = 2.0;  ///< max edgel distance from a grouped ellipse
   double min_ellipse_coverage = 0.35;
   int max_arcs_per_ellipse = 6;

@@ -726,6 +726,35 @@ TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
   EXPECT_THROW(config.validate(), Error);
 }
 
+TEST(Detector, ARimCutByShadingStripesIsStillAnArc) {
+  // The top of a plain faceted cylinder seen from above: a bright lid (an ellipse) over a side
+  // whose facets are shaded in alternating stripes that run up to the rim. The stripes' edges
+  // break the rim's edgel chain into short pieces; its upper half must still become arcs
+  // (before, the direct ellipse fit of the first two or three short pieces was too poorly
+  // conditioned to accept them, and no rim of such a cylinder was ever grouped).
+  cv::Mat image(240, 320, CV_8UC3, cv::Scalar(70, 70, 70));
+  const cv::Point centre(160, 90);
+  const cv::Size axes(44, 26);
+  for (int x = centre.x - axes.width, k = 0; x < centre.x + axes.width; x += 6, ++k)
+    cv::rectangle(image, cv::Rect(x, centre.y, 6, 110), cv::Scalar::all(k % 2 ? 120 : 150),
+                  cv::FILLED);
+  cv::ellipse(image, centre, axes, 0, 0, 360, cv::Scalar::all(225), cv::FILLED, cv::LINE_AA);
+  const Primitives prim = extractPrimitives(image);
+  // Share of the rim's upper half (every 5 deg) within 2 px of an arc point.
+  int covered = 0, samples = 0;
+  for (int deg = 185; deg <= 355; deg += 5, ++samples) {
+    const double t = deg * kPi / 180;
+    const Eigen::Vector2d p(centre.x + axes.width * std::cos(t),
+                            centre.y + axes.height * std::sin(t));
+    bool near = false;
+    for (const Arc& arc : prim.arcs)
+      for (const Eigen::Vector2d& q : arc.points) near = near || (q - p).norm() < 2.0;
+    covered += near;
+  }
+  EXPECT_GE(covered, 0.8 * samples)
+      << covered << " of " << samples << ", " << prim.arcs.size() << " arcs";
+}
+
 TEST(Detector, ColourEdgesSeparateEqualLuminances) {
   // A grey square on a green ground of the same luminance (Y = 113): no grey-level edge, but a
   // strong one in the red and blue channels.

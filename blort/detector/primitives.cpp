@@ -107,6 +107,32 @@ double ellipseResidual(const cv::RotatedRect& e, const std::vector<cv::Point2f>&
   return worst;
 }
 
+/// Largest distance (pixels) of the points from their least-squares circle (Kasa's algebraic
+/// fit): a short piece of an ellipse is close to a circle, and unlike a five-parameter conic
+/// fit the three-parameter circle stays well conditioned on a few short pieces.
+double circleResidual(const std::vector<cv::Point2f>& pts) {
+  if (pts.size() < 3) return 1e9;
+  // x^2 + y^2 + D x + E y + F = 0, in coordinates relative to the first point (conditioning).
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  const double x0 = pts[0].x, y0 = pts[0].y;
+  for (const auto& p : pts) {
+    const double x = p.x - x0, y = p.y - y0;
+    const Eigen::Vector3d row(x, y, 1.0);
+    A += row * row.transpose();
+    b -= row * (x * x + y * y);
+  }
+  const Eigen::Vector3d def = A.ldlt().solve(b);
+  const double cx = -0.5 * def.x(), cy = -0.5 * def.y();
+  const double r2 = cx * cx + cy * cy - def.z();
+  if (!(r2 > 0) || !std::isfinite(r2)) return 1e9;
+  const double r = std::sqrt(r2);
+  double worst = 0;
+  for (const auto& p : pts)
+    worst = std::max(worst, std::fabs(std::hypot(p.x - x0 - cx, p.y - y0 - cy) - r));
+  return worst;
+}
+
 double signedTurn(const Eigen::Vector2d& d0, const Eigen::Vector2d& d1) {
   return std::atan2(d0.x() * d1.y() - d0.y() * d1.x(), d0.dot(d1));
 }
@@ -147,7 +173,13 @@ void segmentChain(const std::vector<cv::Point>& pts, const PrimitiveOptions& o, 
       // fitEllipseDirect (Fitzgibbon's direct fit): cv::fitEllipse returned wildly elongated
       // ellipses for short, nearly circular groups of two or three pieces (residuals of
       // 10-50 px on a clean 30 px rim), so top rims of cylinders never grew into arcs.
-      if (trial.size() >= 6 &&
+      // A group of short pieces may fit its circle but not its direct ellipse fit, which is
+      // poorly conditioned there: accept either, both are arcs within tolerance. A plain
+      // cylinder's rim is broken into such short chains wherever the shading stripes of its
+      // side facets meet it. Playground at 400 ms: 344 / 38 -> 352 / 38 TP / FP, plain
+      // cylinders 46 -> 59 of 60 (the circle only for groups of up to 3 pieces: 352 / 37, but
+      // the rim of Detector.ARimCutByShadingStripesIsStillAnArc needs it on longer ones).
+      if (trial.size() >= 6 && circleResidual(trial) > o.arc_tolerance &&
           ellipseResidual(cv::fitEllipseDirect(trial), trial) > o.arc_tolerance)
         break;
       group.swap(trial);

@@ -120,10 +120,13 @@ void nearestSeeds(const cv::Mat& seeds, float max_distance, cv::Mat& nearest, cv
   nearest.setTo(cv::Scalar::all(-1));
   squared.setTo(std::numeric_limits<int>::max());
   if (seeds.empty() || !(max_distance >= 0)) return;
-  const int reach = static_cast<int>(std::floor(max_distance));
-  const int max_squared = static_cast<int>(std::floor(double(max_distance) * max_distance));
-  // "Far": larger than any squared distance within reach, small enough not to overflow.
-  constexpr int kFar = 1 << 20;
+  // Beyond 16000 px nothing changes for any image, and the squares stay far from overflow.
+  const float limit = std::min(max_distance, 16000.0f);
+  const int reach = static_cast<int>(std::floor(limit));
+  const int max_squared = static_cast<int>(std::floor(double(limit) * limit));
+  // "Far": larger than any squared distance within reach, small enough that far + reach^2
+  // and the sweeps' sentinels do not overflow.
+  constexpr int kFar = std::numeric_limits<int>::max() / 4;
   // Pass 1: per column, the nearest seed row above and below, by one sweep down and one up over
   // whole rows. Every loop here and in pass 2 is branch-free over contiguous memory, so it
   // vectorises; the bounded reach makes the brute-force row pass cheaper than an exact

@@ -416,11 +416,12 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
     }
     return errors;
   };
-  // Machine-independent budget (about 300 ms of this 2-core machine's Release build; 250 000
-  // steps gave the same detections in every pass at 4x the time); the wall-clock budget is
-  // only a safety cap.
+  // Machine-independent budget; the wall-clock budget is only a safety cap. 90 000 to 150 000
+  // steps give the same detections in every pass, but with three quads per junction this
+  // image's search costs 1.8 s (Release) at 100 000 steps, 5.8 s at 120 000 and 32 s at
+  // 150 000 (the hypotheses multiply late in the search), so the test stays at 100 000.
   DetectorConfig config = firstShapesConfig(3);
-  config.max_search_steps = 150000;
+  config.max_search_steps = 100000;
   int near_box = 0;
   for (double e : height_errors(config, near_box)) EXPECT_LT(e, 0.15) << "a box cut at the band";
   EXPECT_GE(near_box, 1);

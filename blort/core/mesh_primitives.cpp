@@ -145,6 +145,28 @@ Mesh makeCylinder(float radius, float height, int segments, const cv::Mat& textu
   return m;
 }
 
+namespace {
+
+/// Appends `part`'s vertices (moved by into_T_part) and triangles to `into`, its faces numbered
+/// after `into`'s; `uv_of` maps each triangle's UVs (into a shared atlas), `textured` says
+/// whether the part's textured faces stay textured.
+template <class UvMap>
+void appendGeometry(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_part, UvMap uv_of,
+                    bool textured) {
+  const auto vertex_offset = static_cast<uint32_t>(into.vertices.size());
+  const auto face_offset = static_cast<uint32_t>(into.faceCount());
+  for (const Eigen::Vector3f& v : part.vertices) into.vertices.push_back(into_T_part * v);
+  for (size_t t = 0; t < part.triangles.size(); ++t) {
+    const auto& tri = part.triangles[t];
+    addTriangle(into, {tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset},
+                uv_of(part.triangle_uvs[t]), part.triangle_face[t] + face_offset);
+  }
+  for (size_t f = 0; f < part.faceCount(); ++f)
+    into.face_textured.push_back(part.face_textured[f] && textured);
+}
+
+}  // namespace
+
 void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_part) {
   const bool into_empty = into.vertices.empty() && into.faceCount() == 0;
   if (into_empty) {
@@ -155,18 +177,8 @@ void appendMesh(Mesh& into, const Mesh& part, const Eigen::Isometry3f& into_T_pa
     throw Error("appendMesh: '" + part.name + "' does not share the texture atlas of '" +
                 into.name + "'");
   }
-  const uint32_t vertex_offset = static_cast<uint32_t>(into.vertices.size());
-  const uint32_t face_offset = static_cast<uint32_t>(into.faceCount());
-  for (const Eigen::Vector3f& v : part.vertices) into.vertices.push_back(into_T_part * v);
-  for (size_t t = 0; t < part.triangles.size(); ++t) {
-    const auto& tri = part.triangles[t];
-    into.triangles.push_back(
-        {tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset});
-    into.triangle_uvs.push_back(part.triangle_uvs[t]);
-    into.triangle_face.push_back(part.triangle_face[t] + face_offset);
-  }
-  into.face_textured.insert(into.face_textured.end(), part.face_textured.begin(),
-                            part.face_textured.end());
+  appendGeometry(
+      into, part, into_T_part, [](const std::array<Eigen::Vector2f, 3>& uv) { return uv; }, true);
 }
 
 Mesh mergeMeshes(const std::vector<MeshPart>& parts, const std::string& name) {
@@ -185,27 +197,16 @@ Mesh mergeMeshes(const std::vector<MeshPart>& parts, const std::string& name) {
   const float atlas_w = static_cast<float>(merged.texture.cols);
   const float atlas_h = static_cast<float>(merged.texture.rows);
   for (size_t i = 0; i < parts.size(); ++i) {
-    const Mesh& part = parts[i].mesh;
-    const auto vertex_offset = static_cast<uint32_t>(merged.vertices.size());
-    const auto face_offset = static_cast<uint32_t>(merged.faceCount());
-    for (const Eigen::Vector3f& v : part.vertices)
-      merged.vertices.push_back(parts[i].into_T_part * v);
-    for (size_t t = 0; t < part.triangles.size(); ++t) {
-      const auto& tri = part.triangles[t];
-      std::array<Eigen::Vector2f, 3> uv = part.triangle_uvs[t];
-      if (tile_of_part[i] >= 0) {
-        const cv::Rect& r = tiles[static_cast<size_t>(tile_of_part[i])];
-        for (Eigen::Vector2f& c : uv)
-          c = Eigen::Vector2f((r.x + c.x() * r.width) / atlas_w,
-                              (r.y + c.y() * r.height) / atlas_h);
-      } else {
-        uv.fill(Eigen::Vector2f::Zero());
-      }
-      addTriangle(merged, {tri[0] + vertex_offset, tri[1] + vertex_offset, tri[2] + vertex_offset},
-                  uv, part.triangle_face[t] + face_offset);
-    }
-    for (size_t f = 0; f < part.faceCount(); ++f)
-      merged.face_textured.push_back(part.face_textured[f] && tile_of_part[i] >= 0);
+    const bool has_tile = tile_of_part[i] >= 0;
+    const cv::Rect tile = has_tile ? tiles[static_cast<size_t>(tile_of_part[i])] : cv::Rect();
+    auto to_atlas = [&](std::array<Eigen::Vector2f, 3> uv) {
+      for (Eigen::Vector2f& c : uv)
+        c = has_tile ? Eigen::Vector2f((tile.x + c.x() * tile.width) / atlas_w,
+                                       (tile.y + c.y() * tile.height) / atlas_h)
+                     : Eigen::Vector2f::Zero();
+      return uv;
+    };
+    appendGeometry(merged, parts[i].mesh, parts[i].into_T_part, to_atlas, has_tile);
   }
   merged.validate();
   return merged;

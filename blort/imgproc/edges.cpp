@@ -216,8 +216,7 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   };
   // Distance from a pixel centre to the edge through its nearest edge pixel: across the edge
   // line, plus whatever lies beyond half a pixel along it (edge ends, corners).
-  auto edgeDistance = [&](int x, int y, float euclidean, const EdgePixel& e) {
-    if (!subpixel) return euclidean;
+  auto edgeDistance = [&](int x, int y, const EdgePixel& e) {
     const float dx = x - e.position.x, dy = y - e.position.y;
     const float across = dx * e.normal[0] + dy * e.normal[1];
     const float along = std::max(0.0f, std::abs(-dx * e.normal[1] + dy * e.normal[0]) - 0.5f);
@@ -239,8 +238,10 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
     for (int x = 0; x < nearest.cols; ++x) {
       if (seed[x][0] < 0) continue;
       const EdgePixel e = edgePixel(seed[x]);
-      const float euclidean = std::sqrt(static_cast<float>(sq[x]));
-      const float d = s[x] && !subpixel ? 0.0f : edgeDistance(x, y, euclidean, e);
+      // Without sub-pixel positions the distance is the centre-to-centre one (0 on the edge).
+      const float d = subpixel ? edgeDistance(x, y, e)
+                      : s[x]   ? 0.0f
+                               : std::sqrt(static_cast<float>(sq[x]));
       o[x] = e.orientation;
       // d >= 0, so adding 0.5 and truncating rounds like std::round.
       dcode[x] = static_cast<uint8_t>(std::min(254.0f, d * kDistanceUnitsPerPixel + 0.5f));

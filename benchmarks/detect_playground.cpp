@@ -298,6 +298,8 @@ int main(int argc, char** argv) {
     std::vector<long long> TP(C, 0), FP(C, 0), FN(C, 0);
     long long total_gt = 0, images = 0, cubes = 0, boxes = 0, cylinders = 0;
     std::vector<double> pos_err, size_err;
+    double worst_overrun_ms = 0;
+    long long late_checkpoints = 0, all_checkpoints = 0;
     // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
     long long type_views[3][2] = {}, type_tp[3][2] = {};
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
@@ -338,6 +340,15 @@ int main(int argc, char** argv) {
         detector::DetectionSession session = det.start(image, scene.world_T_camera[size_t(f)]);
         for (size_t c = 0; c < C; ++c) {
           session.runUntil(checkpoints[c]);
+          // Anytime: how far past the asked-for moment the search returned (a step that does
+          // not yield in time shows here, not in the detection counts).
+          const double overrun = session.elapsedMs() - checkpoints[c];
+          if (overrun > worst_overrun_ms) worst_overrun_ms = overrun;
+          late_checkpoints += overrun > 20;
+          if (overrun > 20 && std::getenv("BLORT_DETECT_VERBOSE"))
+            std::fprintf(stderr, "scene %d frame %d: checkpoint %.0f ms returned %.0f ms late\n",
+                         sc, f, checkpoints[c], overrun);
+          ++all_checkpoints;
           const detector::DetectionResult r = session.result();
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
@@ -407,6 +418,10 @@ int main(int argc, char** argv) {
       std::printf("%-10.0f %6lld %6lld %6lld %7.1f%% %8.1f%%\n", t, TP[c], FP[c], FN[c],
                   100.0 * TP[c] / total_gt, 100.0 * TP[c] / std::max(1LL, TP[c] + FP[c]));
     }
+    std::printf(
+        "budget kept: %lld of %lld checkpoints (50..600 ms) returned more than 20 ms late, the "
+        "latest by %.0f ms\n",
+        late_checkpoints, all_checkpoints, worst_overrun_ms);
     std::printf("detected at 400 ms by type (TP / views):\n");
     const char* const* type_names = kTypeNames;
     for (int t = 0; t < 3; ++t)

@@ -727,6 +727,42 @@ TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
   EXPECT_THROW(config.validate(), Error);
 }
 
+TEST(Detector, ARunCutByItsDeadlineLosesNoHypothesis) {
+  // The line drawing of a cube (top, front-left and front-right faces around the inner vertex
+  // C): its faces close within the first search steps and raise cuboid hypotheses.
+  const Eigen::Vector2d T0(160, 60), T1(220, 90), C(160, 120), T3(100, 90), L(100, 160),
+      R(220, 160), F(160, 190);
+  const std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> edges{
+      {T0, T1}, {T1, C}, {C, T3}, {T3, T0}, {T3, L}, {L, F}, {C, F}, {T1, R}, {R, F}};
+  Primitives prim;
+  prim.edges = cv::Mat::zeros(240, 320, CV_8U);
+  for (const auto& [a, b] : edges) prim.lines.push_back(segment(a.x(), a.y(), b.x(), b.y()));
+  using Clock = std::chrono::steady_clock;
+  auto shapesOf = [](const Grouper& g) {
+    std::vector<std::pair<std::vector<int>, double>> out;
+    for (const Shape2D& s : g.rankedShapes()) out.push_back({s.lines, s.significance});
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  int judged = 0;
+  auto acceptAll = [&judged](Shape2D&) { return ++judged > 0; };
+  Grouper whole(prim, 320, 240, GroupingOptions{}, acceptAll);
+  whole.run(Clock::now() + std::chrono::seconds(30));
+  const auto reference = shapesOf(whole);
+  ASSERT_FALSE(reference.empty());
+
+  // Past its deadline from the start, a run still draws its first steps but judges nothing:
+  // the hypotheses those steps raise wait, and the next run judges them before growing on.
+  judged = 0;
+  Grouper cut(prim, 320, 240, GroupingOptions{}, acceptAll);
+  EXPECT_TRUE(cut.run(Clock::now() - std::chrono::seconds(1)));
+  EXPECT_GT(cut.steps(), 0);
+  EXPECT_EQ(judged, 0);
+  EXPECT_TRUE(cut.rankedShapes().empty());
+  cut.run(Clock::now() + std::chrono::seconds(30));
+  EXPECT_EQ(shapesOf(cut), reference);
+}
+
 TEST(Detector, ARimCutByShadingStripesIsStillAnArc) {
   // The top of a plain faceted cylinder seen from above: a bright lid (an ellipse) over a side
   // whose facets are shaded in alternating stripes that run up to the rim. The stripes' edges

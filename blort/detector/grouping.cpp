@@ -720,34 +720,58 @@ void Grouper::onEllipseJunction(int e, int, int, int) { tryCylindersAndCones(e);
 
 void Grouper::tryCylindersAndCones(int e) {
   // From each vertex of e, follow the junctioned line (and up to two collinear continuations)
-  // to its far end; record the far ends and the ellipses met there.
+  // to its far end; record the far ends and the ellipses met there. Of several chains reaching
+  // the same far end only the one with the smallest total gap is kept: in dense texture every
+  // line end collects dozens of collinear junctions, and enumerating every chain made one
+  // ellipse junction cost minutes (the product of the two vertices' chains, each b^3).
   struct Reach {
     std::vector<int> lines;
     int line, far_end;
+    double gap;
   };
   std::array<std::vector<Reach>, 2> reach;
-  for (int v = 0; v < 2; ++v)
+  for (int v = 0; v < 2; ++v) {
+    std::unordered_map<int, double> best_gap;  // by 2 * line + far end
+    auto improves = [&](const Reach& r) {
+      const auto [it, inserted] = best_gap.emplace(2 * r.line + r.far_end, r.gap);
+      if (inserted) return true;
+      if (r.gap >= it->second) return false;
+      it->second = r.gap;
+      return true;
+    };
     for (int jid : ellipse_junctions_[2 * e + v]) {
       const Junction& J = junctions_[jid];
-      std::vector<Reach> frontier{{{J.b}, J.b, 1 - J.eb}};
+      std::vector<Reach> frontier{{{J.b}, J.b, 1 - J.eb, J.gap}};
+      if (!improves(frontier.front())) continue;
       for (int hop = 0; hop < 3 && !frontier.empty(); ++hop) {
         std::vector<Reach> next;
         for (const Reach& r : frontier) {
           reach[v].push_back(r);
+          if (hop == 2) continue;
           for (int kj : line_junctions_[2 * r.line + r.far_end]) {
             const Junction& K = junctions_[kj];
             if (K.type != JunctionType::Collinear) continue;
             const bool from_a = K.a == r.line && K.ea == r.far_end;
             const int y = from_a ? K.b : K.a, fy = from_a ? K.eb : K.ea;
             if (std::find(r.lines.begin(), r.lines.end(), y) != r.lines.end()) continue;
-            Reach n2{r.lines, y, 1 - fy};
+            Reach n2{r.lines, y, 1 - fy, r.gap + K.gap};
+            if (!improves(n2)) continue;
             n2.lines.push_back(y);
-            next.push_back(n2);
+            next.push_back(std::move(n2));
           }
         }
         frontier.swap(next);
       }
     }
+    // Only the closest chains can be the sides: the pairs of the two vertices' chains are the
+    // candidates, so their number must stay bounded however many lines meet a vertex.
+    constexpr size_t kMaxSideChains = 16;
+    if (reach[v].size() > kMaxSideChains) {
+      std::nth_element(reach[v].begin(), reach[v].begin() + kMaxSideChains - 1, reach[v].end(),
+                       [](const Reach& a, const Reach& b) { return a.gap < b.gap; });
+      reach[v].resize(kMaxSideChains);
+    }
+  }
   const Ellipse& E = ellipses_[e];
   auto sideCoverage = [&](const std::vector<int>& lines, const Eigen::Vector2d& p0,
                           const Eigen::Vector2d& p1) {
@@ -851,6 +875,17 @@ void Grouper::addShape(Shape2D shape) {
   key.push_back(-1);
   key.insert(key.end(), a.begin(), a.end());
   if (!shape_keys_.insert(key).second) return;
+  // Judging a hypothesis (the detector lifts it to 3D) is the expensive part, and one new
+  // junction can raise hundreds at once in dense texture: past the deadline they wait for the
+  // next run() instead of holding this one beyond its budget.
+  if (accept_ && pastDeadline()) {
+    pending_shapes_.push_back(std::move(shape));
+    return;
+  }
+  admitShape(std::move(shape));
+}
+
+void Grouper::admitShape(Shape2D shape) {
   shape.found_ms = nowMs();
   if (accept_ && !accept_(shape)) return;
   shapes_.push_back(std::move(shape));
@@ -889,6 +924,13 @@ double Grouper::nowMs() const {
 bool Grouper::run(std::chrono::steady_clock::time_point deadline, int target_shapes,
                   long long max_steps) {
   run_start_ = std::chrono::steady_clock::now();
+  deadline_ = deadline;
+  // Hypotheses that the last deadline left unjudged go first (addShape).
+  while (!pending_shapes_.empty() && !pastDeadline()) {
+    Shape2D s = std::move(pending_shapes_.front());
+    pending_shapes_.pop_front();
+    admitShape(std::move(s));
+  }
   size_t shapes_seen = shapes_.size();
   long long local = 0;
   while (!heap_.empty() && (max_steps <= 0 || steps_ < max_steps)) {
@@ -910,7 +952,8 @@ bool Grouper::run(std::chrono::steady_clock::time_point deadline, int target_sha
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - run_start_)
           .count();
   run_start_ = std::chrono::steady_clock::now();
-  return !heap_.empty();
+  deadline_ = std::chrono::steady_clock::time_point::max();
+  return !heap_.empty() || !pending_shapes_.empty();
 }
 
 }  // namespace blort::detector

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <chrono>
+#include <deque>
 #include <functional>
 #include <queue>
 #include <set>
@@ -183,7 +184,13 @@ class Grouper {
   /// A closed convex six-corner closure: an outline cuboid hypothesis.
   void tryHexagon(const std::vector<std::pair<int, int>>& closure);
   void tryCylindersAndCones(int ellipse);
+  /// True when run() is past its deadline (never outside run()).
+  bool pastDeadline() const { return std::chrono::steady_clock::now() >= deadline_; }
+  /// A new hypothesis (once per set of features): judged by the acceptor now, or queued for
+  /// the next run() when this one is past its deadline.
   void addShape(Shape2D shape);
+  /// Judges a hypothesis and keeps it when accepted.
+  void admitShape(Shape2D shape);
   double nowMs() const;
 
   const Primitives& prim_;
@@ -198,6 +205,8 @@ class Grouper {
   std::vector<std::vector<int>> ellipse_junctions_;  // per (ellipse*2+vertex): junction ids
   std::vector<std::vector<int>> arc_links_;          // per arc: arcs met
   std::unordered_set<long long> pair_seen_;          // element pairs that already met
+  std::chrono::steady_clock::time_point deadline_ = std::chrono::steady_clock::time_point::max();
+  std::deque<Shape2D> pending_shapes_;  // raised past a deadline, judged in the next run()
   std::vector<std::vector<int>> line_ellipse_junctions_;  // per (line*2+end): junction ids
   std::vector<std::vector<int>> quad_neighbours_;         // quads sharing a side with each quad
   std::vector<Quad> quads_;

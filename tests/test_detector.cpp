@@ -677,6 +677,13 @@ TEST(Detector, TopAndHangingEdgeHypothesesFollowTheVerticalEdge) {
   split.push_back(segment(mid.x() + 0.5, mid.y() + 1, G.x(), G.y()));
   EXPECT_TRUE(hasBaseNear(hangingBases(split), G));
 
+  // Starting 8 px below the corner, where the edge detector lost its first edgels to the
+  // corner's other edges.
+  std::vector<LineSegment> gap = top;
+  const Eigen::Vector2d start = A + 8 * (G - A).normalized();
+  gap.push_back(segment(start.x(), start.y(), G.x(), G.y()));
+  EXPECT_TRUE(hasBaseNear(hangingBases(gap), G));
+
   // No hanging edge: no such hypothesis.
   EXPECT_TRUE(hangingBases(top).empty());
 }

@@ -565,7 +565,7 @@ void Grouper::tryTopAndEdge(int qi) {
       if (std::find(q.lines.begin(), q.lines.end(), int(li)) != q.lines.end()) continue;
       const LineSegment& l = prim_.lines[li];
       for (int e = 0; e < 2; ++e) {
-        if ((l.end(e) - corner).norm() > 6) continue;
+        if ((l.end(e) - corner).norm() > kHangingEdgeReachPx) continue;
         const Eigen::Vector2d down = l.end(1 - e) - l.end(e);
         if (down.norm() < min_length) continue;
         // Not into the quad (between its two sides at this corner) and not along one of them

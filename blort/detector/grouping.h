@@ -180,7 +180,13 @@ class Grouper {
   bool extendCollinear(std::vector<int>& chain, int& far_end) const;
   /// Least angle (degrees) between a hanging vertical edge and either of the top's sides at its
   /// corner, as directions from the corner (a continuation of a side beyond it is 180 deg).
-  static constexpr double kMinHangingAngleDeg = 14;
+  /// Seen from above, the edge hanging from a far corner runs within 10-15 deg of the top's
+  /// receding side (playground at 400 ms, with the reach below: 14 deg 351 / 40 TP / FP,
+  /// 10 deg 353 / 40).
+  static constexpr double kMinHangingAngleDeg = 10;
+  /// How far (pixels) from the top's corner the hanging edge may start: where three edges meet
+  /// at a box's corner the edge detector loses the first edgels of the weakest, often 7-8 px.
+  static constexpr double kHangingEdgeReachPx = 9;
   /// A closed convex six-corner closure: an outline cuboid hypothesis.
   void tryHexagon(const std::vector<std::pair<int, int>>& closure);
   void tryCylindersAndCones(int ellipse);

@@ -18,6 +18,7 @@
 #include "blort/detector/detect_and_track.h"
 #include "blort/detector/detector.h"
 #include "blort/detector/grouping.h"
+#include "blort/detector/lifting.h"
 #include "blort/detector/primitives.h"
 #include "blort/synth/sequence.h"
 #include "support/playground.h"
@@ -768,6 +769,31 @@ TEST(Detector, ARunCutByItsDeadlineLosesNoHypothesis) {
   EXPECT_TRUE(cut.rankedShapes().empty());
   cut.run(Clock::now() + std::chrono::seconds(30));
   EXPECT_EQ(shapesOf(cut), reference);
+}
+
+TEST(Detector, AShapeHiddenBehindANearerOneIsNotReported) {
+  const Camera cam = testCamera();
+  auto at = [](double x, double y, double z) {
+    Isometry3d camera_T_object = Isometry3d::Identity();
+    camera_T_object.translation() = Eigen::Vector3d(x, y, z);
+    return camera_T_object;
+  };
+  auto silhouette = [&](const Eigen::Vector3f& size, const Isometry3d& camera_T_object) {
+    return Silhouette{imageSilhouette(makeBox(size), camera_T_object, cam),
+                      camera_T_object.translation().norm()};
+  };
+  const Silhouette front = silhouette({0.1f, 0.1f, 0.1f}, at(0, 0, 0.5));
+  ASSERT_GE(front.hull.size(), 4u);
+  // Behind it, along the same rays: could not have been seen.
+  const Silhouette behind = silhouette({0.1f, 0.1f, 0.1f}, at(0.01, 0.01, 0.9));
+  EXPECT_TRUE(hiddenBehind(behind.hull, behind.depth, {front}));
+  // In front of it: seen, whatever it covers.
+  const Silhouette small_in_front = silhouette({0.04f, 0.04f, 0.04f}, at(0.0, 0.0, 0.3));
+  EXPECT_FALSE(hiddenBehind(small_in_front.hull, small_in_front.depth, {front}));
+  // Behind it but mostly beside it in the image.
+  const Silhouette beside = silhouette({0.1f, 0.1f, 0.1f}, at(0.15, 0.0, 0.7));
+  EXPECT_FALSE(hiddenBehind(beside.hull, beside.depth, {front}));
+  EXPECT_FALSE(hiddenBehind(behind.hull, behind.depth, {}));
 }
 
 TEST(Detector, ARimCutByShadingStripesIsStillAnArc) {

@@ -539,6 +539,7 @@ DetectionResult DetectionSession::result() const {
   r.ellipses = st.grouper->ellipses().size();
   r.hypotheses = st.lifted.size();
   const std::vector<Shape2D> ranked = st.grouper->rankedShapes();
+  std::vector<Silhouette> accepted;
   for (const Shape2D& ranked_shape : ranked) {
     if (ranked_shape.masked || ranked_shape.user_index < 0) continue;
     const Shape2D& s = ranked[size_t(st.tallerExplanation(ranked, ranked_shape))];
@@ -558,6 +559,12 @@ DetectionResult DetectionSession::result() const {
       duplicate |= cv::contourArea(overlap) > 0.1 * smaller;
     }
     if (duplicate) continue;
+    const Mesh mesh = shapeMesh(l, st.detector->config().mesh_segments);
+    const std::vector<cv::Point2f> silhouette =
+        imageSilhouette(mesh, l.camera_T_object, st.detector->camera());
+    const double depth = l.camera_T_object.translation().norm();
+    if (hiddenBehind(silhouette, depth, accepted)) continue;
+    accepted.push_back({silhouette, depth});
     DetectedShape d;
     d.type = s.type;
     d.camera_T_object = l.camera_T_object;
@@ -566,7 +573,7 @@ DetectionResult DetectionSession::result() const {
     d.score = s.significance;
     d.found_ms = s.found_ms;
     d.reprojection_px = l.reprojection_rms_px;
-    d.mesh = shapeMesh(l, st.detector->config().mesh_segments);
+    d.mesh = mesh;
     d.image_shape = s;
     r.shapes.push_back(std::move(d));
   }

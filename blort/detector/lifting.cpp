@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <opencv2/imgproc.hpp>
 
 #include "blort/core/error.h"
 #include "blort/core/math_constants.h"
@@ -580,6 +581,29 @@ Mesh shapeMesh(const LiftedShape& shape, int segments) {
       return makeCone(float(shape.dimensions.x()), float(shape.dimensions.y()), segments);
   }
   throw Error("shapeMesh: unknown shape type");
+}
+
+std::vector<cv::Point2f> imageSilhouette(const Mesh& mesh, const Isometry3d& camera_T_object,
+                                         const Camera& camera) {
+  std::vector<cv::Point2f> points, hull;
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    const Eigen::Vector2d p = camera.project(camera_T_object * v.cast<double>());
+    points.emplace_back(float(p.x()), float(p.y()));
+  }
+  if (points.size() >= 3) cv::convexHull(points, hull);
+  return hull;
+}
+
+bool hiddenBehind(const std::vector<cv::Point2f>& hull, double depth,
+                  const std::vector<Silhouette>& nearer_candidates) {
+  const double area = hull.size() >= 3 ? cv::contourArea(hull) : 0;
+  if (!(area > 0)) return false;
+  for (const Silhouette& front : nearer_candidates) {
+    if (!(front.depth < depth) || front.hull.size() < 3) continue;
+    std::vector<cv::Point2f> overlap;
+    if (cv::intersectConvexConvex(hull, front.hull, overlap) > 0.5 * area) return true;
+  }
+  return false;
 }
 
 }  // namespace blort::detector

@@ -3,7 +3,9 @@
 // view rays are intersected with the plane for position and unambiguous size, the unseen back
 // is filled in by symmetry, and the result is refined by minimising the reprojection error.
 #include <Eigen/Core>
+#include <opencv2/core/types.hpp>
 #include <string>
+#include <vector>
 
 #include "blort/core/camera.h"
 #include "blort/core/mesh.h"
@@ -51,5 +53,23 @@ bool liftCone(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
 Mesh makeCone(float radius, float height, int segments);
 /// The closed mesh of a lifted shape in its object frame.
 Mesh shapeMesh(const LiftedShape& shape, int segments = 32);
+
+/// A reported shape's outline in the image and its distance from the camera (metres).
+struct Silhouette {
+  std::vector<cv::Point2f> hull;  ///< convex, pixels
+  double depth = 0;
+};
+
+/// Convex hull of the projected mesh (pixels).
+std::vector<cv::Point2f> imageSilhouette(const Mesh& mesh, const Isometry3d& camera_T_object,
+                                         const Camera& camera);
+
+/// True when most of `hull` (more than half its area) lies inside the silhouette of a shape
+/// nearer to the camera than `depth`: standing behind it, the shape could not have been seen,
+/// and its image evidence belongs to the front one. Typically a short box lifted from a true
+/// box's top and a printed band on its side: through the same top face it lands farther back
+/// on the ground, so the two footprints do not overlap.
+bool hiddenBehind(const std::vector<cv::Point2f>& hull, double depth,
+                  const std::vector<Silhouette>& nearer_candidates);
 
 }  // namespace blort::detector

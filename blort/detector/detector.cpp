@@ -562,9 +562,7 @@ DetectionResult DetectionSession::result() const {
     const Mesh mesh = shapeMesh(l, st.detector->config().mesh_segments);
     const std::vector<cv::Point2f> silhouette =
         imageSilhouette(mesh, l.camera_T_object, st.detector->camera());
-    const double depth = l.camera_T_object.translation().norm();
-    if (hiddenBehind(silhouette, depth, accepted)) continue;
-    accepted.push_back({silhouette, depth});
+    accepted.push_back({silhouette, l.camera_T_object.translation().norm()});
     DetectedShape d;
     d.type = s.type;
     d.camera_T_object = l.camera_T_object;
@@ -577,6 +575,22 @@ DetectionResult DetectionSession::result() const {
     d.image_shape = s;
     r.shapes.push_back(std::move(d));
   }
+  // A shape standing behind another and mostly covered by it in the image could not have been
+  // seen: its evidence is the front one's. The front one may rank lower (a short cylinder
+  // lifted from the print on a tall one's top outranks it), so each shape is judged against
+  // all others that are still in, down to half its significance.
+  std::vector<bool> keep(r.shapes.size(), true);
+  for (size_t i = 0; i < r.shapes.size(); ++i) {
+    std::vector<Silhouette> fronts;
+    for (size_t j = 0; j < r.shapes.size(); ++j)
+      if (j != i && keep[j] && r.shapes[j].score >= 0.5 * r.shapes[i].score)
+        fronts.push_back(accepted[j]);
+    keep[i] = !hiddenBehind(accepted[i].hull, accepted[i].depth, fronts);
+  }
+  std::vector<DetectedShape> visible;
+  for (size_t i = 0; i < r.shapes.size(); ++i)
+    if (keep[i]) visible.push_back(std::move(r.shapes[i]));
+  r.shapes = std::move(visible);
   return r;
 }
 

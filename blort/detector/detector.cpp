@@ -539,7 +539,7 @@ DetectionResult DetectionSession::result() const {
   r.ellipses = st.grouper->ellipses().size();
   r.hypotheses = st.lifted.size();
   const std::vector<Shape2D> ranked = st.grouper->rankedShapes();
-  std::vector<Silhouette> accepted;
+  std::vector<Silhouette> silhouettes;  // of r.shapes, index by index
   for (const Shape2D& ranked_shape : ranked) {
     if (ranked_shape.masked || ranked_shape.user_index < 0) continue;
     const Shape2D& s = ranked[size_t(st.tallerExplanation(ranked, ranked_shape))];
@@ -559,10 +559,9 @@ DetectionResult DetectionSession::result() const {
       duplicate |= cv::contourArea(overlap) > 0.1 * smaller;
     }
     if (duplicate) continue;
-    const Mesh mesh = shapeMesh(l, st.detector->config().mesh_segments);
-    const std::vector<cv::Point2f> silhouette =
-        imageSilhouette(mesh, l.camera_T_object, st.detector->camera());
-    accepted.push_back({silhouette, l.camera_T_object.translation().norm()});
+    Mesh mesh = shapeMesh(l, st.detector->config().mesh_segments);
+    silhouettes.push_back({imageSilhouette(mesh, l.camera_T_object, st.detector->camera()),
+                           l.camera_T_object.translation().norm()});
     DetectedShape d;
     d.type = s.type;
     d.camera_T_object = l.camera_T_object;
@@ -571,7 +570,7 @@ DetectionResult DetectionSession::result() const {
     d.score = s.significance;
     d.found_ms = s.found_ms;
     d.reprojection_px = l.reprojection_rms_px;
-    d.mesh = mesh;
+    d.mesh = std::move(mesh);
     d.image_shape = s;
     r.shapes.push_back(std::move(d));
   }
@@ -584,8 +583,8 @@ DetectionResult DetectionSession::result() const {
     std::vector<Silhouette> fronts;
     for (size_t j = 0; j < r.shapes.size(); ++j)
       if (j != i && keep[j] && r.shapes[j].score >= 0.5 * r.shapes[i].score)
-        fronts.push_back(accepted[j]);
-    keep[i] = !hiddenBehind(accepted[i].hull, accepted[i].depth, fronts);
+        fronts.push_back(silhouettes[j]);
+    keep[i] = !hiddenBehind(silhouettes[i].hull, silhouettes[i].depth, fronts);
   }
   std::vector<DetectedShape> visible;
   for (size_t i = 0; i < r.shapes.size(); ++i)

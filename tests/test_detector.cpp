@@ -426,10 +426,13 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   int near_box = 0;
   for (double e : height_errors(config, near_box)) EXPECT_LT(e, 0.15) << "a box cut at the band";
   EXPECT_GE(near_box, 1);
-  // Without the test the band hypothesis is found (so the check above is not vacuous).
+  // Without the test the band hypothesis is found (so the check above is not vacuous). Nor
+  // does it win when missing outline edges count only where the image shows contrast (the
+  // full box's dark lower half over its dark shadow), so that is off here as well.
   config.max_edge_continuation = 1;
   config.max_single_edge_continuation = 1;
   config.max_closed_side_continuation = 1;
+  config.min_outline_contrast = 0;
   int near_without = 0;
   const std::vector<double> without = height_errors(config, near_without);
   EXPECT_TRUE(std::any_of(without.begin(), without.end(), [](double e) { return e > 0.3; }));

@@ -24,6 +24,8 @@ void DetectorConfig::validate() const {
   if (!(max_reprojection_px > 0)) bad("max_reprojection_px must be positive");
   if (!(min_outline_support >= 0 && min_outline_support <= 1))
     bad("min_outline_support must be in [0, 1]");
+  if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
+    bad("min_outline_contrast must be in [0, 255]");
   if (!(min_round_outline_support >= 0 && min_round_outline_support <= 1))
     bad("min_round_outline_support must be in [0, 1]");
   if (!(max_edge_continuation >= 0 && max_edge_continuation <= 1))
@@ -56,6 +58,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("max_search_steps", c.max_search_steps);
   v("max_reprojection_px", c.max_reprojection_px);
   v("min_outline_support", c.min_outline_support);
+  v("min_outline_contrast", c.min_outline_contrast);
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
   v("max_single_edge_continuation", c.max_single_edge_continuation);
@@ -167,8 +170,19 @@ struct DetectionSession::State {
   double preprocess_ms = 0;
 
   cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
+  cv::Mat smooth_grey;    // CV_8U, Gaussian sigma 1.5: contrast across predicted edges
 
   /// True when the pixel nearest to `u` lies inside the image within `max_px` of an edgel.
+  /// Grey-level difference 4 px either side of u along `normal` (255 where off the image).
+  int contrastAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
+    const Eigen::Vector2d a = u + 4 * normal, b = u - 4 * normal;
+    const int ax = int(std::lround(a.x())), ay = int(std::lround(a.y()));
+    const int bx = int(std::lround(b.x())), by = int(std::lround(b.y()));
+    const cv::Rect image(0, 0, smooth_grey.cols, smooth_grey.rows);
+    if (!image.contains({ax, ay}) || !image.contains({bx, by})) return 255;
+    return std::abs(int(smooth_grey.at<uint8_t>(ay, ax)) - int(smooth_grey.at<uint8_t>(by, bx)));
+  }
+
   bool nearEdgel(const Eigen::Vector2d& u, float max_px) const {
     const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
     return x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows &&
@@ -195,11 +209,13 @@ struct DetectionSession::State {
   }
 
   /// Share of the lifted box's projected outline (edges between a front- and a back-facing
-  /// face, projected longer than 10 px) that has an edgel within 3 px (0..1). A box whose
+  /// face, projected longer than 10 px) that has an edgel within 3 px (0..1), of the part
+  /// where the image shows contrast across it. A box whose
   /// outline runs where the image has no edges (a quad that closed over a neighbouring object
   /// or a ground pattern, a flap whose top overshoots) scores low.
   double outlineSupport(const LiftedShape& l) const {
     const Camera& cam = detector->camera();
+    const DetectorConfig& cfg = detector->config();
     const Eigen::Vector3d half = l.dimensions / 2;
     const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
     // Face k: normal axis k/2, sign +-; front-facing when the camera is on its outer side.
@@ -209,7 +225,7 @@ struct DetectionSession::State {
       const double sign = k % 2 ? 1 : -1;
       front[k] = sign * eye[axis] > half[axis];
     }
-    int all_hits = 0, all_samples = 0;
+    int all_hits = 0, all_samples = 0, unseen = 0;
     for (int axis = 0; axis < 3; ++axis)
       for (int e = 0; e < 4; ++e) {
         // The edge runs along `axis`; the other two coordinates are at +-half.
@@ -226,14 +242,26 @@ struct DetectionSession::State {
         const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
         const double len = (u1 - u0).norm();
         if (len < 10) continue;  // too short to judge
-        int hits = 0, samples = 0;
+        const Eigen::Vector2d normal = Eigen::Vector2d(u0.y() - u1.y(), u1.x() - u0.x()) / len;
         for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
-          ++samples;
-          hits += nearEdgel(u0 + t * (u1 - u0), 3.0f);
+          const Eigen::Vector2d u = u0 + t * (u1 - u0);
+          ++all_samples;
+          if (nearEdgel(u, 3.0f))
+            ++all_hits;
+          else
+            unseen += contrastAcross(u, normal) < cfg.min_outline_contrast;
         }
-        all_hits += hits, all_samples += samples;
       }
-    return all_samples ? double(all_hits) / all_samples : 1.0;
+    if (!all_samples) return 1.0;
+    // Where the image shows no contrast across the outline (a dark side over its dark contact
+    // shadow, two sides of one shade) no edge could have been seen: those samples do not
+    // count against the box, as long as most of its outline was observable (otherwise a quad
+    // over a blank area would be supported by default). Playground at 400 ms: 352 / 34 ->
+    // 357 / 34 TP / FP (without that guard 356 / 35; min_outline_contrast 5 or 14 instead of
+    // 8: 356 / 36).
+    const int observable = all_samples - unseen;
+    if (2 * observable < all_samples) return double(all_hits) / all_samples;
+    return double(all_hits) / observable;
   }
 
   /// Share of a lifted cylinder's or cone's projected outline that has an edgel within 3 px
@@ -500,6 +528,11 @@ DetectionSession::DetectionSession(const Detector& detector, const cv::Mat& imag
   else
     throw Error("detector: image must be 8-bit grey, BGR or BGRA");
   st.primitives = extractPrimitives(input, detector.config().primitives);
+  if (input.channels() == 3)
+    cv::cvtColor(input, st.smooth_grey, cv::COLOR_BGR2GRAY);
+  else
+    st.smooth_grey = input.clone();
+  cv::GaussianBlur(st.smooth_grey, st.smooth_grey, cv::Size(0, 0), 1.5);
   cv::distanceTransform(255 - st.primitives.edges, st.edge_distance, cv::DIST_L2, 3);
   State* raw = state_.get();
   st.grouper = std::make_unique<Grouper>(st.primitives, cam.width(), cam.height(),

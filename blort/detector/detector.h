@@ -38,6 +38,12 @@ struct DetectorConfig {
   /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
   /// this share of its projected outline; its significance is scaled by that share.
   double min_outline_support = 0.7;
+  /// min_outline_contrast: outline samples without an edgel count against a cuboid only where
+  /// the smoothed image differs across the outline by at least this many grey levels (0..255)
+  /// 4 px either side, i.e. where an edge could have been seen (a dark side over its dark
+  /// contact shadow shows none), as long as most of the outline is observable; 0 counts them
+  /// all.
+  double min_outline_contrast = 8;
   /// min_round_outline_support: the same for cylinders (top rim, silhouette generators, near
   /// half of the bottom rim) and cones (generators, visible base rim). Stricter than for
   /// cuboids: a round outline is smooth and fully edged on a real object, while an ellipse

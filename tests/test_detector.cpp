@@ -789,14 +789,14 @@ TEST(Detector, AShapeHiddenBehindANearerOneIsNotReported) {
   ASSERT_GE(front.hull.size(), 4u);
   // Behind it, along the same rays: could not have been seen.
   const Silhouette behind = silhouette({0.1f, 0.1f, 0.1f}, at(0.01, 0.01, 0.9));
-  EXPECT_TRUE(hiddenBehind(behind.hull, behind.depth, {front}));
+  EXPECT_TRUE(hiddenBehind(behind, front));
   // In front of it: seen, whatever it covers.
   const Silhouette small_in_front = silhouette({0.04f, 0.04f, 0.04f}, at(0.0, 0.0, 0.3));
-  EXPECT_FALSE(hiddenBehind(small_in_front.hull, small_in_front.depth, {front}));
+  EXPECT_FALSE(hiddenBehind(small_in_front, front));
   // Behind it but mostly beside it in the image.
   const Silhouette beside = silhouette({0.1f, 0.1f, 0.1f}, at(0.15, 0.0, 0.7));
-  EXPECT_FALSE(hiddenBehind(beside.hull, beside.depth, {front}));
-  EXPECT_FALSE(hiddenBehind(behind.hull, behind.depth, {}));
+  EXPECT_FALSE(hiddenBehind(beside, front));
+  EXPECT_FALSE(hiddenBehind(behind, behind));  // nothing nearer
 }
 
 TEST(Detector, ARimCutByShadingStripesIsStillAnArc) {

@@ -172,7 +172,6 @@ struct DetectionSession::State {
   cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
   cv::Mat smooth_grey;    // CV_8U, Gaussian sigma 1.5: contrast across predicted edges
 
-  /// True when the pixel nearest to `u` lies inside the image within `max_px` of an edgel.
   /// Grey-level difference 4 px either side of u along `normal` (255 where off the image).
   int contrastAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
     const Eigen::Vector2d a = u + 4 * normal, b = u - 4 * normal;
@@ -183,6 +182,7 @@ struct DetectionSession::State {
     return std::abs(int(smooth_grey.at<uint8_t>(ay, ax)) - int(smooth_grey.at<uint8_t>(by, bx)));
   }
 
+  /// True when the pixel nearest to `u` lies inside the image within `max_px` of an edgel.
   bool nearEdgel(const Eigen::Vector2d& u, float max_px) const {
     const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
     return x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows &&
@@ -612,13 +612,10 @@ DetectionResult DetectionSession::result() const {
   // lifted from the print on a tall one's top outranks it), so each shape is judged against
   // all others that are still in, down to half its significance.
   std::vector<bool> keep(r.shapes.size(), true);
-  for (size_t i = 0; i < r.shapes.size(); ++i) {
-    std::vector<Silhouette> fronts;
-    for (size_t j = 0; j < r.shapes.size(); ++j)
+  for (size_t i = 0; i < r.shapes.size(); ++i)
+    for (size_t j = 0; j < r.shapes.size() && keep[i]; ++j)
       if (j != i && keep[j] && r.shapes[j].score >= 0.5 * r.shapes[i].score)
-        fronts.push_back(silhouettes[j]);
-    keep[i] = !hiddenBehind(silhouettes[i].hull, silhouettes[i].depth, fronts);
-  }
+        keep[i] = !hiddenBehind(silhouettes[i], silhouettes[j]);
   std::vector<DetectedShape> visible;
   for (size_t i = 0; i < r.shapes.size(); ++i)
     if (keep[i]) visible.push_back(std::move(r.shapes[i]));

@@ -594,16 +594,11 @@ std::vector<cv::Point2f> imageSilhouette(const Mesh& mesh, const Isometry3d& cam
   return hull;
 }
 
-bool hiddenBehind(const std::vector<cv::Point2f>& hull, double depth,
-                  const std::vector<Silhouette>& nearer_candidates) {
-  const double area = hull.size() >= 3 ? cv::contourArea(hull) : 0;
-  if (!(area > 0)) return false;
-  for (const Silhouette& front : nearer_candidates) {
-    if (!(front.depth < depth) || front.hull.size() < 3) continue;
-    std::vector<cv::Point2f> overlap;
-    if (cv::intersectConvexConvex(hull, front.hull, overlap) > 0.5 * area) return true;
-  }
-  return false;
+bool hiddenBehind(const Silhouette& back, const Silhouette& front) {
+  if (!(front.depth < back.depth) || back.hull.size() < 3 || front.hull.size() < 3) return false;
+  const double area = cv::contourArea(back.hull);
+  std::vector<cv::Point2f> overlap;
+  return area > 0 && cv::intersectConvexConvex(back.hull, front.hull, overlap) > 0.5 * area;
 }
 
 }  // namespace blort::detector

@@ -64,12 +64,11 @@ struct Silhouette {
 std::vector<cv::Point2f> imageSilhouette(const Mesh& mesh, const Isometry3d& camera_T_object,
                                          const Camera& camera);
 
-/// True when most of `hull` (more than half its area) lies inside the silhouette of a shape
-/// nearer to the camera than `depth`: standing behind it, the shape could not have been seen,
-/// and its image evidence belongs to the front one. Typically a short box lifted from a true
-/// box's top and a printed band on its side: through the same top face it lands farther back
-/// on the ground, so the two footprints do not overlap.
-bool hiddenBehind(const std::vector<cv::Point2f>& hull, double depth,
-                  const std::vector<Silhouette>& nearer_candidates);
+/// True when most of `back` (more than half its area) lies inside `front` and `front` is
+/// nearer to the camera: standing behind it, the shape could not have been seen, and its image
+/// evidence belongs to the front one. Typically a short box lifted from a true box's top and a
+/// printed band on its side: through the same top face it lands farther back on the ground,
+/// so the two footprints do not overlap.
+bool hiddenBehind(const Silhouette& back, const Silhouette& front);
 
 }  // namespace blort::detector

@@ -296,10 +296,21 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
       compare_lh->setRepresentative(compare_id, e.camera_T_object, sh);
       std::vector<EdgeScore> sc;
       compare_lh->evaluate(compare_id, {e.camera_T_object, truth.camera_T_object[i]}, sc);
-      const double nm = std::max(sc[0].n, sc[1].n);
-      std::fprintf(stderr, "    compare %3zu  c(est) %.3f c(gt) %.3f  n %.0f %.0f  m %.0f %.0f\n",
-                   i, edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), sc[0].n, sc[1].n,
-                   sc[0].m, sc[1].m);
+      // The truth again, with the edge texture re-projected at the truth itself: the first
+      // comparison favours the estimate, whose own view supplied the texture edges.
+      compare_lh->setRepresentative(compare_id, truth.camera_T_object[i], sh);
+      std::vector<EdgeScore> own;
+      compare_lh->evaluate(compare_id, {truth.camera_T_object[i]}, own);
+      const double nm = std::max({sc[0].n, sc[1].n, own[0].n});
+      const Eigen::AngleAxisd error_axis(
+          (truth.camera_T_object[i].inverse() * e.camera_T_object).rotation());
+      std::fprintf(
+          stderr,
+          "    compare %3zu  c(est) %.3f c(gt) %.3f c(gt|gt) %.3f  n %.0f %.0f %.0f  m %.0f "
+          "%.0f %.0f  error axis (object) %.2f %.2f %.2f\n",
+          i, edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), edgeConfidence(own[0], nm),
+          sc[0].n, sc[1].n, own[0].n, sc[0].m, sc[1].m, own[0].m, error_axis.axis().x(),
+          error_axis.axis().y(), error_axis.axis().z());
     }
     if (!g_dump_dir.empty())
       dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);

@@ -823,3 +823,35 @@ TEST(MeshModels, BundledBoxAndCylinder) {
   EXPECT_TRUE(closedAndConsistent(cyl));
   cyl.validate();
 }
+
+TEST(MeshSymmetry, CylindersAndConesHaveTheirAxisBoxesNone) {
+  // A cylinder turned and moved arbitrarily, and saved and reloaded (the OBJ round trip splits
+  // vertices at the UV seam and the rims): its axis is found wherever it points.
+  Eigen::Isometry3f pose = Eigen::Isometry3f::Identity();
+  pose.linear() = Eigen::AngleAxisf(0.7f, Vector3f(1, 2, -0.5f).normalized()).toRotationMatrix();
+  pose.translation() = Vector3f(0.02f, -0.01f, 0.05f);
+  Mesh cyl = makeCylinder(0.035f, 0.10f, 24, testTexture(256, 256));
+  for (Vector3f& v : cyl.vertices) v = pose * v;
+  const TempDir tmp;
+  blort::saveMeshObj(cyl, (tmp.path / "cyl.obj").string());
+  for (const Mesh& m : {cyl, blort::loadMesh((tmp.path / "cyl.obj").string())}) {
+    const auto axis = blort::rotationalSymmetryAxis(m);
+    ASSERT_TRUE(axis.has_value());
+    const Vector3f expected = pose.linear() * Vector3f::UnitZ();
+    EXPECT_GT(std::abs(axis->direction.dot(expected)), 0.9999f);
+    // The point lies on the axis: its offset from the cylinder's centre runs along the axis.
+    const Vector3f offset = axis->point - pose.translation();
+    EXPECT_LT((offset - offset.dot(expected) * expected).norm(), 1e-4f);
+  }
+  // A box has no such axis, not even a square one whose four corners share a radius, with its
+  // vertices split per face; nor has a half pipe (its rings have a gap of 180 deg).
+  EXPECT_FALSE(blort::rotationalSymmetryAxis(makeBox(Vector3f(0.05f, 0.05f, 0.08f))).has_value());
+  EXPECT_FALSE(blort::rotationalSymmetryAxis(makeBox(kBoxSize, testTexture(300, 200))).has_value());
+  Mesh half = makeCylinder(0.035f, 0.10f, 24);
+  half.vertices.erase(std::remove_if(half.vertices.begin(), half.vertices.end(),
+                                     [](const Vector3f& v) { return v.x() < -1e-4f; }),
+                      half.vertices.end());
+  EXPECT_FALSE(blort::rotationalSymmetryAxis(half).has_value());
+  // Too coarse a tessellation to count as round (a hexagonal prism).
+  EXPECT_FALSE(blort::rotationalSymmetryAxis(makeCylinder(0.035f, 0.10f, 6)).has_value());
+}

@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,21 @@ void saveMeshObj(const Mesh& mesh, const std::string& path);
 /// Edges where adjacent faces meet at more than crease_angle_rad, plus boundary edges.
 /// Edges between triangles of the same polygon are never crease edges.
 std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad);
+
+/// An axis the shape is rotationally symmetric about (object frame): turning the mesh about it
+/// leaves the geometry, though not the texture, unchanged.
+struct SymmetryAxis {
+  Eigen::Vector3f point;      ///< a point on the axis (metres)
+  Eigen::Vector3f direction;  ///< unit direction
+};
+
+/// The mesh's axis of rotational symmetry if it has one (a cylinder, cone, can or bottle,
+/// tessellated with at least 8 segments), found among the vertices' principal axes through their
+/// centroid: the vertices must lie on rings about the axis, each ring (vertices at one height,
+/// within tolerance_rel of the mesh's size) holding at least 8 vertices at one radius (within
+/// tolerance_rel of the size) or lying on the axis. A box or any shape without such an axis gives
+/// nullopt.
+std::optional<SymmetryAxis> rotationalSymmetryAxis(const Mesh& mesh, double tolerance_rel = 0.01);
 
 /// Procedural models used by demos, tests and benchmarks (object origin at the centre).
 /// Box with the given extents (metres), one polygon per side; textured when texture is non-empty

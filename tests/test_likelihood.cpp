@@ -437,6 +437,33 @@ TEST_F(LikelihoodTest, CpuAgreesWithReference) {
   EXPECT_GT(rho, 0.8);
 }
 
+TEST_F(LikelihoodTest, ViewCorrectedScoresMatchNearTheRepresentativeView) {
+  // The surface tangents reproduce the representative view's orientations where that view is
+  // (the codes agree, so do the scores), and differ only as a pose turns away from it.
+  CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
+  const int id = cpu.addObject(*renderer);
+  cpu.setFrame(grey, roi);
+  cpu.setRepresentative(id, representative, shading);
+  std::vector<EdgeScore> plain, corrected;
+  cpu.evaluate(id, {representative}, plain);
+  ASSERT_TRUE(cpu.evaluateViewCorrected(id, {representative}, corrected));
+  EXPECT_EQ(plain[0].n, corrected[0].n);
+  EXPECT_NEAR(corrected[0].m, plain[0].m, 1e-3 * plain[0].m);
+  cpu.evaluate(id, particles, plain);
+  ASSERT_TRUE(cpu.evaluateViewCorrected(id, particles, corrected));
+  double largest = 0;
+  for (size_t i = 0; i < particles.size(); ++i) {
+    EXPECT_EQ(plain[i].n, corrected[i].n) << i;  // the same samples, only their orientations
+    largest = std::max(largest, std::abs(edgeConfidence(corrected[i], corrected[i].n) -
+                                         edgeConfidence(plain[i], plain[i].n)));
+  }
+  std::printf("view-corrected vs plain within 3 deg: max |dc| = %.4f\n", largest);
+  EXPECT_LT(largest, 0.03);
+  GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
+                             fullResolution());
+  EXPECT_FALSE(gl_likelihood.evaluateViewCorrected(0, particles, corrected));
+}
+
 TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {
   GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
                              fullResolution());

@@ -200,6 +200,45 @@ TEST(TrackerApi, PoseCandidatesAreDecidedByTheLikelihood) {
   }
 }
 
+TEST(TrackerApi, ASlidSpinOfACylinderIsTurnedBack) {
+  // A textured cylinder seen from the side and 20 deg above, the track started on the truth
+  // turned kSlipDeg about the cylinder's axis: the spin a motion burst slid. The geometry is the
+  // same, only the print tells. The spin search (filter_spin_search_deg) turns it back within a
+  // few frames of the same image; without it the representative view's pull holds the slip.
+  constexpr double kSlipDeg = 14, kTiltDeg = 20;
+  const Mesh cylinder = makeCylinder(0.04f, 0.10f, 48, synth::makeCylinderTexture(5));
+  synth::SequenceSpec spec;
+  spec.seed = 31;
+  spec.frames = 2;
+  const double t = kTiltDeg * kDeg;
+  Isometry3d truth = Isometry3d::Identity();  // object z (the axis) up and tilted away
+  truth.linear().col(0) = Eigen::Vector3d(1, 0, 0);
+  truth.linear().col(1) = Eigen::Vector3d(0, std::sin(t), std::cos(t));
+  truth.linear().col(2) = Eigen::Vector3d(0, -std::cos(t), std::sin(t));
+  truth.translation() = Eigen::Vector3d(0.005, 0.0, 0.4);
+  auto context = gl::Context::create();
+  synth::SequenceRenderer renderer(*context, cylinder, spec);
+  const cv::Mat frame = renderer.renderFrame(0, truth);
+  Isometry3d slip = Isometry3d::Identity();
+  slip.linear() = Eigen::AngleAxisd(kSlipDeg * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (bool spin_search : {true, false}) {
+    TrackerConfig config;
+    if (!spin_search) config.filter.spin_search_deg = 0;
+    Tracker tracker(spec.camera(), config);
+    const int id = tracker.addModel(cylinder);
+    tracker.setPose(id, truth * slip);
+    ObjectEstimate e;
+    for (int i = 0; i < 4; ++i) e = tracker.track(frame).at(id);
+    const double rotation_deg = rotationDistance(e.camera_T_object, truth) / kDeg;
+    std::printf("  spin search %s: %.1f mm %.2f deg\n", spin_search ? "on" : "off",
+                1e3 * (e.camera_T_object.translation() - truth.translation()).norm(), rotation_deg);
+    if (spin_search)
+      EXPECT_LT(rotation_deg, 2.0);
+    else
+      EXPECT_GT(rotation_deg, 6.0);
+  }
+}
+
 TEST(TrackerApi, MultipleObjectsHaveIndependentStates) {
   Eigen::Matrix3d K;
   K << 600, 0, 320, 0, 600, 240, 0, 0, 1;

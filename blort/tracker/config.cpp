@@ -28,6 +28,9 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_search_drop", c.filter.search_drop);
   v("filter_search_margin", c.filter.search_margin);
   v("filter_search_cooldown_frames", c.filter.search_cooldown_frames);
+  v("filter_spin_search_deg", c.filter.spin_search_deg);
+  v("filter_spin_search_margin", c.filter.spin_search_margin);
+  v("filter_spin_search_level", c.filter.spin_search_level);
   v("align_iterations", c.alignment.iterations);
   v("align_search_px", c.alignment.search_px);
   v("align_final_search_px", c.alignment.final_search_px);
@@ -101,6 +104,12 @@ void TrackerConfig::validate() const {
   check(filter.search_margin >= 0 && filter.search_margin < 1, "filter_search_margin in [0,1)");
   check(filter.search_cooldown_frames >= 0 && filter.search_cooldown_frames <= 1000,
         "filter_search_cooldown_frames 0..1000");
+  check(filter.spin_search_deg >= 0 && filter.spin_search_deg <= 180,
+        "filter_spin_search_deg 0..180");
+  check(filter.spin_search_margin >= 0 && filter.spin_search_margin < 1,
+        "filter_spin_search_margin in [0,1)");
+  check(filter.spin_search_level >= 0 && filter.spin_search_level <= 2,
+        "filter_spin_search_level in [0,2]");
   check(alignment.iterations >= 0 && alignment.iterations <= 50, "align_iterations 0..50");
   check(alignment.search_px >= 0.5 && alignment.search_px <= 100 &&
             alignment.final_search_px >= 0.5 && alignment.final_search_px <= alignment.search_px,

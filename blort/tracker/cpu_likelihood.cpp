@@ -45,6 +45,9 @@ struct CpuLikelihood::Object {
   std::vector<float> x, y, z;        // object-frame sample positions (SoA for vectorisation)
   std::vector<uint8_t> orientation;  // edge orientation code in the representative view
   std::vector<float> gx, gy;         // unit gradient there, with its sign (alignment)
+  // Object-frame step along the edge on the surface (about 1 px long in the representative
+  // view): evaluateViewCorrected projects it to get the edge's orientation in each pose's view.
+  std::vector<float> tx, ty, tz;
   // Geometry edges of this frame: the edges that can be visible near the representative pose,
   // with the part of each that the model does not hide there.
   std::vector<GeometryCandidate> candidates;
@@ -137,6 +140,18 @@ namespace {
 
 // Depth of an edge pixel; silhouette edges may fall just outside the object, so take the
 // nearest object depth in the 3x3 neighbourhood.
+/// Camera-frame step from the surface point X (face normal N, camera frame) to where the ray
+/// through pixel (u, v) meets X's face plane: the surface direction that projects onto the image
+/// step towards (u, v). Where that ray runs nearly inside the plane (a grazing face), the step is
+/// taken in the fronto-parallel plane at X's depth instead.
+Eigen::Vector3d surfaceStep(const Eigen::Vector3d& X, const Eigen::Vector3d& N, double u, double v,
+                            const Camera& camera) {
+  const Eigen::Vector3d ray((u - camera.cx()) / camera.fx(), (v - camera.cy()) / camera.fy(), 1.0);
+  const double along = N.dot(ray);
+  const double s = std::abs(along) > 0.05 * ray.norm() ? N.dot(X) / along : X.z();
+  return ray * s - X;
+}
+
 float edgeDepth(const cv::Mat& depth, int x, int y) {
   float d = depth.at<float>(y, x);
   if (d > 0) return d;
@@ -313,6 +328,9 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   obj.orientation.clear();
   obj.gx.clear();
   obj.gy.clear();
+  obj.tx.clear();
+  obj.ty.clear();
+  obj.tz.clear();
   obj.candidates.clear();
   const cv::Rect roi =
       gl::MeshRenderer::projectedBounds(obj.renderer->mesh(), camera_, camera_T_object, 4);
@@ -335,6 +353,7 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
   const size_t stride =
       std::max<size_t>(1, (pixels.size() + max_model_points_ - 1) / max_model_points_);
   const Isometry3d object_T_camera = camera_T_object.inverse();
+  const Eigen::Matrix3d object_R_camera = object_T_camera.linear();
   for (size_t i = 0; i < pixels.size(); i += stride) {
     const cv::Point p = pixels[i];
     const float d = edgeDepth(view.depth, p.x, p.y);
@@ -351,11 +370,35 @@ void CpuLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obj
     const cv::Vec2f gradient = thin.normal.at<cv::Vec2f>(p);
     obj.gx.push_back(gradient[0]);
     obj.gy.push_back(gradient[1]);
+    // The edge runs across the gradient: lift a 1 px step along it onto the sample's face.
+    const int face = view.face_id.at<int>(p);
+    const Eigen::Vector3d face_normal =
+        face >= 0 ? Eigen::Vector3d(camera_T_object.linear() * obj.face_normal[face].cast<double>())
+                  : Eigen::Vector3d(-in_camera.normalized());
+    const Eigen::Vector3d tangent =
+        object_R_camera *
+        surfaceStep(in_camera, face_normal, u - gradient[1], v + gradient[0], camera_);
+    obj.tx.push_back(static_cast<float>(tangent.x()));
+    obj.ty.push_back(static_cast<float>(tangent.y()));
+    obj.tz.push_back(static_cast<float>(tangent.z()));
   }
 }
 
 void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                              std::vector<EdgeScore>& scores) {
+  evaluateSamples<false>(object, camera_T_object, scores);
+}
+
+bool CpuLikelihood::evaluateViewCorrected(int object,
+                                          const std::vector<Isometry3d>& camera_T_object,
+                                          std::vector<EdgeScore>& scores) {
+  evaluateSamples<true>(object, camera_T_object, scores);
+  return true;
+}
+
+template <bool kViewCorrected>
+void CpuLikelihood::evaluateSamples(int object, const std::vector<Isometry3d>& camera_T_object,
+                                    std::vector<EdgeScore>& scores) {
   const Object& obj = *objects_.at(object);
   scores.assign(camera_T_object.size(), EdgeScore{});
   const int count = static_cast<int>(obj.x.size());
@@ -387,13 +430,23 @@ void CpuLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T
       const float w = P[2][0] * X + P[2][1] * Y + P[2][2] * Z + P[2][3];
       if (w <= 1e-4f) continue;
       const float inv = 1.0f / w;
-      const float fu = (P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3]) * inv;
-      const float fv = (P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3]) * inv;
+      const float pu = P[0][0] * X + P[0][1] * Y + P[0][2] * Z + P[0][3];
+      const float pv = P[1][0] * X + P[1][1] * Y + P[1][2] * Z + P[1][3];
+      const float fu = pu * inv, fv = pv * inv;
       if (!(fu >= -0.5f && fv >= -0.5f && fu < width - 0.5f && fv < height - 0.5f)) continue;
       n += 1.0f;  // rendered inside the image: counts as a visible model edge pixel
+      uint8_t code = obj.orientation[k];
+      if constexpr (kViewCorrected) {
+        // The edge's orientation in this pose's view: project the surface step along it.
+        const float TX = obj.tx[k], TY = obj.ty[k], TZ = obj.tz[k];
+        const float inv_t = 1.0f / (w + P[2][0] * TX + P[2][1] * TY + P[2][2] * TZ);
+        const float du = (pu + P[0][0] * TX + P[0][1] * TY + P[0][2] * TZ) * inv_t - fu;
+        const float dv = (pv + P[1][0] * TX + P[1][1] * TY + P[1][2] * TZ) * inv_t - fv;
+        code = orientationCode(-dv, du);
+      }
       // Strength interpolated at the sub-pixel position: a smooth likelihood lets the particle
       // mean resolve sub-pixel motion.
-      m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, obj.orientation[k]);
+      m += cameraMatch(distance, orient, stride, roi, lut, phi, fu, fv, code);
     }
     if (geometry_edge_weight_ > 0) {
       const EdgeScore g = scoreGeometryEdges(obj, camera_T_object[i], P);

@@ -39,6 +39,10 @@ class CpuLikelihood : public Likelihood {
   void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                 std::vector<EdgeScore>& scores) override;
 
+  /// Like evaluate, with each texture-edge sample's orientation projected in the pose's own view
+  /// from its surface tangent (see Likelihood::evaluateViewCorrected).
+  bool evaluateViewCorrected(int object, const std::vector<Isometry3d>& camera_T_object,
+                             std::vector<EdgeScore>& scores) override;
   /// Gauss-Newton alignment of the object's edge samples (texture and geometry) to the
   /// camera's thin edges: see tracker/likelihood.h. Returns the matched samples of the last
   /// iteration (0: nothing to align, pose unchanged).
@@ -51,6 +55,9 @@ class CpuLikelihood : public Likelihood {
   const EdgeImage& cameraEdges() const;
 
  private:
+  template <bool kViewCorrected>
+  void evaluateSamples(int object, const std::vector<Isometry3d>& camera_T_object,
+                       std::vector<EdgeScore>& scores);
   struct Object;
   struct GeometryCandidate;
   /// Geometry edges that can show near the representative pose, sampled along their parts not

@@ -53,6 +53,19 @@ class Likelihood {
   /// Scores of each hypothesis against the current frame's camera edges.
   virtual void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                         std::vector<EdgeScore>& scores) = 0;
+  /// Like evaluate, but each texture-edge sample takes its orientation from its surface tangent
+  /// projected in the hypothesis' own view instead of from the representative view. The paper's
+  /// edge texture keeps the representative view's orientations, which costs a hypothesis turned
+  /// away from that view part of every Phi: a pull towards the previous pose that is harmless for
+  /// small steps but makes a cylinder whose spin slid keep sliding (the truth 20 deg away scored
+  /// 0.65 against the estimate's 0.82; with its own view 0.87). Used to compare hypotheses far
+  /// apart along a direction the geometry does not observe. Returns false (scores untouched) for
+  /// backends without it.
+  virtual bool evaluateViewCorrected(int object, const std::vector<Isometry3d>& camera_T_object,
+                                     std::vector<EdgeScore>& scores) {
+    (void)object, (void)camera_T_object, (void)scores;
+    return false;
+  }
   /// Deterministic refinement of one pose: each model edge sample looks along its projected
   /// normal for the nearest camera edge of similar orientation, and a robust Gauss-Newton step
   /// on the point-to-edge distances moves the pose (rotation about object_centre, which is in

@@ -251,4 +251,13 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   return out;
 }
 
+void ParticleFilter::adopt(const Isometry3d& camera_T_object, double confidence) {
+  if (!isValidTransform(camera_T_object))
+    throw Error("adopt: pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
+  double max_weight = 0;
+  for (const Particle& p : particles_) max_weight = std::max(max_weight, p.weight);
+  particles_.front() = Particle{camera_T_object, confidence, std::max(max_weight, 1e-300)};
+  estimate_ = camera_T_object;
+}
+
 }  // namespace blort

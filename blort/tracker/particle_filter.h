@@ -57,6 +57,11 @@ class ParticleFilter {
   FilterStep step(const Evaluate& evaluate, const Isometry3d& prediction = Isometry3d::Identity(),
                   double search_below = 0.0, const Align& align = Align());
 
+  /// Replaces the last step's result by a pose found outside the filter (its confidence c under
+  /// the filter's likelihood): it becomes the estimate and the heaviest particle, as step()'s
+  /// own result would.
+  void adopt(const Isometry3d& camera_T_object, double confidence);
+
   const std::vector<Particle>& particles() const { return particles_; }
   const ParticleFilterConfig& config() const { return config_; }
   void setConfig(const ParticleFilterConfig& config);

@@ -43,6 +43,24 @@ const char* toString(TrackState state) {
 
 namespace {
 
+/// camera_T_object turned by `angle` (radians) about the object's symmetry axis.
+Isometry3d turnedAbout(const SymmetryAxis& axis, const Isometry3d& camera_T_object, double angle) {
+  const Eigen::Vector3d point = axis.point.cast<double>();
+  Isometry3d spin = Isometry3d::Identity();
+  spin.linear() = Eigen::AngleAxisd(angle, axis.direction.cast<double>()).toRotationMatrix();
+  spin.translation() = point - spin.linear() * point;
+  return orthonormalized(camera_T_object * spin);
+}
+
+/// Index of the highest confidence among scores, under their common n_max (at least n_max).
+size_t bestScore(const std::vector<EdgeScore>& scores, double n_max) {
+  for (const EdgeScore& s : scores) n_max = std::max<double>(n_max, s.n);
+  size_t best = 0;
+  for (size_t i = 1; i < scores.size(); ++i)
+    if (edgeConfidence(scores[i], n_max) > edgeConfidence(scores[best], n_max)) best = i;
+  return best;
+}
+
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -76,9 +94,10 @@ struct TrackedModel {
       confirmed_position;  // translation of the last OK, not BAD estimate
   bool has_pose = false;
   bool fresh_pose = true;  // set by setPose: the next frame is the first after (re)initialisation
-  std::shared_ptr<MotionModel> motion;  // prediction step (config's built-in or external)
-  double ms_per_evaluation = 0;         // measured filter cost per pose evaluation (scheduling)
-  int search_cooldown = 0;              // frames until the next wide re-search may run
+  std::shared_ptr<MotionModel> motion;    // prediction step (config's built-in or external)
+  double ms_per_evaluation = 0;           // measured filter cost per pose evaluation (scheduling)
+  int search_cooldown = 0;                // frames until the next wide re-search may run
+  std::optional<SymmetryAxis> spin_axis;  // rotational symmetry of the mesh (spin search)
 };
 
 struct Tracker::Impl {
@@ -92,6 +111,50 @@ struct Tracker::Impl {
   StageTimes times;
   long frame_index = 0;  // frames tracked so far
   double fixed_ms = 0;   // measured per-frame cost outside the filters (scheduling)
+
+  /// The spin search (ParticleFilterConfig::spin_search_deg): tries the step's result turned
+  /// about the mesh's symmetry axis under view-corrected scores and moves the filter to a
+  /// clearly better turn. The step's confidence is raised by the gain, since the standard score
+  /// of a turned pose carries the representative view's pull the comparison avoids.
+  void searchSpin(TrackedModel& m, FilterStep& step) {
+    const auto t_eval = Clock::now();
+    const SymmetryAxis& axis = *m.spin_axis;
+    std::vector<double> angles;
+    std::vector<EdgeScore> scores;
+    auto score = [&](const std::vector<double>& more) {
+      std::vector<Isometry3d> poses;
+      for (double angle : more) poses.push_back(turnedAbout(axis, step.camera_T_object, angle));
+      std::vector<EdgeScore> more_scores;
+      if (!likelihood->evaluateViewCorrected(m.likelihood_id, poses, more_scores)) return false;
+      angles.insert(angles.end(), more.begin(), more.end());
+      scores.insert(scores.end(), more_scores.begin(), more_scores.end());
+      return true;
+    };
+    // The score is sharply peaked in the spin (the print moves about a pixel per degree at
+    // 0.4 m), so the range is swept in steps of 1/16 of it, then half a step either side of
+    // the best turn.
+    const double full = config.filter.spin_search_deg * M_PI / 180.0;
+    std::vector<double> sweep{0.0};
+    for (int k = 1; k <= 16; ++k) sweep.insert(sweep.end(), {-k * full / 16, k * full / 16});
+    likelihood->setCoarseness(0.0);
+    if (!score(sweep)) return;
+    size_t best = bestScore(scores, step.n_max);
+    if (best != 0) score({angles[best] - full / 32, angles[best] + full / 32});
+    best = bestScore(scores, step.n_max);
+    times.evaluate += msSince(t_eval);
+    double n_max = step.n_max;
+    for (const EdgeScore& s : scores) n_max = std::max<double>(n_max, s.n);
+    const double best_c = edgeConfidence(scores[best], n_max);
+    const double gain = best_c - edgeConfidence(scores[0], n_max);
+    // A turn must also match as well as the object does when tracked well: while an occluder
+    // or a shadow hides the print, the best of several poor turns is noise.
+    if (best == 0 || gain < config.filter.spin_search_margin ||
+        best_c < config.filter.spin_search_level * m.good_level)
+      return;
+    step.camera_T_object = turnedAbout(axis, step.camera_T_object, angles[best]);
+    step.mean_confidence = std::min(1.0, step.mean_confidence + gain);
+    m.filter.adopt(step.camera_T_object, step.mean_confidence);
+  }
 
   /// Shares the frame budget out as particles per object (ScheduleConfig); until an object's
   /// cost is measured it keeps filter.particles.
@@ -265,6 +328,7 @@ int Tracker::addModel(const Mesh& mesh) {
   if (!any_textured) buildCaptureAtlas(m->mesh, impl_->config.edge_source.capture_atlas_size);
   m->motion =
       makeMotionModel(impl_->config.filter.motion_model, impl_->config.filter.velocity_damping);
+  m->spin_axis = rotationalSymmetryAxis(m->mesh);
   m->renderer = std::make_unique<gl::MeshRenderer>(*impl_->context, m->mesh);
   m->likelihood_id = impl_->likelihood->addObject(*m->renderer);
   m->estimate.id = static_cast<int>(impl_->models.size());
@@ -341,7 +405,7 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     t = Clock::now();
     const int id = m.likelihood_id;
     Likelihood& likelihood = *d.likelihood;
-    const FilterStep step = m.filter.step(
+    FilterStep step = m.filter.step(
         [&](const std::vector<Isometry3d>& poses, std::vector<EdgeScore>& scores,
             double coarseness) {
           const auto t_eval = Clock::now();
@@ -356,6 +420,7 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
           return likelihood.align(id, camera_T_object, m.mesh.boundingCenter().cast<double>(),
                                   d.config.alignment) > 0;
         });
+    if (m.spin_axis && d.config.filter.spin_search_deg > 0) d.searchSpin(m, step);
     if (m.search_cooldown > 0) --m.search_cooldown;
     if (step.searched && step.mean_confidence < d.config.filter.search_drop * m.good_level)
       m.search_cooldown =

@@ -29,6 +29,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("filter_search_margin", c.filter.search_margin);
   v("filter_search_cooldown_frames", c.filter.search_cooldown_frames);
   v("filter_spin_search_deg", c.filter.spin_search_deg);
+  v("filter_spin_search_step_deg", c.filter.spin_search_step_deg);
   v("filter_spin_search_margin", c.filter.spin_search_margin);
   v("filter_spin_search_level", c.filter.spin_search_level);
   v("align_iterations", c.alignment.iterations);
@@ -106,6 +107,8 @@ void TrackerConfig::validate() const {
         "filter_search_cooldown_frames 0..1000");
   check(filter.spin_search_deg >= 0 && filter.spin_search_deg <= 180,
         "filter_spin_search_deg 0..180");
+  check(filter.spin_search_step_deg >= 0.1 && filter.spin_search_step_deg <= 90,
+        "filter_spin_search_step_deg 0.1..90");
   check(filter.spin_search_margin >= 0 && filter.spin_search_margin < 1,
         "filter_spin_search_margin in [0,1)");
   check(filter.spin_search_level >= 0 && filter.spin_search_level <= 2,

@@ -47,14 +47,15 @@ struct ParticleFilterConfig {
   int search_cooldown_frames = 4;
   /// Spin search (not in the paper): for a rotationally symmetric mesh (rotationalSymmetryAxis),
   /// whose geometry does not change as it turns about its axis, each frame's result is also
-  /// tried turned by +-spin_search_deg/8, /4, /2 and the full angle about that axis (and then
-  /// +-1/16 about the best), all scored by Likelihood::evaluateViewCorrected so that poses far
-  /// from the representative view are not penalised; a turned pose wins with a confidence at
-  /// least spin_search_margin higher, and at least spin_search_level times the object's running
-  /// GOOD confidence (while an occluder hides the print the best of several poor turns is
-  /// noise). Only the print tells the spin, and a burst about the axis otherwise slides it for
-  /// good. 0 disables; backends without view-corrected scores skip it.
+  /// tried turned about that axis by every spin_search_step_deg up to +-spin_search_deg (then
+  /// half a step either side of the best), all scored by Likelihood::evaluateViewCorrected so
+  /// that poses far from the representative view are not penalised. A turn wins with a
+  /// confidence at least spin_search_margin higher that is also at least spin_search_level
+  /// times the object's running GOOD confidence (while an occluder hides the print, the best of
+  /// several poor turns is noise). Only the print tells the spin, and a burst about the axis
+  /// otherwise slides it for good. 0 disables; backends without view-corrected scores skip it.
   double spin_search_deg = 24.0;
+  double spin_search_step_deg = 1.5;
   double spin_search_margin = 0.003;
   double spin_search_level = 0.9;
 };

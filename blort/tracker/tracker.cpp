@@ -131,15 +131,18 @@ struct Tracker::Impl {
       return true;
     };
     // The score is sharply peaked in the spin (the print moves about a pixel per degree at
-    // 0.4 m), so the range is swept in steps of 1/16 of it, then half a step either side of
-    // the best turn.
-    const double full = config.filter.spin_search_deg * M_PI / 180.0;
+    // 0.4 m), so the range is swept in small steps, then half a step either side of the best.
+    const double range = config.filter.spin_search_deg * M_PI / 180.0;
+    const int steps =
+        std::max(1, static_cast<int>(std::lround(config.filter.spin_search_deg /
+                                                 config.filter.spin_search_step_deg)));
+    const double step_rad = range / steps;
     std::vector<double> sweep{0.0};
-    for (int k = 1; k <= 16; ++k) sweep.insert(sweep.end(), {-k * full / 16, k * full / 16});
+    for (int k = 1; k <= steps; ++k) sweep.insert(sweep.end(), {-k * step_rad, k * step_rad});
     likelihood->setCoarseness(0.0);
     if (!score(sweep)) return;
     size_t best = bestScore(scores, step.n_max);
-    if (best != 0) score({angles[best] - full / 32, angles[best] + full / 32});
+    if (best != 0) score({angles[best] - step_rad / 2, angles[best] + step_rad / 2});
     best = bestScore(scores, step.n_max);
     times.evaluate += msSince(t_eval);
     double n_max = step.n_max;

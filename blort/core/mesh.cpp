@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "blort/core/error.h"
@@ -94,7 +95,8 @@ std::optional<SymmetryAxis> rotationalSymmetryAxis(const Mesh& mesh, double tole
     scatter += d * d.transpose();
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(scatter);
-  // A symmetric shape has two equal principal moments; its axis is the third eigenvector.
+  // The symmetry axis of a symmetric shape is one of its principal axes (the one whose moment
+  // differs from the two equal others); each is tried.
   for (int k = 0; k < 3; ++k) {
     const Eigen::Vector3f axis = pca.eigenvectors().col(k).cast<float>().normalized();
     if (verticesFormRings(vertices, mean.cast<float>(), axis, tolerance))

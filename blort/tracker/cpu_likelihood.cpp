@@ -138,8 +138,6 @@ void CpuLikelihood::setFrame(const cv::Mat& grey, cv::Rect roi) {
 
 namespace {
 
-// Depth of an edge pixel; silhouette edges may fall just outside the object, so take the
-// nearest object depth in the 3x3 neighbourhood.
 /// Camera-frame step from the surface point X (face normal N, camera frame) to where the ray
 /// through pixel (u, v) meets X's face plane: the surface direction that projects onto the image
 /// step towards (u, v). Where that ray runs nearly inside the plane (a grazing face), the step is
@@ -152,6 +150,8 @@ Eigen::Vector3d surfaceStep(const Eigen::Vector3d& X, const Eigen::Vector3d& N, 
   return ray * s - X;
 }
 
+// Depth of an edge pixel; silhouette edges may fall just outside the object, so take the
+// nearest object depth in the 3x3 neighbourhood.
 float edgeDepth(const cv::Mat& depth, int x, int y) {
   float d = depth.at<float>(y, x);
   if (d > 0) return d;

@@ -459,9 +459,50 @@ TEST_F(LikelihoodTest, ViewCorrectedScoresMatchNearTheRepresentativeView) {
   }
   std::printf("view-corrected vs plain within 3 deg: max |dc| = %.4f\n", largest);
   EXPECT_LT(largest, 0.03);
+}
+
+TEST_F(LikelihoodTest, GlViewCorrectedScoresAgreeWithCpu) {
+  // The GL particle pass turns each texel's orientation by the screen-space derivatives of
+  // the representative-view position, the CPU backend projects each sample's surface tangent:
+  // two constructions of the same view-corrected score. They agree as closely as the plain
+  // scores of the two backends do, and on poses turned 15 deg away from the representative
+  // view, where the correction matters, both move the same way.
   GlLikelihood gl_likelihood(*context, *camera, config.camera_edges, config.model_edges,
                              fullResolution());
-  EXPECT_FALSE(gl_likelihood.evaluateViewCorrected(0, particles, corrected));
+  CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
+  std::vector<Isometry3d> poses = particles;
+  const Eigen::Vector3d centre = representative * mesh.boundingCenter().cast<double>();
+  for (const Eigen::Vector3d axis : {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()})
+    for (double sign : {-1.0, 1.0}) {
+      Isometry3d turn = Isometry3d::Identity();
+      turn.linear() = so3Exp(sign * 15 * M_PI / 180 * axis);
+      turn.translation() = centre - turn.linear() * centre;
+      poses.push_back(turn * representative);
+    }
+  std::vector<EdgeScore> gl_plain, gl_corrected, cpu_plain, cpu_corrected;
+  for (Likelihood* l : std::initializer_list<Likelihood*>{&gl_likelihood, &cpu}) {
+    const int id = l->addObject(*renderer);
+    l->setFrame(grey, roi);
+    l->setRepresentative(id, representative, shading);
+    l->evaluate(id, poses, l == &cpu ? cpu_plain : gl_plain);
+    ASSERT_TRUE(l->evaluateViewCorrected(id, poses, l == &cpu ? cpu_corrected : gl_corrected));
+  }
+  auto c = [](const EdgeScore& s) { return s.n > 0 ? s.m / s.n : 0.0; };
+  double plain_difference = 0, corrected_difference = 0;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    plain_difference = std::max(plain_difference, std::abs(c(gl_plain[i]) - c(cpu_plain[i])));
+    corrected_difference =
+        std::max(corrected_difference, std::abs(c(gl_corrected[i]) - c(cpu_corrected[i])));
+  }
+  std::printf("gl vs cpu m/n: plain max %.4f, view-corrected max %.4f\n", plain_difference,
+              corrected_difference);
+  EXPECT_LT(corrected_difference, plain_difference + 0.02);
+  for (size_t i = particles.size(); i < poses.size(); ++i) {
+    const double gl_gain = c(gl_corrected[i]) - c(gl_plain[i]);
+    const double cpu_gain = c(cpu_corrected[i]) - c(cpu_plain[i]);
+    std::printf("  turned pose %zu: view correction gl %+.4f cpu %+.4f\n", i, gl_gain, cpu_gain);
+    EXPECT_NEAR(gl_gain, cpu_gain, 0.5 * std::abs(cpu_gain) + 0.01) << i;
+  }
 }
 
 TEST_F(LikelihoodTest, ConfidenceIsHighestNearTruth) {

@@ -204,7 +204,8 @@ TEST(TrackerApi, ASlidSpinOfACylinderIsTurnedBack) {
   // A textured cylinder seen from the side and 20 deg above, the track started on the truth
   // turned kSlipDeg about the cylinder's axis: the spin a motion burst slid. The geometry is the
   // same, only the print tells. The spin search (filter_spin_search_deg) turns it back within a
-  // few frames of the same image; without it the representative view's pull holds the slip.
+  // few frames of the same image, on either backend; without it the representative view's pull
+  // holds the slip.
   constexpr double kSlipDeg = 14, kTiltDeg = 20;
   const Mesh cylinder = makeCylinder(0.04f, 0.10f, 48, synth::makeCylinderTexture(5));
   synth::SequenceSpec spec;
@@ -221,8 +222,14 @@ TEST(TrackerApi, ASlidSpinOfACylinderIsTurnedBack) {
   const cv::Mat frame = renderer.renderFrame(0, truth);
   Isometry3d slip = Isometry3d::Identity();
   slip.linear() = Eigen::AngleAxisd(kSlipDeg * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  for (bool spin_search : {true, false}) {
+  struct Run {
+    const char* backend;
+    bool spin_search;
+  };
+  for (const Run run : {Run{"cpu", true}, Run{"gl", true}, Run{"cpu", false}}) {
+    const bool spin_search = run.spin_search;
     TrackerConfig config;
+    config.backend = run.backend;
     if (!spin_search) config.filter.spin_search_deg = 0;
     Tracker tracker(spec.camera(), config);
     const int id = tracker.addModel(cylinder);
@@ -230,12 +237,13 @@ TEST(TrackerApi, ASlidSpinOfACylinderIsTurnedBack) {
     ObjectEstimate e;
     for (int i = 0; i < 4; ++i) e = tracker.track(frame).at(id);
     const double rotation_deg = rotationDistance(e.camera_T_object, truth) / kDeg;
-    std::printf("  spin search %s: %.1f mm %.2f deg\n", spin_search ? "on" : "off",
+    std::printf("  %s backend, spin search %s: %.1f mm %.2f deg\n", run.backend,
+                spin_search ? "on" : "off",
                 1e3 * (e.camera_T_object.translation() - truth.translation()).norm(), rotation_deg);
     if (spin_search)
-      EXPECT_LT(rotation_deg, 2.0);
+      EXPECT_LT(rotation_deg, 2.0) << run.backend;
     else
-      EXPECT_GT(rotation_deg, 6.0);
+      EXPECT_GT(rotation_deg, 6.0) << run.backend;
   }
 }
 

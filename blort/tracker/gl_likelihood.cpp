@@ -198,11 +198,12 @@ struct GlLikelihood::Impl {
   // Image chain scratch (full camera size; a pass uses the top-left part).
   gl::Texture frame;  // R32F grey of the padded camera ROI
   Target blur_rows, smooth, gradient, thin, spread_rows;
-  Target camera_distance;    // RG32F (distance px or -1, orientation) over camera_roi
-  Target camera_edges;       // RG32F (strength, orientation), full image, 0 outside camera_roi
-  bool camera_dirty = true;  // camera_edges lags behind the frame or the coarseness
-  cv::Rect camera_roi;       // empty: no camera edges
-  cv::Rect strength_roi;     // region of camera_edges the last strength pass wrote (rest is 0)
+  Target camera_distance;       // RG32F (distance px or -1, orientation) over camera_roi
+  Target camera_edges;          // RG32F (strength, orientation), full image, 0 outside camera_roi
+  bool camera_dirty = true;     // camera_edges lags behind the frame or the coarseness
+  bool view_corrected = false;  // the particle pass turns edge orientations into each view
+  cv::Rect camera_roi;          // empty: no camera edges
+  cv::Rect strength_roi;        // region of camera_edges the last strength pass wrote (rest is 0)
 
   // Representative render target: colour RGBA8 (attachment 0) and metric depth R32F (1).
   Target view_colour;
@@ -630,6 +631,7 @@ void GlLikelihood::Impl::drawBatch(const Object& obj, const AtlasLayout& layout,
   setRect(gl, particles, "u_model_roi", obj.roi);
   setInts(gl, particles, "u_image", camera.width(), camera.height());
   particles.set("u_inv_scale", static_cast<float>(1.0 / obj.scale));
+  particles.set("u_view_corrected", view_corrected ? 1 : 0);
   particles.set("u_bias",
                 Eigen::Vector2f(EdgeVisibilityBias::kAbsoluteM, EdgeVisibilityBias::kRelative));
   particles.use();
@@ -812,6 +814,19 @@ void GlLikelihood::setRepresentative(int object, const Isometry3d& camera_T_obje
   checkGlError(d.gl, "GlLikelihood::setRepresentative");
   obj.representative = camera_T_object;
   obj.valid = true;
+}
+
+bool GlLikelihood::evaluateViewCorrected(int object, const std::vector<Isometry3d>& camera_T_object,
+                                         std::vector<EdgeScore>& scores) {
+  impl_->view_corrected = true;
+  try {
+    evaluate(object, camera_T_object, scores);
+  } catch (...) {
+    impl_->view_corrected = false;
+    throw;
+  }
+  impl_->view_corrected = false;
+  return true;
 }
 
 void GlLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T_object,

@@ -66,6 +66,11 @@ class GlLikelihood : public Likelihood {
   void setCoarseness(double coarseness) override;
   void evaluate(int object, const std::vector<Isometry3d>& camera_T_object,
                 std::vector<EdgeScore>& scores) override;
+  /// Like evaluate, with each edge texel's orientation turned into the particle's view by the
+  /// local map between the two views (screen-space derivatives of the representative-view
+  /// position; within a face that map is a homography).
+  bool evaluateViewCorrected(int object, const std::vector<Isometry3d>& camera_T_object,
+                             std::vector<EdgeScore>& scores) override;
 
   /// The reduction in use (never Auto) and a way to switch it (e.g. to compare both).
   AtlasReduction reduction() const;

@@ -68,8 +68,19 @@ double msSince(Clock::time_point t0) {
 
 /// Pose evaluations of one filter step with `particles` per iteration: the iterations, the
 /// weighted mean, the local refinement (12 per round) and the final score.
-double evaluationsPerStep(const ParticleFilterConfig& filter, int particles) {
-  return static_cast<double>(filter.iterations) * particles + 12.0 * filter.refine_rounds + 3.0;
+/// Turns per side of the spin search (ParticleFilterConfig::spin_search_deg).
+int spinSearchSteps(const ParticleFilterConfig& filter) {
+  return std::max(
+      1, static_cast<int>(std::lround(filter.spin_search_deg / filter.spin_search_step_deg)));
+}
+
+/// Pose evaluations of one step: particle iterations, refinement, the final comparisons and,
+/// for a symmetric object, the spin search's sweep and its two finer turns.
+double evaluationsPerStep(const ParticleFilterConfig& filter, int particles, bool spin_search) {
+  const double spin =
+      spin_search && filter.spin_search_deg > 0 ? 2.0 * spinSearchSteps(filter) + 3.0 : 0.0;
+  return static_cast<double>(filter.iterations) * particles + 12.0 * filter.refine_rounds + 3.0 +
+         spin;
 }
 
 }  // namespace
@@ -133,9 +144,7 @@ struct Tracker::Impl {
     // The score is sharply peaked in the spin (the print moves about a pixel per degree at
     // 0.4 m), so the range is swept in small steps, then half a step either side of the best.
     const double range = config.filter.spin_search_deg * M_PI / 180.0;
-    const int steps =
-        std::max(1, static_cast<int>(std::lround(config.filter.spin_search_deg /
-                                                 config.filter.spin_search_step_deg)));
+    const int steps = spinSearchSteps(config.filter);
     const double step_rad = range / steps;
     std::vector<double> sweep{0.0};
     for (int k = 1; k <= steps; ++k) sweep.insert(sweep.end(), {-k * step_rad, k * step_rad});
@@ -186,7 +195,8 @@ struct Tracker::Impl {
       if (!m.has_pose || m.ms_per_evaluation <= 0 || priority_sum <= 0) continue;
       const double share_ms = available * priority[i] / priority_sum;
       ParticleFilterConfig filter = m.filter.config();
-      const double evaluations = share_ms / m.ms_per_evaluation - evaluationsPerStep(filter, 0);
+      const double evaluations =
+          share_ms / m.ms_per_evaluation - evaluationsPerStep(filter, 0, m.spin_axis.has_value());
       filter.particles = std::clamp(static_cast<int>(evaluations / filter.iterations),
                                     s.min_particles, s.max_particles);
       m.filter.setConfig(filter);
@@ -431,7 +441,7 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
     const double step_ms = msSince(t);
     d.times.particles += step_ms;
     const ParticleFilterConfig& used = m.filter.config();
-    const double cost = step_ms / evaluationsPerStep(used, used.particles);
+    const double cost = step_ms / evaluationsPerStep(used, used.particles, m.spin_axis.has_value());
     m.ms_per_evaluation = m.ms_per_evaluation > 0 ? 0.8 * m.ms_per_evaluation + 0.2 * cost : cost;
     m.estimate.particles = used.particles;
     d.updateState(m, step);

@@ -52,9 +52,15 @@ Isometry3d turnedAbout(const SymmetryAxis& axis, const Isometry3d& camera_T_obje
   return orthonormalized(camera_T_object * spin);
 }
 
-/// Index of the highest confidence among scores, under their common n_max (at least n_max).
-size_t bestScore(const std::vector<EdgeScore>& scores, double n_max) {
+/// The largest n among scores, at least n_max: the common n_max under which they compare.
+double commonNmax(const std::vector<EdgeScore>& scores, double n_max) {
   for (const EdgeScore& s : scores) n_max = std::max<double>(n_max, s.n);
+  return n_max;
+}
+
+/// Index of the highest confidence among scores under their common n_max (at least n_max).
+size_t bestScore(const std::vector<EdgeScore>& scores, double n_max) {
+  n_max = commonNmax(scores, n_max);
   size_t best = 0;
   for (size_t i = 1; i < scores.size(); ++i)
     if (edgeConfidence(scores[i], n_max) > edgeConfidence(scores[best], n_max)) best = i;
@@ -122,6 +128,11 @@ struct Tracker::Impl {
   StageTimes times;
   long frame_index = 0;  // frames tracked so far
   double fixed_ms = 0;   // measured per-frame cost outside the filters (scheduling)
+  struct SpinScratch {   // searchSpin's buffers, reused every frame
+    std::vector<double> angles;
+    std::vector<Isometry3d> poses;
+    std::vector<EdgeScore> scores, batch;
+  } spin_scratch;
 
   /// The spin search (ParticleFilterConfig::spin_search_deg): tries the step's result turned
   /// about the mesh's symmetry axis under view-corrected scores and moves the filter to a
@@ -130,15 +141,20 @@ struct Tracker::Impl {
   void searchSpin(TrackedModel& m, FilterStep& step) {
     const auto t_eval = Clock::now();
     const SymmetryAxis& axis = *m.spin_axis;
-    std::vector<double> angles;
-    std::vector<EdgeScore> scores;
-    auto score = [&](const std::vector<double>& more) {
-      std::vector<Isometry3d> poses;
-      for (double angle : more) poses.push_back(turnedAbout(axis, step.camera_T_object, angle));
-      std::vector<EdgeScore> more_scores;
-      if (!likelihood->evaluateViewCorrected(m.likelihood_id, poses, more_scores)) return false;
-      angles.insert(angles.end(), more.begin(), more.end());
-      scores.insert(scores.end(), more_scores.begin(), more_scores.end());
+    // Scratch kept across frames: the search runs every frame, so it allocates only once.
+    std::vector<double>& angles = spin_scratch.angles;
+    std::vector<EdgeScore>& scores = spin_scratch.scores;
+    angles.clear();
+    scores.clear();
+    // Scores the turns angles[first..] and appends them to scores.
+    auto score = [&](size_t first) {
+      std::vector<Isometry3d>& poses = spin_scratch.poses;
+      poses.clear();
+      for (size_t i = first; i < angles.size(); ++i)
+        poses.push_back(turnedAbout(axis, step.camera_T_object, angles[i]));
+      std::vector<EdgeScore>& batch = spin_scratch.batch;
+      if (!likelihood->evaluateViewCorrected(m.likelihood_id, poses, batch)) return false;
+      scores.insert(scores.end(), batch.begin(), batch.end());
       return true;
     };
     // The score is sharply peaked in the spin (the print moves about a pixel per degree at
@@ -146,16 +162,19 @@ struct Tracker::Impl {
     const double range = config.filter.spin_search_deg * M_PI / 180.0;
     const int steps = spinSearchSteps(config.filter);
     const double step_rad = range / steps;
-    std::vector<double> sweep{0.0};
-    for (int k = 1; k <= steps; ++k) sweep.insert(sweep.end(), {-k * step_rad, k * step_rad});
+    angles.push_back(0.0);
+    for (int k = 1; k <= steps; ++k) angles.insert(angles.end(), {-k * step_rad, k * step_rad});
     likelihood->setCoarseness(0.0);
-    if (!score(sweep)) return;
+    if (!score(0)) return;
     size_t best = bestScore(scores, step.n_max);
-    if (best != 0) score({angles[best] - step_rad / 2, angles[best] + step_rad / 2});
-    best = bestScore(scores, step.n_max);
+    if (best != 0) {
+      const double centre = angles[best];
+      angles.insert(angles.end(), {centre - step_rad / 2, centre + step_rad / 2});
+      score(scores.size());
+      best = bestScore(scores, step.n_max);
+    }
     times.evaluate += msSince(t_eval);
-    double n_max = step.n_max;
-    for (const EdgeScore& s : scores) n_max = std::max<double>(n_max, s.n);
+    const double n_max = commonNmax(scores, step.n_max);
     const double best_c = edgeConfidence(scores[best], n_max);
     const double gain = best_c - edgeConfidence(scores[0], n_max);
     // A turn must also match as well as the object does when tracked well: while an occluder

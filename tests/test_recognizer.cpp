@@ -237,6 +237,11 @@ TEST(RecognitionConfigs, RoundTripThroughYamlAndNameTheFileAndKeyOfBadValues) {
     return (dir / name).string();
   };
   EXPECT_DOUBLE_EQ(RecognizerConfig::load(write("subset.yaml", "ratio: 0.7\n")).ratio, 0.7);
+  // Plain YAML as people write it by hand, without OpenCV's "%YAML:1.0" line, reads the same.
+  std::ofstream((dir / "plain.yaml").string()) << "# hand-written\nratio: 0.65\nseed: 3\n";
+  const RecognizerConfig plain = RecognizerConfig::load((dir / "plain.yaml").string());
+  EXPECT_DOUBLE_EQ(plain.ratio, 0.65);
+  EXPECT_EQ(plain.seed, 3u);
   expectErrorMentions([&] { RecognizerConfig::load(write("type.yaml", "ratio: high\n")); },
                       {"type.yaml", "ratio"});
   expectErrorMentions([&] { RecognizerConfig::load(write("range.yaml", "ratio: 1.5\n")); },

@@ -1,8 +1,10 @@
 #pragma once
 // Typed reading and writing of flat YAML configuration files (cv::FileStorage), shared by every
 // module's Config::load/save so that all configs report bad files and bad keys the same way.
+#include <fstream>
 #include <opencv2/core.hpp>
 #include <set>
+#include <sstream>
 #include <string>
 #include <type_traits>
 
@@ -10,14 +12,26 @@
 
 namespace blort {
 
-/// Opens a YAML file for reading; throws blort::Error "<path>: cannot open or parse <what>".
+/// Opens a YAML file for reading; throws blort::Error "<path>: cannot open <what>" or "<path>:
+/// cannot parse <what> (expected YAML)".
+/// A file without OpenCV's "%YAML:1.0" first line (plain YAML, as people write it by hand) is
+/// read as if it had one; JSON and XML FileStorage files are read as they are.
 inline cv::FileStorage openConfigForRead(const std::string& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot open " + what);
+  std::ostringstream text;
+  text << in.rdbuf();
+  std::string content = text.str();
+  const size_t first = content.find_first_not_of(" \t\r\n");
+  const bool other_format =
+      first != std::string::npos && (content[first] == '<' || content[first] == '{');
+  if (!other_format && content.compare(0, 5, "%YAML") != 0) content = "%YAML:1.0\n" + content;
   cv::FileStorage fs;
   try {
-    if (fs.open(path, cv::FileStorage::READ)) return fs;
+    if (fs.open(content, cv::FileStorage::READ | cv::FileStorage::MEMORY)) return fs;
   } catch (const std::exception&) {
   }
-  throw Error(path + ": cannot open or parse " + what + " (expected YAML)");
+  throw Error(path + ": cannot parse " + what + " (expected YAML)");
 }
 
 /// Opens a YAML file for writing; throws blort::Error "<path>: cannot write <what>".

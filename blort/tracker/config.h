@@ -36,11 +36,14 @@ struct ParticleFilterConfig {
   /// the object's running GOOD level (a motion burst or a blurred frame threw the particles
   /// off), search_iterations more iterations start around the result with sigmas times
   /// search_scale; the new pose wins only with a confidence at least search_margin higher
-  /// under a common n_max. 0 iterations disables. blort_eval quick suite, seeds 42/43/44:
-  /// off 89.2 / 77.6 / 81.2%, drop 0.9: 88.8 / 80.2 / 83.4%, drop 0.75: 91.8 / 81.6 / 85.8%.
+  /// under a common n_max. 0 iterations disables. Trigger, blort_eval full / holdout / quick
+  /// suites with the spin search in: drop 0.75: 92.6 / 96.9 / 90.4%, 0.85: 94.4 / 97.0 / 93.7%
+  /// (full paired +1.8, 95% interval +0.5..+3.3; a slid estimate is caught before it is out of
+  /// the search's reach, lost frames 75 -> 1), 0.88: 94.2 / 94.7 / 93.8%, 0.92: 92.9% (full;
+  /// under occlusion the frequent searches let the estimate wander).
   int search_iterations = 3;
   double search_scale = 4.0;
-  double search_drop = 0.75;
+  double search_drop = 0.85;
   double search_margin = 0.01;
   /// While the confidence stays low after a search, the next one waits this many frames, so a
   /// lost or occluded object costs about 1/(1+cooldown) of a search per frame.

@@ -41,6 +41,25 @@ TEST(Camera, YamlRoundTrip) {
   EXPECT_TRUE(back.hasDistortion());
 }
 
+TEST(Camera, HandWrittenYamlWithPlainListsReads) {
+  // No OpenCV "%YAML:1.0" line and no !!opencv-matrix: what people type for a known camera.
+  const fs::path file = tempDir() / "hand.yaml";
+  writeText(file,
+            "# my camera\nimage_width: 640\nimage_height: 480\n"
+            "camera_matrix: [510, 0, 321.5, 0, 512, 239.5, 0, 0, 1]\n"
+            "distortion_coefficients: [0.1, -0.05, 0, 0, 0]\n");
+  const Camera c = Camera::fromFile(file.string());
+  EXPECT_EQ(c.width(), 640);
+  EXPECT_DOUBLE_EQ(c.fx(), 510);
+  EXPECT_DOUBLE_EQ(c.fy(), 512);
+  EXPECT_DOUBLE_EQ(c.cx(), 321.5);
+  EXPECT_DOUBLE_EQ(c.cy(), 239.5);
+  ASSERT_EQ(c.distortion().size(), 5u);
+  EXPECT_DOUBLE_EQ(c.distortion()[1], -0.05);
+  writeText(file, "image_width: 640\nimage_height: 480\ncamera_matrix: [510, 0, 321.5]\n");
+  EXPECT_THROW(Camera::fromFile(file.string()), Error);  // 3 numbers are no 3x3 matrix
+}
+
 TEST(Camera, BadFilesNameTheFileAndTheProblem) {
   const fs::path dir = tempDir();
   try {
@@ -51,6 +70,7 @@ TEST(Camera, BadFilesNameTheFileAndTheProblem) {
   }
   writeText(dir / "garbage.yaml", "\x01\x02 not yaml {{{");
   EXPECT_THROW(Camera::fromFile((dir / "garbage.yaml").string()), Error);
+  EXPECT_THROW(Camera::fromFile(dir.string()), Error);  // a directory is no file
   writeText(dir / "nok.yaml", "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n");
   try {
     Camera::fromFile((dir / "nok.yaml").string());

@@ -252,6 +252,7 @@ TEST(RecognitionConfigs, RoundTripThroughYamlAndNameTheFileAndKeyOfBadValues) {
                       {"bw.yaml", "bandwidth"});
   expectErrorMentions([&] { RecognizerConfig::load((dir / "missing.yaml").string()); },
                       {"missing.yaml", "cannot open"});
+  expectErrorMentions([&] { RecognizerConfig::load(dir.string()); }, {"cannot open"});
   expectErrorMentions([&] { LearnConfig::load(write("garbage.yaml", "{{{ not yaml")); },
                       {"garbage.yaml"});
 }

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "blort/core/config_file.h"
 #include "blort/core/error.h"
 
 namespace blort {
@@ -26,13 +27,26 @@ bool Camera::hasDistortion() const {
   return false;
 }
 
-Camera Camera::fromFile(const std::string& path) {
-  cv::FileStorage fs;
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) throw Error("");
-  } catch (const std::exception&) {
-    throw Error(path + ": cannot open or parse camera file (expected OpenCV YAML/XML)");
+namespace {
+
+/// An OpenCV matrix node (!!opencv-matrix) or a plain YAML list of numbers (as a 1xN row).
+cv::Mat readMatrixOrList(const cv::FileNode& node) {
+  cv::Mat m;
+  if (node.isSeq()) {
+    std::vector<double> values;
+    node >> values;
+    m = cv::Mat(values, true).reshape(1, 1);
+  } else {
+    node >> m;
   }
+  return m;
+}
+
+}  // namespace
+
+Camera Camera::fromFile(const std::string& path) {
+  // OpenCV's calibration output, its XML form, or the same keys as hand-written YAML.
+  const cv::FileStorage fs = openConfigForRead(path, "camera file");
   auto require = [&](const char* key) {
     cv::FileNode node = fs[key];
     if (node.empty()) throw Error(path + ": camera file lacks '" + key + "'");
@@ -43,8 +57,10 @@ Camera Camera::fromFile(const std::string& path) {
   try {
     require("image_width") >> width;
     require("image_height") >> height;
-    require("camera_matrix") >> K;
-    if (!fs["distortion_coefficients"].empty()) fs["distortion_coefficients"] >> dist;
+    K = readMatrixOrList(require("camera_matrix"));
+    if (K.total() == 9) K = K.reshape(1, 3);  // a plain list of 9, row by row
+    if (!fs["distortion_coefficients"].empty())
+      dist = readMatrixOrList(fs["distortion_coefficients"]);
   } catch (const cv::Exception& e) {
     throw Error(path + ": malformed camera file: " + e.err);
   }

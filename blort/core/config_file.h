@@ -1,6 +1,7 @@
 #pragma once
 // Typed reading and writing of flat YAML configuration files (cv::FileStorage), shared by every
 // module's Config::load/save so that all configs report bad files and bad keys the same way.
+#include <filesystem>
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <set>
@@ -18,9 +19,12 @@ namespace blort {
 /// read as if it had one; JSON and XML FileStorage files are read as they are.
 inline cv::FileStorage openConfigForRead(const std::string& path, const std::string& what) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open " + what);
+  // A directory opens as a stream on Linux and reads as empty: it must not pass for an empty
+  // file (all defaults).
+  if (!in || std::filesystem::is_directory(path)) throw Error(path + ": cannot open " + what);
   std::ostringstream text;
   text << in.rdbuf();
+  if (in.bad()) throw Error(path + ": cannot read " + what);
   std::string content = text.str();
   const size_t first = content.find_first_not_of(" \t\r\n");
   const bool other_format =

@@ -23,8 +23,11 @@ struct ParticleFilterConfig {
   /// zero-order model: static + noise) or "constant-velocity" (the last inter-frame motion,
   /// damped by velocity_damping, about the object's centre).
   std::string motion_model = "constant-velocity";  // blort_eval: +8..16 points over "static"
-  double velocity_damping = 0.7;  ///< fraction of the last frame's motion that is predicted
-  double weight_power = 30.0;     ///< p in w = c^p: convergence speed (sharper peak)
+  /// Fraction of the last frame's motion that is predicted. blort_eval full suite (search_drop
+  /// 0.85): 0.6 / 0.7 / 0.85: 89.8 / 94.4 / 92.3% (more runs away after a burst or a false
+  /// re-search, less lags the smooth motion).
+  double velocity_damping = 0.7;
+  double weight_power = 30.0;  ///< p in w = c^p: convergence speed (sharper peak)
   /// After the particle iterations, rounds of a deterministic +-step search along the six twist
   /// axes around the weighted mean (not in the paper: the mean of a few hundred samples is
   /// noisy along weakly observable directions such as depth; a local search on the same

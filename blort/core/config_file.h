@@ -16,12 +16,22 @@ namespace blort {
 /// Opens a YAML file for reading; throws blort::Error "<path>: cannot open <what>" or "<path>:
 /// cannot parse <what> (expected YAML)".
 /// A file without OpenCV's "%YAML:1.0" first line (plain YAML, as people write it by hand) is
-/// read as if it had one; JSON and XML FileStorage files are read as they are.
+/// read as if it had one; JSON, XML and gzipped (.gz) FileStorage files are read as they are.
 inline cv::FileStorage openConfigForRead(const std::string& path, const std::string& what) {
+  cv::FileStorage fs;
+  const bool compressed = path.size() > 3 && path.compare(path.size() - 3, 3, ".gz") == 0;
+  if (compressed) {  // OpenCV decompresses by name; such files come from OpenCV, with the header
+    try {
+      if (fs.open(path, cv::FileStorage::READ)) return fs;
+    } catch (const std::exception&) {
+    }
+    throw Error(path + ": cannot open or parse " + what);
+  }
   std::ifstream in(path, std::ios::binary);
   // A directory opens as a stream on Linux and reads as empty: it must not pass for an empty
   // file (all defaults).
-  if (!in || std::filesystem::is_directory(path)) throw Error(path + ": cannot open " + what);
+  std::error_code ec;
+  if (!in || std::filesystem::is_directory(path, ec)) throw Error(path + ": cannot open " + what);
   std::ostringstream text;
   text << in.rdbuf();
   if (in.bad()) throw Error(path + ": cannot read " + what);
@@ -30,7 +40,6 @@ inline cv::FileStorage openConfigForRead(const std::string& path, const std::str
   const bool other_format =
       first != std::string::npos && (content[first] == '<' || content[first] == '{');
   if (!other_format && content.compare(0, 5, "%YAML") != 0) content = "%YAML:1.0\n" + content;
-  cv::FileStorage fs;
   try {
     if (fs.open(content, cv::FileStorage::READ | cv::FileStorage::MEMORY)) return fs;
   } catch (const std::exception&) {

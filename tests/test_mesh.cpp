@@ -431,6 +431,34 @@ TEST(MeshEdges, CylinderRimsOnlyAtThirtyDegrees) {
   EXPECT_EQ(all.size(), 96u);
 }
 
+TEST(MeshEdges, CurvedSurfaceFacetsAreTheCylinderSidesOnly) {
+  const auto box = facesOnCurvedSurface(makeBox({0.1f, 0.06f, 0.04f}), 30.0 * M_PI / 180);
+  ASSERT_EQ(box.size(), 6u);
+  EXPECT_EQ(std::count(box.begin(), box.end(), true), 0);  // 90 deg folds
+  const int S = 24;                                        // 15 deg folds between sides
+  const auto cylinder = facesOnCurvedSurface(makeCylinder(0.03f, 0.1f, S), 30.0 * M_PI / 180);
+  ASSERT_EQ(cylinder.size(), size_t(S + 2));
+  for (int f = 0; f < S; ++f) EXPECT_TRUE(cylinder[f]) << f;
+  EXPECT_FALSE(cylinder[S]);  // the caps meet the sides at 90 deg
+  EXPECT_FALSE(cylinder[S + 1]);
+  // An octagonal prism (45 deg folds) is a polyhedron at a 30 deg limit, curved at 50.
+  const Mesh prism = makeCylinder(0.03f, 0.1f, 8);
+  const auto at30 = facesOnCurvedSurface(prism, 30.0 * M_PI / 180);
+  const auto at50 = facesOnCurvedSurface(prism, 50.0 * M_PI / 180);
+  EXPECT_EQ(std::count(at30.begin(), at30.end(), true), 0);
+  EXPECT_EQ(std::count(at50.begin(), at50.end(), true), 8);
+  // A flat quad split into two faces (0 deg fold) is not curved.
+  Mesh flat;
+  flat.vertices = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  flat.triangles = {{0, 1, 2}, {0, 2, 3}};
+  flat.triangle_uvs.resize(2);
+  flat.triangle_face = {0, 1};
+  flat.face_textured = {false, false};
+  const auto split = facesOnCurvedSurface(flat, 30.0 * M_PI / 180);
+  EXPECT_FALSE(split[0]);
+  EXPECT_FALSE(split[1]);
+}
+
 TEST(MeshEdges, BoundaryEdgesAndDuplicatedCorners) {
   // One quad made of two triangles with unshared (duplicated) corner vertices: 4 boundary edges,
   // the diagonal is inside the polygon.

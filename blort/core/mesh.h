@@ -70,6 +70,11 @@ void saveMeshObj(const Mesh& mesh, const std::string& path);
 /// Edges between triangles of the same polygon are never crease edges.
 std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad);
 
+/// Per face: true when it meets another face along an edge at a fold between 0.5 deg and
+/// max_fold_rad, i.e. it is one facet of a tessellated curved surface (a cylinder's side), not
+/// a side of a polyhedron (a box's faces meet at 90 deg).
+std::vector<bool> facesOnCurvedSurface(const Mesh& mesh, double max_fold_rad);
+
 /// An axis the shape is rotationally symmetric about (object frame): turning the mesh about it
 /// leaves the geometry, though not the texture, unchanged.
 struct SymmetryAxis {

@@ -99,4 +99,34 @@ std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad)
   return out;
 }
 
+std::vector<bool> facesOnCurvedSurface(const Mesh& mesh, double max_fold_rad) {
+  const std::vector<uint32_t> weld = weldedIds(mesh.vertices);
+  const auto& V = mesh.vertices;
+  std::vector<Eigen::Vector3f> normals(mesh.triangles.size(), Eigen::Vector3f::Zero());
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> triangles_of_edge;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Eigen::Vector3f n = (V[tri[1]] - V[tri[0]]).cross(V[tri[2]] - V[tri[0]]);
+    if (!(n.norm() > 0)) continue;
+    normals[t] = n.normalized();
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t wa = weld[tri[c]], wb = weld[tri[(c + 1) % 3]];
+      if (wa != wb) triangles_of_edge[{std::min(wa, wb), std::max(wa, wb)}].push_back(uint32_t(t));
+    }
+  }
+  // A fold of less than half a degree is a flat surface split into polygons, not a curve.
+  const float cos_flat = float(std::cos(0.5 * M_PI / 180.0));
+  const float cos_fold = float(std::cos(max_fold_rad));
+  std::vector<bool> curved(mesh.faceCount(), false);
+  for (const auto& [key, list] : triangles_of_edge)
+    for (size_t i = 0; i < list.size(); ++i)
+      for (size_t j = i + 1; j < list.size(); ++j) {
+        const uint32_t fi = mesh.triangle_face[list[i]], fj = mesh.triangle_face[list[j]];
+        if (fi == fj) continue;
+        const float c = normals[list[i]].dot(normals[list[j]]);
+        if (c >= cos_fold && c < cos_flat) curved[fi] = curved[fj] = true;
+      }
+  return curved;
+}
+
 }  // namespace blort

@@ -51,6 +51,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("quality_lost_motion_rel", c.quality.lost_motion_rel);
   v("quality_lost_drift_rel", c.quality.lost_drift_rel);
   v("edges_texture_max_angle_deg", c.edge_source.texture_max_angle_deg);
+  v("edges_texture_max_angle_curved_deg", c.edge_source.texture_max_angle_curved_deg);
   v("edges_texture_min_confidence", c.edge_source.texture_min_confidence);
   v("capture_max_angle_deg", c.edge_source.capture_max_angle_deg);
   v("capture_atlas_size", c.edge_source.capture_atlas_size);
@@ -136,6 +137,11 @@ void TrackerConfig::validate() const {
   check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,
         "coarse_spread_levels 0..59");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
+  check(edge_source.texture_max_angle_deg >= 0 && edge_source.texture_max_angle_deg <= 90,
+        "edges_texture_max_angle_deg in [0,90]");
+  check(edge_source.texture_max_angle_curved_deg >= 0 &&
+            edge_source.texture_max_angle_curved_deg <= 90,
+        "edges_texture_max_angle_curved_deg in [0,90]");
   check(edge_source.capture_atlas_size >= 64 && edge_source.capture_atlas_size <= 8192,
         "capture_atlas_size 64..8192");
   check(backend == "auto" || backend == "cpu" || backend == "gl", "backend is auto|cpu|gl");

@@ -90,6 +90,14 @@ struct QualityConfig {
 /// Per-face choice between texture and geometry edges (the paper's Fig. 5 decision).
 struct EdgeSourceConfig {
   double texture_max_angle_deg = 70.0;  ///< faces seen more obliquely use geometry edges
+  /// The same limit for the facets of a curved surface (a cylinder's side, found from folds of
+  /// at most 30 deg between neighbouring faces). Its facet borders are no edges of the real
+  /// object, so near the silhouette the print is the only evidence of the spin, and a box's
+  /// thin grazing side is better drawn by its creases. blort_eval full suite, one limit for all
+  /// faces: 70 deg 94.4%, 85 deg 94.4% (cylinders +2.0, boxes -2.0 points); 70 and 85 for
+  /// curved facets: 96.1% (cylinders 94.0 -> 97.5%, paired +3.5, 95% interval +2.0..+5.4;
+  /// holdout 97.0 -> 97.2%, quick 93.7 -> 97.8%).
+  double texture_max_angle_curved_deg = 85.0;
   double texture_min_confidence = 0.2;  ///< below this smoothed confidence, geometry edges only
   double capture_max_angle_deg = 60.0;  ///< texture capture only on faces seen within this angle
   int capture_atlas_size = 1024;        ///< texels per side of the captured texture atlas

@@ -94,7 +94,13 @@ double evaluationsPerStep(const ParticleFilterConfig& filter, int particles, boo
 /// Everything the tracker knows about one object.
 struct TrackedModel {
   TrackedModel(const Mesh& m, const ParticleFilter& f)
-      : mesh(m), filter(f), radius(m.boundingRadius()) {}
+      : mesh(m),
+        filter(f),
+        radius(m.boundingRadius()),
+        curved_faces(facesOnCurvedSurface(m, kCurvedFoldDeg * M_PI / 180.0)) {}
+  /// Largest fold between neighbouring facets of one curved surface: a cylinder of 12 or more
+  /// segments (30 deg folds) is curved, a box (90 deg) is not.
+  static constexpr double kCurvedFoldDeg = 30.0;
   Mesh mesh;
   std::unique_ptr<gl::MeshRenderer> renderer;
   ParticleFilter filter;
@@ -115,6 +121,7 @@ struct TrackedModel {
   double ms_per_evaluation = 0;           // measured filter cost per pose evaluation (scheduling)
   int search_cooldown = 0;                // frames until the next wide re-search may run
   std::optional<SymmetryAxis> spin_axis;  // rotational symmetry of the mesh (spin search)
+  std::vector<bool> curved_faces;         // facets of a curved surface (EdgeSourceConfig)
 };
 
 struct Tracker::Impl {
@@ -264,13 +271,17 @@ struct Tracker::Impl {
     gl::ShadingOptions shading;
     const std::vector<double> cosine = faceViewCosines(m.mesh, m.estimate.camera_T_object);
     const double min_cosine = std::cos(config.edge_source.texture_max_angle_deg * M_PI / 180.0);
+    const double min_cosine_curved =
+        std::cos(config.edge_source.texture_max_angle_curved_deg * M_PI / 180.0);
     // Fig. 5 decision: texture edges on textured faces seen frontally enough while tracking is
     // confident; geometry edges otherwise.
     const bool confident =
         m.fresh_pose || m.estimate.confidence >= config.edge_source.texture_min_confidence;
     shading.use_texture.resize(m.mesh.faceCount());
-    for (size_t f = 0; f < m.mesh.faceCount(); ++f)
-      shading.use_texture[f] = m.mesh.face_textured[f] && confident && cosine[f] >= min_cosine;
+    for (size_t f = 0; f < m.mesh.faceCount(); ++f) {
+      const double limit = m.curved_faces[f] ? min_cosine_curved : min_cosine;
+      shading.use_texture[f] = m.mesh.face_textured[f] && confident && cosine[f] >= limit;
+    }
     return shading;
   }
 

@@ -43,6 +43,33 @@ float oppositeHeight(const Mesh& mesh, uint32_t t, uint32_t from, uint32_t to) {
   return length > 0 ? (V[third] - V[from]).cross(edge).norm() / length : 0.0f;
 }
 
+/// Unit normals of the triangles (zero for degenerate ones) and, per undirected edge of welded
+/// vertices, every use of it by a non-degenerate triangle, in a deterministic order.
+struct EdgeAdjacency {
+  std::vector<Eigen::Vector3f> normals;
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<EdgeUse>> uses;
+};
+
+EdgeAdjacency edgeAdjacency(const Mesh& mesh) {
+  const std::vector<uint32_t> weld = weldedIds(mesh.vertices);
+  const auto& V = mesh.vertices;
+  EdgeAdjacency out;
+  out.normals.assign(mesh.triangles.size(), Eigen::Vector3f::Zero());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Eigen::Vector3f n = (V[tri[1]] - V[tri[0]]).cross(V[tri[2]] - V[tri[0]]);
+    if (!(n.norm() > 0)) continue;
+    out.normals[t] = n.normalized();
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t a = tri[c], b = tri[(c + 1) % 3];
+      const uint32_t wa = weld[a], wb = weld[b];
+      if (wa == wb) continue;
+      out.uses[{std::min(wa, wb), std::max(wa, wb)}].push_back({uint32_t(t), a, b});
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 /// For each undirected edge: a boundary edge (one triangle) is always reported; an edge shared by
@@ -51,25 +78,12 @@ float oppositeHeight(const Mesh& mesh, uint32_t t, uint32_t from, uint32_t to) {
 /// (outward, counter-clockwise) face and normal_right the other's. Degenerate triangles are
 /// ignored. Output order is deterministic (sorted by welded vertex ids).
 std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad) {
-  const std::vector<uint32_t> weld = weldedIds(mesh.vertices);
   const auto& V = mesh.vertices;
-  std::vector<Eigen::Vector3f> normals(mesh.triangles.size(), Eigen::Vector3f::Zero());
-  std::map<std::pair<uint32_t, uint32_t>, std::vector<EdgeUse>> uses;
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const auto& tri = mesh.triangles[t];
-    const Eigen::Vector3f n = (V[tri[1]] - V[tri[0]]).cross(V[tri[2]] - V[tri[0]]);
-    if (!(n.norm() > 0)) continue;
-    normals[t] = n.normalized();
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t a = tri[c], b = tri[(c + 1) % 3];
-      const uint32_t wa = weld[a], wb = weld[b];
-      if (wa == wb) continue;
-      uses[{std::min(wa, wb), std::max(wa, wb)}].push_back({uint32_t(t), a, b});
-    }
-  }
+  const EdgeAdjacency adjacency = edgeAdjacency(mesh);
+  const std::vector<Eigen::Vector3f>& normals = adjacency.normals;
   const float cos_crease = float(std::cos(crease_angle_rad));
   std::vector<GeometryEdge> out;
-  for (const auto& [key, list] : uses) {
+  for (const auto& [key, list] : adjacency.uses) {
     const EdgeUse& first = list[0];
     const Eigen::Vector3f& n0 = normals[first.triangle];
     GeometryEdge e{V[first.from], V[first.to], n0, n0};
@@ -100,30 +114,18 @@ std::vector<GeometryEdge> creaseEdges(const Mesh& mesh, double crease_angle_rad)
 }
 
 std::vector<bool> facesOnCurvedSurface(const Mesh& mesh, double max_fold_rad) {
-  const std::vector<uint32_t> weld = weldedIds(mesh.vertices);
-  const auto& V = mesh.vertices;
-  std::vector<Eigen::Vector3f> normals(mesh.triangles.size(), Eigen::Vector3f::Zero());
-  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> triangles_of_edge;
-  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-    const auto& tri = mesh.triangles[t];
-    const Eigen::Vector3f n = (V[tri[1]] - V[tri[0]]).cross(V[tri[2]] - V[tri[0]]);
-    if (!(n.norm() > 0)) continue;
-    normals[t] = n.normalized();
-    for (int c = 0; c < 3; ++c) {
-      const uint32_t wa = weld[tri[c]], wb = weld[tri[(c + 1) % 3]];
-      if (wa != wb) triangles_of_edge[{std::min(wa, wb), std::max(wa, wb)}].push_back(uint32_t(t));
-    }
-  }
+  const EdgeAdjacency adjacency = edgeAdjacency(mesh);
   // A fold of less than half a degree is a flat surface split into polygons, not a curve.
   const float cos_flat = float(std::cos(0.5 * M_PI / 180.0));
   const float cos_fold = float(std::cos(max_fold_rad));
   std::vector<bool> curved(mesh.faceCount(), false);
-  for (const auto& [key, list] : triangles_of_edge)
+  for (const auto& [key, list] : adjacency.uses)
     for (size_t i = 0; i < list.size(); ++i)
       for (size_t j = i + 1; j < list.size(); ++j) {
-        const uint32_t fi = mesh.triangle_face[list[i]], fj = mesh.triangle_face[list[j]];
+        const uint32_t ti = list[i].triangle, tj = list[j].triangle;
+        const uint32_t fi = mesh.triangle_face[ti], fj = mesh.triangle_face[tj];
         if (fi == fj) continue;
-        const float c = normals[list[i]].dot(normals[list[j]]);
+        const float c = adjacency.normals[ti].dot(adjacency.normals[tj]);
         if (c >= cos_fold && c < cos_flat) curved[fi] = curved[fj] = true;
       }
   return curved;

@@ -98,8 +98,8 @@ struct TrackedModel {
         filter(f),
         radius(m.boundingRadius()),
         curved_faces(facesOnCurvedSurface(m, kCurvedFoldDeg * M_PI / 180.0)) {}
-  /// Largest fold between neighbouring facets of one curved surface: a cylinder of 12 or more
-  /// segments (30 deg folds) is curved, a box (90 deg) is not.
+  /// Largest fold between neighbouring facets of one curved surface: a cylinder of more than 12
+  /// segments (folds under 30 deg; 12 is the borderline) is curved, a box (90 deg) is not.
   static constexpr double kCurvedFoldDeg = 30.0;
   Mesh mesh;
   std::unique_ptr<gl::MeshRenderer> renderer;

@@ -312,6 +312,21 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
           sc[0].n, sc[1].n, own[0].n, sc[0].m, sc[1].m, own[0].m, error_axis.axis().x(),
           error_axis.axis().y(), error_axis.axis().z());
     }
+    if (compare && getenv("BLORT_EVAL_PATH")) {  // c along the straight path est -> truth
+      gl::ScopedCurrent current(*compare_context);
+      compare_lh->setRepresentative(compare_id, e.camera_T_object,
+                                    gl::ShadingOptions{model.face_textured});
+      const Vector6d step = se3Log(e.camera_T_object.inverse() * truth.camera_T_object[i]);
+      std::vector<Isometry3d> path;
+      for (int k = 0; k <= 10; ++k) path.push_back(e.camera_T_object * se3Exp(step * (k / 10.0)));
+      std::vector<EdgeScore> sc;
+      compare_lh->evaluate(compare_id, path, sc);
+      double nm = 0;
+      for (const EdgeScore& x : sc) nm = std::max<double>(nm, x.n);
+      std::fprintf(stderr, "    path %3zu ", i);
+      for (const EdgeScore& x : sc) std::fprintf(stderr, " %.3f", edgeConfidence(x, nm));
+      std::fprintf(stderr, "\n");
+    }
     if (!g_dump_dir.empty())
       dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);
     if (g_trace) {

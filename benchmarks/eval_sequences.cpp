@@ -267,6 +267,7 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
   r.seed = s.spec.seed;
   double total_ms = 0;
   const bool compare = g_trace && getenv("BLORT_EVAL_COMPARE");
+  const bool trace_path = compare && getenv("BLORT_EVAL_PATH");
   std::unique_ptr<gl::Context> compare_context;
   std::unique_ptr<gl::MeshRenderer> compare_renderer;
   std::unique_ptr<CpuLikelihood> compare_lh;
@@ -296,6 +297,14 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
       compare_lh->setRepresentative(compare_id, e.camera_T_object, sh);
       std::vector<EdgeScore> sc;
       compare_lh->evaluate(compare_id, {e.camera_T_object, truth.camera_T_object[i]}, sc);
+      // Under the same re-projection: c along the straight se(3) path estimate -> truth.
+      std::vector<EdgeScore> path_scores;
+      if (trace_path) {
+        const Vector6d step = se3Log(e.camera_T_object.inverse() * truth.camera_T_object[i]);
+        std::vector<Isometry3d> path;
+        for (int k = 0; k <= 10; ++k) path.push_back(e.camera_T_object * se3Exp(step * (k / 10.0)));
+        compare_lh->evaluate(compare_id, path, path_scores);
+      }
       // The truth again, with the edge texture re-projected at the truth itself: the first
       // comparison favours the estimate, whose own view supplied the texture edges.
       compare_lh->setRepresentative(compare_id, truth.camera_T_object[i], sh);
@@ -311,21 +320,14 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
           i, edgeConfidence(sc[0], nm), edgeConfidence(sc[1], nm), edgeConfidence(own[0], nm),
           sc[0].n, sc[1].n, own[0].n, sc[0].m, sc[1].m, own[0].m, error_axis.axis().x(),
           error_axis.axis().y(), error_axis.axis().z());
-    }
-    if (compare && getenv("BLORT_EVAL_PATH")) {  // c along the straight path est -> truth
-      gl::ScopedCurrent current(*compare_context);
-      compare_lh->setRepresentative(compare_id, e.camera_T_object,
-                                    gl::ShadingOptions{model.face_textured});
-      const Vector6d step = se3Log(e.camera_T_object.inverse() * truth.camera_T_object[i]);
-      std::vector<Isometry3d> path;
-      for (int k = 0; k <= 10; ++k) path.push_back(e.camera_T_object * se3Exp(step * (k / 10.0)));
-      std::vector<EdgeScore> sc;
-      compare_lh->evaluate(compare_id, path, sc);
-      double nm = 0;
-      for (const EdgeScore& x : sc) nm = std::max<double>(nm, x.n);
-      std::fprintf(stderr, "    path %3zu ", i);
-      for (const EdgeScore& x : sc) std::fprintf(stderr, " %.3f", edgeConfidence(x, nm));
-      std::fprintf(stderr, "\n");
+      if (trace_path) {
+        double path_n_max = 0;
+        for (const EdgeScore& x : path_scores) path_n_max = std::max<double>(path_n_max, x.n);
+        std::fprintf(stderr, "    path %3zu ", i);
+        for (const EdgeScore& x : path_scores)
+          std::fprintf(stderr, " %.3f", edgeConfidence(x, path_n_max));
+        std::fprintf(stderr, "\n");
+      }
     }
     if (!g_dump_dir.empty())
       dumpFrame(tracker, model, frames[i], truth.camera_T_object[i], s.name, i);

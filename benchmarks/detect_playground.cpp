@@ -44,17 +44,20 @@ double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
 }
 
 /// Which grouping produced a detection: full cuboid, flap (two faces), one-face cuboid,
-/// two-rim cylinder, one-rim cylinder, cone.
-constexpr int kVariants = 7;
+/// two-rim cylinder, one-rim cylinder, cone, outline (hexagon), folded outline (quad).
+constexpr int kVariants = 8;
 const char* const kVariantNames[kVariants] = {"cuboid (3 faces)",       "cuboid (flap, 2 faces)",
                                               "cuboid (1 face + edge)", "cylinder (2 rims)",
                                               "cylinder (1 rim)",       "cone",
-                                              "cuboid (outline)"};
+                                              "cuboid (outline)",       "cuboid (folded outline)"};
 int variantOf(const detector::DetectedShape& d) {
   const detector::Shape2D& s = d.image_shape;
   switch (d.type) {
     case detector::ShapeType::Cuboid:
-      return s.face_count == 3 ? 0 : s.face_count == 2 ? 1 : s.face_count == 1 ? 2 : 6;
+      return s.face_count == 3   ? 0
+             : s.face_count == 2 ? 1
+             : s.face_count == 1 ? 2
+                                 : (s.outline_corners < 6 ? 7 : 6);
     case detector::ShapeType::Cylinder:
       return s.ellipses[1] >= 0 ? 3 : 4;
     default:
@@ -350,6 +353,34 @@ int main(int argc, char** argv) {
                          sc, f, checkpoints[c], overrun);
           ++all_checkpoints;
           const detector::DetectionResult r = session.result();
+          if (const char* rect = std::getenv("BLORT_DEBUG_RECT"); rect && c + 1 == C) {
+            double x0, y0, x1, y1;
+            std::sscanf(rect, "%lf,%lf,%lf,%lf", &x0, &y0, &x1, &y1);
+            auto in = [&](const Eigen::Vector2d& p) {
+              return p.x() >= x0 && p.x() <= x1 && p.y() >= y0 && p.y() <= y1;
+            };
+            const auto& g = session.grouper();
+            for (size_t li = 0; li < g.primitives().lines.size(); ++li) {
+              const auto& L = g.primitives().lines[li];
+              if (in(L.a) || in(L.b))
+                std::fprintf(stderr, "  line %zu (%.0f,%.0f)-(%.0f,%.0f)\n", li, L.a.x(), L.a.y(),
+                             L.b.x(), L.b.y());
+            }
+            for (const auto& J : g.junctions())
+              if (in(J.point) && J.type != detector::JunctionType::T)
+                std::fprintf(stderr, "  junction %d %d/%d %d/%d at (%.0f,%.0f) gap %.1f\n",
+                             int(J.type), J.a, J.ea, J.b, J.eb, J.point.x(), J.point.y(), J.gap);
+            for (const auto& q : g.quads()) {
+              bool all = true;
+              for (const auto& p : q.corners) all = all && in(p);
+              if (all)
+                std::fprintf(stderr,
+                             "  quad (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) sig %.3f\n",
+                             q.corners[0].x(), q.corners[0].y(), q.corners[1].x(), q.corners[1].y(),
+                             q.corners[2].x(), q.corners[2].y(), q.corners[3].x(), q.corners[3].y(),
+                             q.significance);
+            }
+          }
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
           const std::vector<int> false_kind =
@@ -357,6 +388,12 @@ int main(int argc, char** argv) {
           for (size_t k = 0; checkpoints[c] == 400 && k < r.shapes.size(); ++k) {
             const detector::DetectedShape& d = r.shapes[k];
             ++by_variant[size_t(variantOf(d))][false_kind[k] == kTrue ? 0 : 1];
+            if (false_kind[k] == kTrue && std::getenv("BLORT_DETECT_TP"))
+              std::fprintf(
+                  stderr,
+                  "scene %d frame %d: TP #%zu %s %.3f x %.3f x %.3f m, score %.3f, %.2f px\n", sc,
+                  f, k, kVariantNames[variantOf(d)], d.dimensions.x(), d.dimensions.y(),
+                  d.dimensions.z(), d.score, d.reprojection_px);
             if (false_kind[k] == kTrue) continue;
             ++fp_kinds[size_t(false_kind[k])];
             if (std::getenv("BLORT_DETECT_VERBOSE"))

@@ -186,6 +186,153 @@ TEST(Detector, OutlineCuboidLiftingIsExactOnSyntheticProjection) {
   }
 }
 
+namespace {
+
+/// A box standing on the ground seen squarely in front of its -y side (the top and that side
+/// only), for the folded-outline tests: its silhouette corners in contour order from the front
+/// bottom left (object corner signs; z -1 is the bottom): BFL, BFR, TFR, TBR, TBL, TFL.
+struct FoldedView {
+  Camera cam = testCamera();
+  Eigen::Vector3d ext{0.09, 0.06, 0.05};
+  Isometry3d world_T_object = Isometry3d::Identity();
+  Isometry3d world_T_camera = Isometry3d::Identity();
+  std::array<Eigen::Vector2d, 6> silhouette;
+
+  FoldedView() {
+    world_T_object.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    world_T_object.translation() = Eigen::Vector3d(0.02, -0.01, ext.z() / 2);
+    // Low and far enough that the silhouette bends by less than a corner where it crosses from
+    // the side's vertical edges to the top's receding sides.
+    const Eigen::Vector3d eye = world_T_object * Eigen::Vector3d(0.0, -0.75, 0.35);
+    world_T_camera = lookAt(eye, world_T_object.translation());
+    const Eigen::Vector3d signs[6] = {{-1, -1, -1}, {1, -1, -1}, {1, -1, 1},
+                                      {1, 1, 1},    {-1, 1, 1},  {-1, -1, 1}};
+    for (int k = 0; k < 6; ++k)
+      silhouette[size_t(k)] =
+          projectWorld(cam, world_T_camera, world_T_object * ext.cwiseProduct(signs[k] / 2));
+  }
+  /// Turning angle (degrees) of the silhouette at corner k.
+  double bendDeg(int k) const {
+    const Eigen::Vector2d a = silhouette[size_t((k + 5) % 6)], b = silhouette[size_t(k)],
+                          c = silhouette[size_t((k + 1) % 6)];
+    const Eigen::Vector2d u = (b - a).normalized(), v = (c - b).normalized();
+    return std::acos(std::clamp(u.dot(v), -1.0, 1.0)) * 180 / M_PI;
+  }
+  /// Points along the silhouette (ends and midpoints of its six sides).
+  std::vector<Eigen::Vector2d> silhouettePoints() const {
+    std::vector<Eigen::Vector2d> points;
+    for (int k = 0; k < 6; ++k) {
+      const Eigen::Vector2d a = silhouette[size_t(k)], b = silhouette[size_t((k + 1) % 6)];
+      points.insert(points.end(), {a, (a + b) / 2});
+    }
+    return points;
+  }
+};
+
+void expectLiftedBox(const LiftedShape& l, const FoldedView& v, double tol_m,
+                     const std::string& what) {
+  EXPECT_LT((l.world_T_object.translation() - v.world_T_object.translation()).norm(), tol_m)
+      << what;
+  double a[2] = {l.dimensions.x(), l.dimensions.y()};
+  std::sort(a, a + 2);
+  EXPECT_NEAR(a[0], 0.06, tol_m) << what;
+  EXPECT_NEAR(a[1], 0.09, tol_m) << what;
+  EXPECT_NEAR(l.dimensions.z(), 0.05, tol_m) << what;
+}
+
+}  // namespace
+
+TEST(Detector, FoldedOutlineLiftingIsExactOnSyntheticProjection) {
+  // A plain box whose top and seen side have one shade shows only their joint silhouette, and
+  // where it crosses from the side to the top it bends too little for a corner: a quad (both
+  // folds hidden) or a pentagon (one made a corner). The lift must find the labelling itself
+  // and put the silhouette points on the box.
+  const FoldedView v;
+  EXPECT_LT(v.bendDeg(2), 25);  // TFR and TFL: below GroupingOptions::min_corner_angle_deg
+  EXPECT_LT(v.bendDeg(5), 25);
+  const std::vector<std::vector<int>> closures = {{0, 1, 3, 4}, {0, 1, 2, 3, 4}};
+  for (const std::vector<int>& corners : closures)
+    for (size_t start = 0; start < corners.size(); ++start)
+      for (bool reversed : {false, true}) {
+        Shape2D s;
+        s.type = ShapeType::Cuboid;
+        s.face_count = 0;
+        s.outline_corners = int(corners.size());
+        for (size_t k = 0; k < corners.size(); ++k) {
+          const size_t i = (start + (reversed ? corners.size() - k : k)) % corners.size();
+          s.outline[k] = v.silhouette[size_t(corners[i])];
+        }
+        s.outline_points = v.silhouettePoints();
+        const std::string what = std::to_string(corners.size()) + " corners, start " +
+                                 std::to_string(start) + (reversed ? " reversed" : "");
+        LiftedShape l;
+        ASSERT_TRUE(liftCuboid(s, v.cam, v.world_T_camera, l)) << what;
+        EXPECT_LT(l.reprojection_rms_px, 1e-3) << what;
+        expectLiftedBox(l, v, 1e-5, what);
+      }
+  // A rectangle printed on the ground has the same four corners in the image as a box of no
+  // height: nothing to lift.
+  Shape2D flat;
+  flat.type = ShapeType::Cuboid;
+  flat.face_count = 0;
+  flat.outline_corners = 4;
+  const Eigen::Vector3d sheet[4] = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}};
+  for (int k = 0; k < 4; ++k)
+    flat.outline[size_t(k)] =
+        projectWorld(v.cam, v.world_T_camera, v.world_T_object * v.ext.cwiseProduct(sheet[k] / 2));
+  LiftedShape l;
+  EXPECT_TRUE(!liftCuboid(flat, v.cam, v.world_T_camera, l) || l.dimensions.z() < 1e-3);
+}
+
+TEST(Detector, ABentSilhouetteClosesAsAFoldedOutline) {
+  // The same silhouette as line segments, each side of the front split where it bends onto the
+  // top (two pieces of one edgel chain meeting at the fold). Their tangential search lines
+  // start at the same point and run apart, so without the chain's own junction no closure
+  // passes the folds; with it the whole silhouette closes (six lines, four corners) and lifts
+  // to the box.
+  const FoldedView v;
+  const auto& p = v.silhouette;
+  auto piece = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    LineSegment l;
+    l.a = a, l.b = b;
+    return l;
+  };
+  Primitives prim;
+  prim.edges = cv::Mat::zeros(480, 640, CV_8U);
+  prim.lines = {piece(p[0], p[1]), piece(p[1], p[2]), piece(p[2], p[3]),
+                piece(p[3], p[4]), piece(p[4], p[5]), piece(p[5], p[0])};
+  prim.chain_neighbours = {{1, 2}, {4, 5}};  // each bent side is one edgel chain
+  struct Found {
+    size_t lines;
+    LiftedShape lifted;
+  };
+  auto folded = [&](bool join) {
+    GroupingOptions options;
+    options.join_split_pieces = join;
+    std::vector<LiftedShape> lifted;
+    Grouper grouper(prim, 640, 480, options, [&](Shape2D& s) {
+      LiftedShape l;
+      if (!liftCuboid(s, v.cam, v.world_T_camera, l) || !(l.reprojection_rms_px < 1.25))
+        return false;
+      s.user_index = int(lifted.size());
+      lifted.push_back(l);
+      return true;
+    });
+    grouper.run(std::chrono::steady_clock::now() + std::chrono::seconds(10));
+    std::vector<Found> out;
+    for (const Shape2D& s : grouper.rankedShapes())
+      if (s.face_count == 0 && s.outline_corners < 6)
+        out.push_back({s.lines.size(), lifted[size_t(s.user_index)]});
+    return out;
+  };
+  const std::vector<Found> joined = folded(true);
+  ASSERT_FALSE(joined.empty());
+  EXPECT_EQ(joined.front().lines, 6u);  // the best-ranked one is the whole silhouette
+  EXPECT_LT(joined.front().lifted.reprojection_rms_px, 0.01);
+  expectLiftedBox(joined.front().lifted, v, 1e-3, "folded outline");
+  for (const Found& f : folded(false)) EXPECT_LT(f.lines, 6u);
+}
+
 TEST(Detector, CylinderLiftingIsExactOnSyntheticProjection) {
   const Camera cam = testCamera();
   const Isometry3d w_T_c = lookAt({-0.4, 0.3, 0.45}, {0.0, 0.0, 0});

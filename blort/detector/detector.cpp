@@ -47,6 +47,8 @@ void DetectorConfig::validate() const {
   if (!(primitives.low_ratio > 0 && primitives.low_ratio <= 1)) bad("low_ratio must be in (0, 1]");
   if (!(primitives.line_tolerance > 0)) bad("line_tolerance must be positive");
   if (grouping.max_quads_per_junction < 1) bad("max_quads_per_junction must be >= 1");
+  if (!(grouping.folded_min_closeness >= 0 && grouping.folded_min_closeness <= 1))
+    bad("folded_min_closeness must be in [0, 1]");
 }
 
 namespace {
@@ -79,6 +81,9 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("parallel_deg", c.grouping.parallel_deg);
   v("collinear_angle_deg", c.grouping.collinear_angle_deg);
   v("outline_cuboids", c.grouping.outline_cuboids);
+  v("folded_outlines", c.grouping.folded_outlines);
+  v("folded_min_closeness", c.grouping.folded_min_closeness);
+  v("join_split_pieces", c.grouping.join_split_pieces);
   v("max_quads_per_junction", c.grouping.max_quads_per_junction);
 }
 

@@ -99,6 +99,10 @@ Grouper::Grouper(const Primitives& primitives, int width, int height,
       addSearchLine(SlKind::NormalRight, l, e, s.end(e), -n, s.length());
     }
   }
+  // Consecutive pieces of one chain that bend are one bent edge from the start: side by side,
+  // their search lines may never meet.
+  if (opt_.join_split_pieces)
+    for (const auto& [a, b] : prim_.chain_neighbours) joinBentPieces(a, 1, b, 0);
   for (int a = 0; a < int(prim_.arcs.size()); ++a) {
     const Arc& arc = prim_.arcs[a];
     double len = 0;
@@ -197,6 +201,12 @@ void Grouper::meet(int s_old, int s_new, int x, int y) {
       const SearchLine& body = A.kind == SlKind::Body ? A : B;
       const SearchLine& tan = A.kind == SlKind::Body ? B : A;
       if (tan.kind != SlKind::Tangent) return;
+      if (opt_.join_split_pieces) {
+        const LineSegment& other = prim_.lines[body.owner];
+        const Eigen::Vector2d end = prim_.lines[tan.owner].end(tan.end);
+        const int near_end = (other.a - end).norm() <= (other.b - end).norm() ? 0 : 1;
+        if (joinBentPieces(tan.owner, tan.end, body.owner, near_end)) return;
+      }
       const long long key = pairKey(4LL * (2 * tan.owner + tan.end), 4LL * (2 * body.owner) + 1);
       if (!pair_seen_.insert(key).second) return;
       junctions_.push_back({JunctionType::T, tan.owner, tan.end, body.owner, -1, p,
@@ -258,12 +268,30 @@ void Grouper::meet(int s_old, int s_new, int x, int y) {
   onEllipseJunction(E.owner, E.end, L.owner, end);
 }
 
+bool Grouper::joinBentPieces(int line, int end, int other, int other_end) {
+  const LineSegment &la = prim_.lines[line], &lb = prim_.lines[other];
+  const Eigen::Vector2d pa = la.end(end), pb = lb.end(other_end);
+  if ((pb - pa).norm() > kSplitPieceReachPx) return false;
+  const Eigen::Vector2d oa = la.outward(end), ob = lb.outward(other_end);
+  if (oa.dot(ob) >= 0 || lineAngle(oa, ob) >= deg(opt_.collinear_angle_deg)) return false;
+  // Only pieces meeting at a bend or side by side are one bent edge (a fold, in a silhouette).
+  // Pieces in one line (an edge split where a band or another edge meets it) are left to their
+  // tangential search lines, which meet where the pieces' ends do: joining them here as well
+  // closed more faces over print (playground at 400 ms: 367 / 38 TP / FP against 367 / 34).
+  const bool bent = lineAngle(oa, ob) >= deg(kMinBendDeg) || std::fabs(cross(oa, pb - pa)) >= 1.0;
+  if (!bent) return false;
+  const long long key = pairKey(4LL * (2 * line + end), 4LL * (2 * other + other_end));
+  if (!pair_seen_.insert(key).second) return true;
+  addLineJunction(JunctionType::Collinear, line, end, other, other_end, (pa + pb) / 2, true);
+  return true;
+}
+
 void Grouper::addLineJunction(JunctionType type, int a, int ea, int b, int eb,
-                              const Eigen::Vector2d& p) {
+                              const Eigen::Vector2d& p, bool split) {
   const LineSegment &la = prim_.lines[a], &lb = prim_.lines[b];
   const double gap = type == JunctionType::L ? (p - la.end(ea)).norm() + (p - lb.end(eb)).norm()
                                              : (la.end(ea) - lb.end(eb)).norm();
-  junctions_.push_back({type, a, ea, b, eb, p, gap});
+  junctions_.push_back({type, a, ea, b, eb, p, gap, split});
   const int j = int(junctions_.size()) - 1;
   line_junctions_[2 * a + ea].push_back(j);
   line_junctions_[2 * b + eb].push_back(j);
@@ -326,21 +354,27 @@ void Grouper::onLineJunction(int jid) {
         std::reverse(into.begin(), into.end());
         // Count corners: four L junctions make a quad, six a box silhouette.
         int nl = 0;
-        for (int q : into) nl += junctions_[q].type == JunctionType::L;
-        if (nl != 4 && nl != 6) continue;  // keep searching for a longer closure
+        bool bent = false;
+        for (int q : into) nl += junctions_[q].type == JunctionType::L, bent |= junctions_[q].split;
+        const bool pentagon = nl == 5 && opt_.folded_outlines;
+        if (nl != 4 && nl != 6 && !pentagon) continue;  // keep searching for a longer closure
         std::vector<std::pair<int, int>> with_types;
         for (size_t q = 0; q < closure.size(); ++q)
           with_types.push_back({closure[q].first, junctions_[into[q]].type == JunctionType::L});
+        if (pentagon) {  // like a hexagon, it does not end the search for a face
+          tryFoldedPentagon(with_types);
+          continue;
+        }
         if (nl == 6) {
           // A hexagon does not end the search: a quad through this junction (a face) is the
           // stronger hypothesis and may be a little longer.
           tryHexagon(with_types);
           continue;
         }
-        tryQuad(with_types);
+        tryQuad(with_types, bent);
         // The shortest closure is not always the face: in clutter it often runs over a stray
         // line or a small gap, and the face is a longer closure through the same corner.
-        if (++quads_found >= opt_.max_quads_per_junction) return;
+        if (!bent && ++quads_found >= opt_.max_quads_per_junction) return;
         continue;
       }
       if (n.depth + 1 > opt_.max_closure_lines) continue;
@@ -403,10 +437,11 @@ bool Grouper::convexPolygon(const std::vector<std::pair<int, int>>& closure, siz
   return true;
 }
 
-void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
+void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent_side) {
   std::vector<int> key;
   for (const auto& c : closure) key.push_back(c.first);
   std::sort(key.begin(), key.end());
+  if (bent_side) key.push_back(-4);  // the folded reading of these lines, not their face
   if (!quad_keys_.insert(key).second) return;
   std::vector<Eigen::Vector2d> corner;
   double closeness = 0;
@@ -419,10 +454,52 @@ void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure) {
   const double parallelism = 1 - (dev0 + dev1) / (4 * deg(opt_.parallel_deg));
   q.significance = closeness * closeness * parallelism;
   for (const auto& c : closure) q.lines.push_back(c.first);
+  if (opt_.outline_cuboids && opt_.folded_outlines) tryFoldedOutline(q, closeness);
+  if (bent_side) return;
   quads_.push_back(q);
   quad_neighbours_.emplace_back();
   tryCuboids(int(quads_.size()) - 1);
   tryTopAndEdge(int(quads_.size()) - 1);
+}
+
+void Grouper::tryFoldedPentagon(const std::vector<std::pair<int, int>>& closure) {
+  std::vector<int> key;
+  for (const auto& c : closure) key.push_back(c.first);
+  std::sort(key.begin(), key.end());
+  key.push_back(-5);
+  if (!quad_keys_.insert(key).second) return;
+  std::vector<Eigen::Vector2d> corner;
+  double closeness = 0;
+  if (!convexPolygon(closure, 5, corner, closeness)) return;
+  std::vector<int> lines;
+  for (const auto& c : closure) lines.push_back(c.first);
+  addFoldedOutline(corner, lines, closeness);
+}
+
+void Grouper::tryFoldedOutline(const Quad& quad, double closeness) {
+  addFoldedOutline({quad.corners.begin(), quad.corners.end()}, quad.lines, closeness);
+}
+
+void Grouper::addFoldedOutline(const std::vector<Eigen::Vector2d>& corners,
+                               const std::vector<int>& lines, double closeness) {
+  if (closeness < opt_.folded_min_closeness) return;
+  Shape2D s;
+  s.type = ShapeType::Cuboid;
+  s.face_count = 0;
+  s.outline_corners = int(corners.size());
+  std::copy(corners.begin(), corners.end(), s.outline.begin());
+  s.lines = lines;
+  for (int l : lines) {
+    const LineSegment& seg = prim_.lines[l];
+    s.outline_points.insert(s.outline_points.end(), {seg.a, (seg.a + seg.b) / 2, seg.b});
+  }
+  std::sort(s.lines.begin(), s.lines.end());
+  s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+  // Below the hexagon: a quad is far more often a face (or print) than a folded silhouette, and
+  // any face-based explanation of the same lines should win. Four corners for six unknowns
+  // leave two redundant measurements; a flat quad on the ground lifts to zero height.
+  s.significance = 0.3 * closeness * closeness;
+  addShape(std::move(s));
 }
 
 void Grouper::tryHexagon(const std::vector<std::pair<int, int>>& closure) {

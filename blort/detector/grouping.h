@@ -34,6 +34,7 @@ struct Junction {
   int a, ea, b, eb;
   Eigen::Vector2d point;  ///< corner / meeting point (pixels)
   double gap = 0;         ///< pixels the primitives had to be extended to meet
+  bool split = false;     ///< Collinear between two pieces of one edge bent by >= 3 deg
 };
 
 /// A closed convex contour of four sides (a perspective image of a rectangle).
@@ -73,9 +74,16 @@ struct Shape2D {
   /// silhouette edge whose lower end is base[0].
   /// An outline cuboid (face_count 0) is a closed convex hexagon, `outline` in contour order:
   /// the silhouette of a box whose inner edges show no contrast (plain sides of one shade).
+  /// A folded outline (face_count 0, outline_corners 4) is a closed quad taken as the
+  /// silhouette of the top and one side of one shade: the edge between them is invisible and
+  /// the silhouette bends too little where it crosses from the side to the top to make a corner.
   std::array<Quad, 3> faces;
   int face_count = 3;
   std::array<Eigen::Vector2d, 6> outline{};
+  int outline_corners = 6;  ///< corners used in `outline` (6; 4 or 5 for a folded outline)
+  /// Folded outline: points along its closure's segments (ends and midpoints), which the 3D fit
+  /// puts on the projected six-corner silhouette (the quad's corners are biased by the folds).
+  std::vector<Eigen::Vector2d> outline_points;
   /// Cylinder: ellipses 0 and 1 (or ellipse 0, the top rim, and `base`); cone: ellipse 0 and
   /// the apex.
   std::array<int, 2> ellipses{-1, -1};
@@ -106,6 +114,19 @@ struct GroupingOptions {
   /// Closures with six corners become outline cuboids (a box's silhouette hexagon, for boxes
   /// whose sides have one shade and show no inner edge).
   bool outline_cuboids = true;
+  /// Every closed quad, and every convex five-corner closure, is also tried as a folded outline
+  /// (Shape2D::outline_corners 4 or 5): a plain box whose top and seen side have one shade
+  /// closes only around both, and where its silhouette crosses from the side to the top it
+  /// bends too little to make a corner. Playground at 400 ms (TP / FP): 354 / 34 without,
+  /// 366 / 34 with (quads only: 363 / 33).
+  bool folded_outlines = true;
+  /// A folded outline's segments must cover at least this share of its perimeter: a plain box's
+  /// silhouette is edged nearly all round, a quad bridged over gaps in clutter is not.
+  /// Playground at 400 ms, quads only: 0.6: 365 / 35, 0.7: 363 / 33, 0.8: 361 / 32.
+  double folded_min_closeness = 0.7;
+  /// Collinear junctions between the pieces of one bent edge (Grouper::joinBentPieces); the
+  /// folded outlines need them (quads only, without: 355 / 35).
+  bool join_split_pieces = true;
 };
 
 /// The incremental grouping engine over one image's primitives.
@@ -160,7 +181,18 @@ class Grouper {
   void grow(int sl);
   void visit(int sl, int x, int y);
   void meet(int s_old, int s_new, int x, int y);
-  void addLineJunction(JunctionType type, int a, int ea, int b, int eb, const Eigen::Vector2d& p);
+  void addLineJunction(JunctionType type, int a, int ea, int b, int eb, const Eigen::Vector2d& p,
+                       bool split = false);
+  /// Two pieces of one edge split at a slight bend end side by side, so their tangential search
+  /// lines start in neighbouring bins, run apart and never meet: each only hits the other's
+  /// body. Ends (line, end) and (other, other_end) within kSplitPieceReachPx, running the same
+  /// way within collinear_angle_deg and bent (kMinBendDeg, or side by side by a pixel), get a
+  /// Collinear junction marked `split`. Called for consecutive pieces of a chain and when a
+  /// tangential search line hits a body near its end. True when joined (now or before).
+  bool joinBentPieces(int line, int end, int other, int other_end);
+  static constexpr double kSplitPieceReachPx = 3.0;
+  /// Smallest angle between two such pieces that makes their junction a bend (Junction::split).
+  static constexpr double kMinBendDeg = 3.0;
   void onLineJunction(int j);
   void onArcJunction(int a, int b);
   void onEllipseJunction(int e, int vertex, int line, int end);
@@ -170,7 +202,9 @@ class Grouper {
   /// closeness = share of its perimeter covered by its segments.
   bool convexPolygon(const std::vector<std::pair<int, int>>& closure, size_t corners,
                      std::vector<Eigen::Vector2d>& corner, double& closeness) const;
-  void tryQuad(const std::vector<std::pair<int, int>>& closure);  // (line, entry end) in order
+  /// closure: (line, 1 if the junction entering it is a corner) in order. A closure with a
+  /// bent side (through a split-piece junction) is no face: only a folded outline.
+  void tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent_side);
   void tryCuboids(int quad);
   void tryFlap(int quad, int side, int other, int other_side);
   void tryTopAndEdge(int quad);
@@ -189,6 +223,12 @@ class Grouper {
   static constexpr double kHangingEdgeReachPx = 9;
   /// A closed convex six-corner closure: an outline cuboid hypothesis.
   void tryHexagon(const std::vector<std::pair<int, int>>& closure);
+  /// A quad as a folded outline cuboid hypothesis (GroupingOptions::folded_outlines).
+  void tryFoldedOutline(const Quad& quad, double closeness);
+  /// A closed convex five-corner closure as a folded outline (one fold made a corner).
+  void tryFoldedPentagon(const std::vector<std::pair<int, int>>& closure);
+  void addFoldedOutline(const std::vector<Eigen::Vector2d>& corners, const std::vector<int>& lines,
+                        double closeness);
   void tryCylindersAndCones(int ellipse);
   /// True when run() is past its deadline (never outside run()).
   bool pastDeadline() const { return std::chrono::steady_clock::now() >= deadline_; }

@@ -96,6 +96,44 @@ double refineCuboid(Eigen::VectorXd& p, const Camera& cam, const Isometry3d& cam
   return levenbergMarquardt(p, residuals);
 }
 
+/// Distance (pixels) from p to the boundary of the convex polygon `hull`.
+double distanceToPolygon(const std::vector<cv::Point2f>& hull, const Eigen::Vector2d& p) {
+  double best = INFINITY;
+  for (size_t k = 0; k < hull.size(); ++k) {
+    const Eigen::Vector2d a(hull[k].x, hull[k].y);
+    const Eigen::Vector2d b(hull[(k + 1) % hull.size()].x, hull[(k + 1) % hull.size()].y);
+    const Eigen::Vector2d ab = b - a;
+    const double t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+    best = std::min(best, (a + t * ab - p).norm());
+  }
+  return best;
+}
+
+/// Refines a cuboid standing on the ground (p as in refineCuboid) so that `points` lie on its
+/// projected silhouette (the convex hull of its projected corners); returns the RMS distance.
+double refineCuboidOnSilhouette(Eigen::VectorXd& p, const Camera& cam,
+                                const Isometry3d& camera_T_world,
+                                const std::vector<Eigen::Vector2d>& points) {
+  std::vector<cv::Point2f> projected(8), hull;
+  auto residuals = [&](const Eigen::VectorXd& q, Eigen::VectorXd& r) {
+    if (q[3] <= 0 || q[4] <= 0 || q[5] <= 0) return false;
+    const Isometry3d T = camera_T_world * worldTObject(q[0], q[1], 0, q[2]);
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3d corner((k & 1 ? 0.5 : -0.5) * q[3], (k & 2 ? 0.5 : -0.5) * q[4],
+                                   (k & 4 ? 1.0 : 0.0) * q[5]);
+      Eigen::Vector2d uv;
+      if (!projectWorld(cam, T, corner, uv)) return false;
+      projected[size_t(k)] = cv::Point2f(float(uv.x()), float(uv.y()));
+    }
+    cv::convexHull(projected, hull);
+    r.resize(static_cast<Eigen::Index>(points.size()));
+    for (size_t k = 0; k < points.size(); ++k)
+      r[static_cast<Eigen::Index>(k)] = distanceToPolygon(hull, points[k]);
+    return true;
+  };
+  return levenbergMarquardt(p, residuals);
+}
+
 /// Refines the cuboid starting from (centre, yaw, w, d, h) (see refineCuboid) and makes it `out`
 /// when its RMS error is below best_rms, which it then becomes.
 void keepBetterCuboid(const Eigen::Vector3d& centre, double yaw, double w, double d, double h,
@@ -358,6 +396,86 @@ bool liftOutline(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_
   return std::isfinite(best_rms);
 }
 
+/// Where the view ray of `uv` meets the vertical plane through `point` with horizontal normal
+/// `normal`; false when the ray runs parallel to it or the point is behind the camera.
+bool intersectVerticalPlane(const Camera& cam, const Isometry3d& world_T_camera,
+                            const Eigen::Vector2d& uv, const Eigen::Vector3d& point,
+                            const Eigen::Vector3d& normal, Eigen::Vector3d& hit) {
+  const Eigen::Vector3d o = world_T_camera.translation();
+  const Eigen::Vector3d d =
+      world_T_camera.linear() *
+      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  const double den = d.dot(normal);
+  if (std::fabs(den) < 1e-12) return false;
+  const double t = (point - o).dot(normal) / den;
+  if (!(t > 0)) return false;
+  hit = o + t * d;
+  return true;
+}
+
+/// Folded outline (a quad around the top and one side of one shade): tries every start corner
+/// and both directions. o0, o1 are the side's bottom corners on the ground (footprint width
+/// and yaw), o2, o3 the top's far corners; each of those meets the vertical plane of its end of
+/// the box (through o1 resp. o0) at the box's height and depth, so a flat quad on the ground
+/// lifts to zero height. Refined on the four corners (eight measurements, six unknowns).
+bool liftFoldedOutline(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
+                       LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  const Eigen::Vector3d eye = world_T_camera.translation();
+  double best_rms = INFINITY;
+  // A pentagon has one fold that made a corner: each of its corners in turn is dropped as that
+  // fold, and the other four are read as a quad.
+  std::vector<std::array<Eigen::Vector2d, 4>> quads;
+  const int n = s.outline_corners;
+  for (int drop = 0; drop < (n == 5 ? 5 : 1); ++drop) {
+    std::array<Eigen::Vector2d, 4> q;
+    for (int k = 0, m = 0; k < n; ++k)
+      if (n == 4 || k != drop) q[size_t(m++)] = s.outline[size_t(k)];
+    quads.push_back(q);
+  }
+  for (const auto& quad : quads)
+    for (int start = 0; start < 4; ++start)
+      for (int step : {1, 3}) {
+        std::vector<Eigen::Vector2d> o(4);
+        for (int k = 0; k < 4; ++k) o[size_t(k)] = quad[size_t((start + step * k) % 4)];
+        Eigen::Vector3d Gl, Gr;
+        if (!intersectGround(cam, world_T_camera, o[0], 0, Gl) ||
+            !intersectGround(cam, world_T_camera, o[1], 0, Gr))
+          continue;
+        const double w = (Gr - Gl).norm();
+        if (!(w > 1e-4)) continue;
+        const Eigen::Vector3d xdir = (Gr - Gl) / w;
+        const Eigen::Vector3d ydir = Eigen::Vector3d::UnitZ().cross(xdir);  // back -> front
+        if (!(ydir.dot(eye - Gl) > 0)) continue;  // the seen side faces away: mirrored labelling
+        Eigen::Vector3d far_right, far_left;
+        if (!intersectVerticalPlane(cam, world_T_camera, o[2], Gr, xdir, far_right) ||
+            !intersectVerticalPlane(cam, world_T_camera, o[3], Gl, xdir, far_left))
+          continue;
+        const double h = 0.5 * (far_right.z() + far_left.z());
+        const double d = -0.5 * ((far_right - Gr).dot(ydir) + (far_left - Gl).dot(ydir));
+        if (!(h > 1e-4 && d > 1e-4)) continue;
+        const Eigen::Vector3d c = (Gl + Gr) / 2 - ydir * d / 2;
+        const std::vector<CornerSigns> corners = {{-1, 1, 0}, {1, 1, 0}, {1, -1, 1}, {-1, -1, 1}};
+        Eigen::VectorXd p(6);
+        p << c.x(), c.y(), std::atan2(xdir.y(), xdir.x()), w, d, h;
+        if (!std::isfinite(refineCuboid(p, cam, camera_T_world, corners, o))) continue;
+        // The quad's corners are where its straight sides meet, but each side bends slightly at
+        // the hidden fold: the final fit puts the closure's own segment points on the box's
+        // projected silhouette instead.
+        const double rms = s.outline_points.empty()
+                               ? refineCuboid(p, cam, camera_T_world, corners, o)
+                               : refineCuboidOnSilhouette(p, cam, camera_T_world, s.outline_points);
+        if (!(rms < best_rms)) continue;
+        best_rms = rms;
+        out.type = ShapeType::Cuboid;
+        out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+        out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+        out.reprojection_rms_px = rms;
+        out.camera_T_object = camera_T_world * out.world_T_object;
+      }
+  return std::isfinite(best_rms);
+}
+
 }  // namespace
 
 bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
@@ -365,7 +483,9 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
   if (s.type != ShapeType::Cuboid) return false;
   if (s.face_count == 2) return liftFlap(s, cam, world_T_camera, out);
   if (s.face_count == 1) return liftTopAndEdge(s, cam, world_T_camera, out);
-  if (s.face_count == 0) return liftOutline(s, cam, world_T_camera, out);
+  if (s.face_count == 0)
+    return s.outline_corners < 6 ? liftFoldedOutline(s, cam, world_T_camera, out)
+                                 : liftOutline(s, cam, world_T_camera, out);
   const Isometry3d camera_T_world = world_T_camera.inverse();
   // Visible vertices: V (shared by all faces), H[a][b] shared by faces a and b, P[k] private.
   Eigen::Vector2d V = Eigen::Vector2d::Zero();

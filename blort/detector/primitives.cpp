@@ -201,9 +201,18 @@ void segmentChain(const std::vector<cv::Point>& pts, const PrimitiveOptions& o, 
       ++k;
     }
   }
-  for (int q = 0; q < n; ++q)
-    if (!in_arc[q] && len[q] >= o.min_line_length)
+  int previous = -1;  // line made from piece q - 1, if any
+  for (int q = 0; q < n; ++q) {
+    const bool line = !in_arc[q] && len[q] >= o.min_line_length;
+    if (line) {
       out.lines.push_back(fitSegment(pts, pieces[q].first, pieces[q].second));
+      const int current = int(out.lines.size()) - 1;
+      if (previous >= 0) out.chain_neighbours.push_back({previous, current});
+      previous = current;
+    } else {
+      previous = -1;
+    }
+  }
 }
 
 /// Deletes edgels that only duplicate a diagonal connection (the inner corner of a staircase

@@ -56,6 +56,8 @@ struct Primitives {
   cv::Mat edges;  ///< CV_8U 255 on edgels
   std::vector<std::vector<cv::Point>> chains;
   std::vector<LineSegment> lines;
+  /// (a, b): lines made from consecutive pieces of one edgel chain, a's end 1 next to b's end 0.
+  std::vector<std::pair<int, int>> chain_neighbours;
   std::vector<Arc> arcs;
   double high_threshold = 0, low_threshold = 0;  ///< the thresholds chosen for this image
 };

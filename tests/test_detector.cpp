@@ -883,6 +883,12 @@ TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
   DetectorConfig config;
   config.grouping.max_quads_per_junction = 0;
   EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.grouping.folded_min_closeness = 1.5;
+  EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.min_cuboid_score = -0.1;
+  EXPECT_THROW(config.validate(), Error);
 }
 
 TEST(Detector, ARunCutByItsDeadlineLosesNoHypothesis) {

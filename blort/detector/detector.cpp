@@ -24,6 +24,7 @@ void DetectorConfig::validate() const {
   if (!(max_reprojection_px > 0)) bad("max_reprojection_px must be positive");
   if (!(min_outline_support >= 0 && min_outline_support <= 1))
     bad("min_outline_support must be in [0, 1]");
+  if (!(min_cuboid_score >= 0 && min_cuboid_score <= 1)) bad("min_cuboid_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
     bad("min_outline_contrast must be in [0, 255]");
   if (!(min_round_outline_support >= 0 && min_round_outline_support <= 1))
@@ -60,6 +61,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("max_search_steps", c.max_search_steps);
   v("max_reprojection_px", c.max_reprojection_px);
   v("min_outline_support", c.min_outline_support);
+  v("min_cuboid_score", c.min_cuboid_score);
   v("min_outline_contrast", c.min_outline_contrast);
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
@@ -465,6 +467,7 @@ struct DetectionSession::State {
       support = outlineSupport(l);
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
+      if (s.significance < cfg.min_cuboid_score) return false;
       Continuation vertical, bottom;
       edgeContinuation(l, 0.3, vertical, bottom);
       // Below a closed side quad, contact shadows and ground print run on as often for real

@@ -38,6 +38,13 @@ struct DetectorConfig {
   /// min_outline_support: a cuboid is kept only when edgels (within 3 px) support at least
   /// this share of its projected outline; its significance is scaled by that share.
   double min_outline_support = 0.7;
+  /// min_cuboid_score: a cuboid is kept only with a significance (closeness^2 x parallelism x
+  /// the grouping's factor x outline support) of at least this: the weakest explanations of
+  /// a few lines are what the search hallucinates late. Playground at 400 ms: one of 256 true
+  /// cuboids scored below 0.15 (a folded outline), 7 of 22 false ones did (sheets and mats
+  /// with a line at a corner, mostly as one face and a hanging edge); TP / FP 367 / 35 at 0,
+  /// 366 / 28 at 0.15, 359 / 26 at 0.2.
+  double min_cuboid_score = 0.15;
   /// min_outline_contrast: outline samples without an edgel count against a cuboid only where
   /// the smoothed image differs across the outline by at least this many grey levels (0..255)
   /// 4 px either side, i.e. where an edge could have been seen (a dark side over its dark

@@ -34,7 +34,7 @@ struct Junction {
   int a, ea, b, eb;
   Eigen::Vector2d point;  ///< corner / meeting point (pixels)
   double gap = 0;         ///< pixels the primitives had to be extended to meet
-  bool split = false;     ///< Collinear between two pieces of one edge bent by >= 3 deg
+  bool split = false;     ///< Collinear between two pieces of one bent edge (joinBentPieces)
 };
 
 /// A closed convex contour of four sides (a perspective image of a rectangle).
@@ -74,9 +74,10 @@ struct Shape2D {
   /// silhouette edge whose lower end is base[0].
   /// An outline cuboid (face_count 0) is a closed convex hexagon, `outline` in contour order:
   /// the silhouette of a box whose inner edges show no contrast (plain sides of one shade).
-  /// A folded outline (face_count 0, outline_corners 4) is a closed quad taken as the
-  /// silhouette of the top and one side of one shade: the edge between them is invisible and
-  /// the silhouette bends too little where it crosses from the side to the top to make a corner.
+  /// A folded outline (face_count 0, outline_corners 4 or 5) is a closed quad or pentagon taken
+  /// as the silhouette of the top and one side of one shade: the edge between them is invisible
+  /// and the silhouette bends too little where it crosses from the side to the top to make a
+  /// corner (at both ends of that edge, or at one).
   std::array<Quad, 3> faces;
   int face_count = 3;
   std::array<Eigen::Vector2d, 6> outline{};

@@ -52,6 +52,13 @@ double levenbergMarquardt(Eigen::VectorXd& p, const Residuals& f, int iterations
   return std::sqrt(cost / r.size());
 }
 
+/// Direction (world frame, not normalised) of the view ray through pixel uv.
+Eigen::Vector3d viewRayWorld(const Camera& cam, const Isometry3d& world_T_camera,
+                             const Eigen::Vector2d& uv) {
+  return world_T_camera.linear() *
+         Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+}
+
 Isometry3d worldTObject(double x, double y, double z, double yaw) {
   Isometry3d T = Isometry3d::Identity();
   T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
@@ -157,9 +164,7 @@ void keepBetterCuboid(const Eigen::Vector3d& centre, double yaw, double w, doubl
 double heightAlongVertical(const Camera& cam, const Isometry3d& world_T_camera,
                            const Eigen::Vector3d& base, const Eigen::Vector2d& uv) {
   const Eigen::Vector3d o = world_T_camera.translation();
-  const Eigen::Vector3d d =
-      world_T_camera.linear() *
-      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  const Eigen::Vector3d d = viewRayWorld(cam, world_T_camera, uv);
   const Eigen::Vector3d u = Eigen::Vector3d::UnitZ();
   // Minimise |base + s u - (o + t d)|.
   const Eigen::Vector3d w = base - o;
@@ -246,9 +251,7 @@ std::vector<Eigen::Vector2d> arcPoints(const Ellipse& e, const Primitives& prim,
 bool intersectGround(const Camera& cam, const Isometry3d& world_T_camera, const Eigen::Vector2d& uv,
                      double z_world, Eigen::Vector3d& point_world) {
   const Eigen::Vector3d o = world_T_camera.translation();
-  const Eigen::Vector3d d =
-      world_T_camera.linear() *
-      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  const Eigen::Vector3d d = viewRayWorld(cam, world_T_camera, uv);
   if (std::fabs(d.z()) < 1e-12) return false;
   const double t = (z_world - o.z()) / d.z();
   if (!(t > 0)) return false;
@@ -402,9 +405,7 @@ bool intersectVerticalPlane(const Camera& cam, const Isometry3d& world_T_camera,
                             const Eigen::Vector2d& uv, const Eigen::Vector3d& point,
                             const Eigen::Vector3d& normal, Eigen::Vector3d& hit) {
   const Eigen::Vector3d o = world_T_camera.translation();
-  const Eigen::Vector3d d =
-      world_T_camera.linear() *
-      Eigen::Vector3d((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy(), 1.0);
+  const Eigen::Vector3d d = viewRayWorld(cam, world_T_camera, uv);
   const double den = d.dot(normal);
   if (std::fabs(den) < 1e-12) return false;
   const double t = (point - o).dot(normal) / den;
@@ -417,7 +418,8 @@ bool intersectVerticalPlane(const Camera& cam, const Isometry3d& world_T_camera,
 /// and both directions. o0, o1 are the side's bottom corners on the ground (footprint width
 /// and yaw), o2, o3 the top's far corners; each of those meets the vertical plane of its end of
 /// the box (through o1 resp. o0) at the box's height and depth, so a flat quad on the ground
-/// lifts to zero height. Refined on the four corners (eight measurements, six unknowns).
+/// lifts to zero height. Refined on the four corners (eight measurements, six unknowns), then
+/// on the closure's segment points against the box's projected silhouette.
 bool liftFoldedOutline(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_camera,
                        LiftedShape& out) {
   const Isometry3d camera_T_world = world_T_camera.inverse();

@@ -141,6 +141,16 @@ double refineCuboidOnSilhouette(Eigen::VectorXd& p, const Camera& cam,
   return levenbergMarquardt(p, residuals);
 }
 
+/// Makes `out` the cuboid p = (centre x, centre y, yaw, w, d, h) standing on the ground.
+void setCuboid(const Eigen::VectorXd& p, double rms, const Isometry3d& camera_T_world,
+               LiftedShape& out) {
+  out.type = ShapeType::Cuboid;
+  out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
+  out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
+  out.reprojection_rms_px = rms;
+  out.camera_T_object = camera_T_world * out.world_T_object;
+}
+
 /// Refines the cuboid starting from (centre, yaw, w, d, h) (see refineCuboid) and makes it `out`
 /// when its RMS error is below best_rms, which it then becomes.
 void keepBetterCuboid(const Eigen::Vector3d& centre, double yaw, double w, double d, double h,
@@ -153,11 +163,7 @@ void keepBetterCuboid(const Eigen::Vector3d& centre, double yaw, double w, doubl
   const double rms = refineCuboid(p, cam, camera_T_world, corners, observed);
   if (!(rms < best_rms)) return;
   best_rms = rms;
-  out.type = ShapeType::Cuboid;
-  out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
-  out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
-  out.reprojection_rms_px = rms;
-  out.camera_T_object = camera_T_world * out.world_T_object;
+  setCuboid(p, rms, camera_T_world, out);
 }
 
 /// Closest point on the vertical world line through `base` to the view ray of `uv`: its z.
@@ -469,11 +475,7 @@ bool liftFoldedOutline(const Shape2D& s, const Camera& cam, const Isometry3d& wo
                                : refineCuboidOnSilhouette(p, cam, camera_T_world, s.outline_points);
         if (!(rms < best_rms)) continue;
         best_rms = rms;
-        out.type = ShapeType::Cuboid;
-        out.world_T_object = worldTObject(p[0], p[1], p[5] / 2, p[2]);
-        out.dimensions = Eigen::Vector3d(p[3], p[4], p[5]);
-        out.reprojection_rms_px = rms;
-        out.camera_T_object = camera_T_world * out.world_T_object;
+        setCuboid(p, rms, camera_T_world, out);
       }
   return std::isfinite(best_rms);
 }

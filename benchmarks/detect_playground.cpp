@@ -50,6 +50,35 @@ const char* const kVariantNames[kVariants] = {"cuboid (3 faces)",       "cuboid 
                                               "cuboid (1 face + edge)", "cylinder (2 rims)",
                                               "cylinder (1 rim)",       "cone",
                                               "cuboid (outline)",       "cuboid (folded outline)"};
+/// Diagnosis (BLORT_DEBUG_RECT=x0,y0,x1,y1): the lines with an end, the non-T junctions and
+/// the quads with all corners inside the rectangle, on stderr.
+void printGroupingInRect(const detector::Grouper& g, const char* rect) {
+  double x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+  std::sscanf(rect, "%lf,%lf,%lf,%lf", &x0, &y0, &x1, &y1);
+  auto in = [&](const Eigen::Vector2d& p) {
+    return p.x() >= x0 && p.x() <= x1 && p.y() >= y0 && p.y() <= y1;
+  };
+  for (size_t li = 0; li < g.primitives().lines.size(); ++li) {
+    const auto& L = g.primitives().lines[li];
+    if (in(L.a) || in(L.b))
+      std::fprintf(stderr, "  line %zu (%.0f,%.0f)-(%.0f,%.0f)\n", li, L.a.x(), L.a.y(), L.b.x(),
+                   L.b.y());
+  }
+  for (const auto& J : g.junctions())
+    if (in(J.point) && J.type != detector::JunctionType::T)
+      std::fprintf(stderr, "  junction %d %d/%d %d/%d at (%.0f,%.0f) gap %.1f%s\n", int(J.type),
+                   J.a, J.ea, J.b, J.eb, J.point.x(), J.point.y(), J.gap, J.split ? " bend" : "");
+  for (const auto& q : g.quads()) {
+    bool all = true;
+    for (const auto& p : q.corners) all = all && in(p);
+    if (all)
+      std::fprintf(stderr, "  quad (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) sig %.3f\n",
+                   q.corners[0].x(), q.corners[0].y(), q.corners[1].x(), q.corners[1].y(),
+                   q.corners[2].x(), q.corners[2].y(), q.corners[3].x(), q.corners[3].y(),
+                   q.significance);
+  }
+}
+
 int variantOf(const detector::DetectedShape& d) {
   const detector::Shape2D& s = d.image_shape;
   switch (d.type) {
@@ -353,34 +382,8 @@ int main(int argc, char** argv) {
                          sc, f, checkpoints[c], overrun);
           ++all_checkpoints;
           const detector::DetectionResult r = session.result();
-          if (const char* rect = std::getenv("BLORT_DEBUG_RECT"); rect && c + 1 == C) {
-            double x0, y0, x1, y1;
-            std::sscanf(rect, "%lf,%lf,%lf,%lf", &x0, &y0, &x1, &y1);
-            auto in = [&](const Eigen::Vector2d& p) {
-              return p.x() >= x0 && p.x() <= x1 && p.y() >= y0 && p.y() <= y1;
-            };
-            const auto& g = session.grouper();
-            for (size_t li = 0; li < g.primitives().lines.size(); ++li) {
-              const auto& L = g.primitives().lines[li];
-              if (in(L.a) || in(L.b))
-                std::fprintf(stderr, "  line %zu (%.0f,%.0f)-(%.0f,%.0f)\n", li, L.a.x(), L.a.y(),
-                             L.b.x(), L.b.y());
-            }
-            for (const auto& J : g.junctions())
-              if (in(J.point) && J.type != detector::JunctionType::T)
-                std::fprintf(stderr, "  junction %d %d/%d %d/%d at (%.0f,%.0f) gap %.1f\n",
-                             int(J.type), J.a, J.ea, J.b, J.eb, J.point.x(), J.point.y(), J.gap);
-            for (const auto& q : g.quads()) {
-              bool all = true;
-              for (const auto& p : q.corners) all = all && in(p);
-              if (all)
-                std::fprintf(stderr,
-                             "  quad (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) (%.0f,%.0f) sig %.3f\n",
-                             q.corners[0].x(), q.corners[0].y(), q.corners[1].x(), q.corners[1].y(),
-                             q.corners[2].x(), q.corners[2].y(), q.corners[3].x(), q.corners[3].y(),
-                             q.significance);
-            }
-          }
+          if (const char* rect = std::getenv("BLORT_DEBUG_RECT"); rect && c + 1 == C)
+            printGroupingInRect(session.grouper(), rect);
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
           const std::vector<int> false_kind =

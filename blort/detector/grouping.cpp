@@ -65,6 +65,13 @@ long long pairKey(long long a, long long b) {
   return a * 4000000LL + b;
 }
 
+/// The distinct values of v, sorted.
+std::vector<int> sortedUnique(std::vector<int> v) {
+  std::sort(v.begin(), v.end());
+  v.erase(std::unique(v.begin(), v.end()), v.end());
+  return v;
+}
+
 }  // namespace
 
 const char* toString(ShapeType type) {
@@ -437,12 +444,17 @@ bool Grouper::convexPolygon(const std::vector<std::pair<int, int>>& closure, siz
   return true;
 }
 
-void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent_side) {
+bool Grouper::firstClosure(const std::vector<std::pair<int, int>>& closure, int reading) {
   std::vector<int> key;
   for (const auto& c : closure) key.push_back(c.first);
   std::sort(key.begin(), key.end());
-  if (bent_side) key.push_back(-4);  // the folded reading of these lines, not their face
-  if (!quad_keys_.insert(key).second) return;
+  if (reading != 0) key.push_back(reading);
+  return quad_keys_.insert(key).second;
+}
+
+void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent_side) {
+  // A bent closure is the folded reading of these lines, not their face.
+  if (!firstClosure(closure, bent_side ? -4 : 0)) return;
   std::vector<Eigen::Vector2d> corner;
   double closeness = 0;
   if (!convexPolygon(closure, 4, corner, closeness)) return;
@@ -463,11 +475,7 @@ void Grouper::tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent
 }
 
 void Grouper::tryFoldedPentagon(const std::vector<std::pair<int, int>>& closure) {
-  std::vector<int> key;
-  for (const auto& c : closure) key.push_back(c.first);
-  std::sort(key.begin(), key.end());
-  key.push_back(-5);
-  if (!quad_keys_.insert(key).second) return;
+  if (!firstClosure(closure, -5)) return;
   std::vector<Eigen::Vector2d> corner;
   double closeness = 0;
   if (!convexPolygon(closure, 5, corner, closeness)) return;
@@ -488,13 +496,11 @@ void Grouper::addFoldedOutline(const std::vector<Eigen::Vector2d>& corners,
   s.face_count = 0;
   s.outline_corners = int(corners.size());
   std::copy(corners.begin(), corners.end(), s.outline.begin());
-  s.lines = lines;
-  for (int l : lines) {
+  s.lines = sortedUnique(lines);
+  for (int l : s.lines) {
     const LineSegment& seg = prim_.lines[l];
     s.outline_points.insert(s.outline_points.end(), {seg.a, (seg.a + seg.b) / 2, seg.b});
   }
-  std::sort(s.lines.begin(), s.lines.end());
-  s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
   // Below the hexagon: a quad is far more often a face (or print) than a folded silhouette, and
   // any face-based explanation of the same lines should win. Four corners for six unknowns
   // leave two redundant measurements; a flat quad on the ground lifts to zero height.
@@ -503,11 +509,7 @@ void Grouper::addFoldedOutline(const std::vector<Eigen::Vector2d>& corners,
 }
 
 void Grouper::tryHexagon(const std::vector<std::pair<int, int>>& closure) {
-  std::vector<int> key;
-  for (const auto& c : closure) key.push_back(c.first);
-  std::sort(key.begin(), key.end());
-  key.push_back(-6);  // distinct from a quad on the same lines
-  if (!quad_keys_.insert(key).second) return;
+  if (!firstClosure(closure, -6)) return;  // distinct from a quad on the same lines
   std::vector<Eigen::Vector2d> corner;
   double closeness = 0;
   if (!convexPolygon(closure, 6, corner, closeness)) return;
@@ -516,8 +518,7 @@ void Grouper::tryHexagon(const std::vector<std::pair<int, int>>& closure) {
   s.face_count = 0;
   std::copy(corner.begin(), corner.end(), s.outline.begin());
   for (const auto& c : closure) s.lines.push_back(c.first);
-  std::sort(s.lines.begin(), s.lines.end());
-  s.lines.erase(std::unique(s.lines.begin(), s.lines.end()), s.lines.end());
+  s.lines = sortedUnique(std::move(s.lines));
   // Below flaps and one-face cuboids: an outline explains no inner edge. The 3D fit on the
   // ground (six corners for six unknowns, twelve measurements) is what makes it a box.
   s.significance = 0.4 * closeness * closeness;

@@ -203,6 +203,9 @@ class Grouper {
   /// closeness = share of its perimeter covered by its segments.
   bool convexPolygon(const std::vector<std::pair<int, int>>& closure, size_t corners,
                      std::vector<Eigen::Vector2d>& corner, double& closeness) const;
+  /// True the first time this set of lines closes under this reading (0: a face; negative
+  /// markers tell the other readings apart: -4 folded quad, -5 pentagon, -6 hexagon).
+  bool firstClosure(const std::vector<std::pair<int, int>>& closure, int reading);
   /// closure: (line, 1 if the junction entering it is a corner) in order. A closure with a
   /// bent side (through a split-piece junction) is no face: only a folded outline.
   void tryQuad(const std::vector<std::pair<int, int>>& closure, bool bent_side);

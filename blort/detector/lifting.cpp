@@ -441,6 +441,8 @@ bool liftFoldedOutline(const Shape2D& s, const Camera& cam, const Isometry3d& wo
       if (n == 4 || k != drop) q[size_t(m++)] = s.outline[size_t(k)];
     quads.push_back(q);
   }
+  // Labelling of o0..o3: bottom front left / right, top back right / left.
+  const std::vector<CornerSigns> corners = {{-1, 1, 0}, {1, 1, 0}, {1, -1, 1}, {-1, -1, 1}};
   for (const auto& quad : quads)
     for (int start = 0; start < 4; ++start)
       for (int step : {1, 3}) {
@@ -463,16 +465,15 @@ bool liftFoldedOutline(const Shape2D& s, const Camera& cam, const Isometry3d& wo
         const double d = -0.5 * ((far_right - Gr).dot(ydir) + (far_left - Gl).dot(ydir));
         if (!(h > 1e-4 && d > 1e-4)) continue;
         const Eigen::Vector3d c = (Gl + Gr) / 2 - ydir * d / 2;
-        const std::vector<CornerSigns> corners = {{-1, 1, 0}, {1, 1, 0}, {1, -1, 1}, {-1, -1, 1}};
         Eigen::VectorXd p(6);
         p << c.x(), c.y(), std::atan2(xdir.y(), xdir.x()), w, d, h;
-        if (!std::isfinite(refineCuboid(p, cam, camera_T_world, corners, o))) continue;
+        double rms = refineCuboid(p, cam, camera_T_world, corners, o);
+        if (!std::isfinite(rms)) continue;
         // The quad's corners are where its straight sides meet, but each side bends slightly at
         // the hidden fold: the final fit puts the closure's own segment points on the box's
         // projected silhouette instead.
-        const double rms = s.outline_points.empty()
-                               ? refineCuboid(p, cam, camera_T_world, corners, o)
-                               : refineCuboidOnSilhouette(p, cam, camera_T_world, s.outline_points);
+        if (!s.outline_points.empty())
+          rms = refineCuboidOnSilhouette(p, cam, camera_T_world, s.outline_points);
         if (!(rms < best_rms)) continue;
         best_rms = rms;
         setCuboid(p, rms, camera_T_world, out);

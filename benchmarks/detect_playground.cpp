@@ -44,14 +44,15 @@ double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
 }
 
 /// Which grouping produced a detection: full cuboid, flap (two faces), one-face cuboid,
-/// two-rim cylinder, one-rim cylinder, cone, outline (hexagon), folded outline (quad).
-constexpr int kVariants = 8;
-const char* const kVariantNames[kVariants] = {"cuboid (3 faces)",       "cuboid (flap, 2 faces)",
-                                              "cuboid (1 face + edge)", "cylinder (2 rims)",
-                                              "cylinder (1 rim)",       "cone",
-                                              "cuboid (outline)",       "cuboid (folded outline)"};
-/// Diagnosis (BLORT_DEBUG_RECT=x0,y0,x1,y1): the lines with an end, the non-T junctions and
-/// the quads with all corners inside the rectangle, on stderr.
+/// two-rim cylinder, one-rim cylinder, cone, outline (hexagon), folded outline (quad), rim-only
+/// cylinder.
+constexpr int kVariants = 9;
+const char* const kVariantNames[kVariants] = {
+    "cuboid (3 faces)",  "cuboid (flap, 2 faces)",  "cuboid (1 face + edge)",
+    "cylinder (2 rims)", "cylinder (1 rim)",        "cone",
+    "cuboid (outline)",  "cuboid (folded outline)", "cylinder (rim only)"};
+/// Diagnosis (BLORT_DEBUG_RECT=x0,y0,x1,y1): the lines with an end, the non-T junctions and the
+/// ellipses centred inside the rectangle, and the quads with all corners inside it, on stderr.
 void printGroupingInRect(const detector::Grouper& g, const char* rect) {
   double x0 = 0, y0 = 0, x1 = -1, y1 = -1;
   std::sscanf(rect, "%lf,%lf,%lf,%lf", &x0, &y0, &x1, &y1);
@@ -68,6 +69,12 @@ void printGroupingInRect(const detector::Grouper& g, const char* rect) {
     if (in(J.point) && J.type != detector::JunctionType::T)
       std::fprintf(stderr, "  junction %d %d/%d %d/%d at (%.0f,%.0f) gap %.1f%s\n", int(J.type),
                    J.a, J.ea, J.b, J.eb, J.point.x(), J.point.y(), J.gap, J.split ? " bend" : "");
+  for (size_t e = 0; e < g.ellipses().size(); ++e) {
+    const auto& E = g.ellipses()[e];
+    if (in(E.centre))
+      std::fprintf(stderr, "  ellipse %zu c (%.0f,%.0f) axes %.1f %.1f cov %.2f sig %.3f\n", e,
+                   E.centre.x(), E.centre.y(), E.major, E.minor, E.coverage, E.significance);
+  }
   for (const auto& q : g.quads()) {
     bool all = true;
     for (const auto& p : q.corners) all = all && in(p);
@@ -88,7 +95,7 @@ int variantOf(const detector::DetectedShape& d) {
              : s.face_count == 1 ? 2
                                  : (s.outline_corners < 6 ? 7 : 6);
     case detector::ShapeType::Cylinder:
-      return s.ellipses[1] >= 0 ? 3 : 4;
+      return s.ellipses[1] >= 0 ? 3 : s.rim_only ? 8 : 4;
     default:
       return 5;
   }

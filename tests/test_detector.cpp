@@ -523,6 +523,65 @@ TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {
   }
 }
 
+TEST(Detector, ACylinderWhoseSidesFormNoLinesIsFoundFromItsRim) {
+  // A label of narrow horizontal stripes: every stripe boundary meets the side silhouette,
+  // branching its edgel chain into pieces too short for lines, so no side line joins the top
+  // rim. From the rim alone (rim-only cylinder) the height is searched along the silhouette:
+  // each stripe boundary is also an ellipse arc below the rim, and the search must neither stop
+  // at one (the silhouette runs on below it) nor run on into the ground texture.
+  auto context = gl::Context::create();
+  const Eigen::Vector3d dims(0.035, 0.10, 0);  // radius, height
+  cv::Mat label(512, 512, CV_8UC3, cv::Scalar(200, 200, 200));
+  constexpr int kStripes = 16;
+  for (int k = 0; k < kStripes; k += 2)
+    label(cv::Rect(0, k * 256 / kStripes, 512, 256 / kStripes)).setTo(cv::Scalar(40, 60, 170));
+  test::PlayObject cylinder = makeObject(test::PlayShape::Cylinder, dims, 0.0, 0.0, 0, true);
+  cylinder.mesh = makeCylinder(0.035f, 0.10f, 48, label);
+  double error_sum = 0;
+  auto count = [&](bool rim_only, int& from_rim) {
+    DetectorConfig config;
+    config.max_search_steps = 150000;  // deterministic budget
+    config.budget_ms = 60000;
+    config.grouping.rim_only_cylinders = rim_only;
+    int found = 0;
+    from_rim = 0;
+    for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
+      test::PlaygroundSpec spec;
+      spec.frames = 1;
+      spec.seed = seed;
+      auto scene = test::makePlaygroundWith(spec, {cylinder});
+      const cv::Mat image = test::renderPlayground(*context, scene, 0);
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+      const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
+      for (const DetectedShape& d : r.shapes) {
+        const double error = (d.world_T_object.translation() - gt).norm();
+        if (d.type != ShapeType::Cylinder || error > 0.015 ||
+            std::fabs(d.dimensions.x() - dims.x()) > 0.1 * dims.x() ||
+            std::fabs(d.dimensions.y() - dims.y()) > 0.1 * dims.y())
+          continue;
+        ++found;
+        from_rim += d.image_shape.rim_only;
+        error_sum += error;
+        break;
+      }
+    }
+    return found;
+  };
+  int from_rim_off = 0, from_rim_on = 0;
+  const int off = count(false, from_rim_off);
+  error_sum = 0;
+  const int on = count(true, from_rim_on);
+  std::printf(
+      "striped cylinder found on 6 grounds: %d without rim-only cylinders, %d with (%d "
+      "from the rim alone), mean centre error %.1f mm\n",
+      off, on, from_rim_on, 1000 * error_sum / std::max(1, on));
+  EXPECT_LE(off, 2);
+  EXPECT_EQ(on, 6);
+  EXPECT_GE(from_rim_on, 4);
+  EXPECT_LT(error_sum / std::max(1, on), 0.01);
+}
+
 TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   // A tall box whose sides are light above and dark below 55% of their height: a two-face
   // hypothesis can close its side at the band, lifting to a box 45% too short standing behind
@@ -888,6 +947,15 @@ TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
   EXPECT_THROW(config.validate(), Error);
   config = DetectorConfig{};
   config.min_cuboid_score = -0.1;
+  EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.rim_only_orientation_deg = 0;
+  EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.rim_only_min_support = 1.2;
+  EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.rim_only_reprojection_factor = 0;
   EXPECT_THROW(config.validate(), Error);
 }
 

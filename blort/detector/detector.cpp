@@ -41,6 +41,12 @@ void DetectorConfig::validate() const {
     bad("flap_reprojection_factor must be in (0, 1]");
   if (!(top_edge_reprojection_factor > 0 && top_edge_reprojection_factor <= 1))
     bad("top_edge_reprojection_factor must be in (0, 1]");
+  if (!(rim_only_orientation_deg > 0 && rim_only_orientation_deg <= 90))
+    bad("rim_only_orientation_deg must be in (0, 90]");
+  if (!(rim_only_min_support >= 0 && rim_only_min_support <= 1))
+    bad("rim_only_min_support must be in [0, 1]");
+  if (!(rim_only_reprojection_factor > 0 && rim_only_reprojection_factor <= 1))
+    bad("rim_only_reprojection_factor must be in (0, 1]");
   if (!(min_size_m > 0) || !(max_size_m > min_size_m)) bad("need 0 < min_size_m < max_size_m");
   if (mesh_segments < 3) bad("mesh_segments must be >= 3");
   if (!(primitives.high_quantile > 0 && primitives.high_quantile < 1))
@@ -71,6 +77,9 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("taller_min_ratio", c.taller_min_ratio);
   v("flap_reprojection_factor", c.flap_reprojection_factor);
   v("top_edge_reprojection_factor", c.top_edge_reprojection_factor);
+  v("rim_only_orientation_deg", c.rim_only_orientation_deg);
+  v("rim_only_min_support", c.rim_only_min_support);
+  v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
@@ -86,6 +95,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("folded_outlines", c.grouping.folded_outlines);
   v("folded_min_closeness", c.grouping.folded_min_closeness);
   v("join_split_pieces", c.grouping.join_split_pieces);
+  v("rim_only_cylinders", c.grouping.rim_only_cylinders);
   v("max_quads_per_junction", c.grouping.max_quads_per_junction);
 }
 
@@ -146,6 +156,12 @@ void saveWorldTCamera(const std::string& path, const Isometry3d& world_T_camera)
 
 namespace {
 
+/// Per pixel the label of the nearest edgel, per label the unit image gradient there.
+struct EdgelOrientation {
+  cv::Mat nearest;  // CV_32S
+  std::vector<Eigen::Vector2f> normal;
+};
+
 /// How far image edges run on past where an object must end, over several of its edges:
 /// each edge's share of continuation samples near an edgel (0..1).
 struct Continuation {
@@ -178,6 +194,7 @@ struct DetectionSession::State {
 
   cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
   cv::Mat smooth_grey;    // CV_8U, Gaussian sigma 1.5: contrast across predicted edges
+  mutable EdgelOrientation edgel_orientation;  // built on first use (edgelOrientation())
 
   /// Grey-level difference 4 px either side of u along `normal` (255 where off the image).
   int contrastAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
@@ -194,6 +211,42 @@ struct DetectionSession::State {
     const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
     return x >= 0 && y >= 0 && x < edge_distance.cols && y < edge_distance.rows &&
            edge_distance.at<float>(y, x) <= max_px;
+  }
+
+  /// True when the edgel nearest to `u` lies within `max_px` and runs along the unit image
+  /// direction `tangent`: its gradient within max_deg of the normal. Texture edgels near an
+  /// outline run any way; the object's own outline edgels run along it.
+  bool nearEdgelAlong(const Eigen::Vector2d& u, const Eigen::Vector2d& tangent, float max_px,
+                      double max_deg) const {
+    if (!nearEdgel(u, max_px)) return false;
+    const EdgelOrientation& o = edgelOrientation();
+    const int label = o.nearest.at<int>(int(std::lround(u.y())), int(std::lround(u.x())));
+    if (label <= 0 || size_t(label) >= o.normal.size()) return false;
+    const Eigen::Vector2f& n = o.normal[size_t(label)];
+    return std::fabs(n.x() * tangent.y() - n.y() * tangent.x()) >= std::cos(max_deg * kPi / 180);
+  }
+
+  /// The nearest-edgel orientation table, built when an oriented outline test first needs it
+  /// (a labelled distance transform and a Sobel pass: a few milliseconds).
+  const EdgelOrientation& edgelOrientation() const {
+    EdgelOrientation& o = edgel_orientation;
+    if (!o.nearest.empty()) return o;
+    cv::Mat distance;
+    cv::distanceTransform(255 - primitives.edges, distance, o.nearest, cv::DIST_L2, 3,
+                          cv::DIST_LABEL_PIXEL);
+    double max_label = 0;
+    cv::minMaxLoc(o.nearest, nullptr, &max_label);
+    o.normal.assign(size_t(max_label) + 1, Eigen::Vector2f::Zero());
+    cv::Mat gx, gy;
+    cv::Sobel(smooth_grey, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(smooth_grey, gy, CV_32F, 0, 1, 3);
+    for (int y = 0; y < primitives.edges.rows; ++y)
+      for (int x = 0; x < primitives.edges.cols; ++x) {
+        if (!primitives.edges.at<uint8_t>(y, x)) continue;
+        const Eigen::Vector2f g(gx.at<float>(y, x), gy.at<float>(y, x));
+        if (g.norm() > 1e-6f) o.normal[size_t(o.nearest.at<int>(y, x))] = g.normalized();
+      }
+    return o;
   }
 
   /// Where a lifted cylinder's or cone's two silhouette generators touch its base rim, as
@@ -275,8 +328,9 @@ struct DetectionSession::State {
   /// (0..1): the cylinder's top rim, its two silhouette generators and the near half of its
   /// bottom rim, where it stands on the ground; the cone's two silhouette generators and the
   /// visible part of its base rim. An ellipse on a texture or a sheet joined to two unrelated
-  /// lines has no edge where the rest of such an outline would be.
-  double roundOutlineSupport(const LiftedShape& l) const {
+  /// lines has no edge where the rest of such an outline would be. With max_deg < 90 an
+  /// edgel supports a sample only if it also runs along the outline (nearEdgelAlong).
+  double roundOutlineSupport(const LiftedShape& l, double max_deg = 90) const {
     const double r = l.dimensions.x(), h = l.dimensions.y();
     // Camera over the top: not a view the detector forms hypotheses in.
     if (!(l.camera_T_object.inverse().translation().head<2>().norm() > r)) return 0;
@@ -284,27 +338,41 @@ struct DetectionSession::State {
     double phi = 0, half_angle = kPi;
     const bool generators = silhouetteGenerators(l, phi, half_angle);
     int hits = 0, samples = 0;
-    auto sample = [&](const Eigen::Vector3d& p_object) {
+    const Camera& cam = detector->camera();
+    // An outline point and the outline's direction there (object frame).
+    auto sample = [&](const Eigen::Vector3d& p_object, const Eigen::Vector3d& along) {
       const Eigen::Vector3d c = l.camera_T_object * p_object;
       if (c.z() < 1e-3) return;
       ++samples;
-      hits += nearEdgel(detector->camera().project(c), 3.0f);
+      const Eigen::Vector2d u = cam.project(c);
+      if (max_deg >= 90) {
+        hits += nearEdgel(u, 3.0f);
+        return;
+      }
+      const Eigen::Vector2d t = cam.project(l.camera_T_object * (p_object + 1e-3 * along)) - u;
+      hits += t.norm() > 1e-9 && nearEdgelAlong(u, t.normalized(), 3.0f, max_deg);
     };
     auto rimPoint = [&](double t, double z) {
       return Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z);
     };
+    auto rimTangent = [](double t) { return Eigen::Vector3d(-std::sin(t), std::cos(t), 0); };
     constexpr int kRimSamples = 72;
     if (!cone)
-      for (int k = 0; k < kRimSamples; ++k) sample(rimPoint(2 * kPi * k / kRimSamples, 0.5 * h));
+      for (int k = 0; k < kRimSamples; ++k) {
+        const double t = 2 * kPi * k / kRimSamples;
+        sample(rimPoint(t, 0.5 * h), rimTangent(t));
+      }
     const int base_samples = kRimSamples / 2;
-    for (int k = 0; k <= base_samples; ++k)  // visible part of the bottom rim
-      sample(rimPoint(phi - half_angle + 2 * half_angle * k / base_samples, -0.5 * h));
+    for (int k = 0; k <= base_samples; ++k) {  // visible part of the bottom rim
+      const double t = phi - half_angle + 2 * half_angle * k / base_samples;
+      sample(rimPoint(t, -0.5 * h), rimTangent(t));
+    }
     if (generators) {
       const Eigen::Vector3d apex(0, 0, 0.5 * h);
       for (double side : {-1.0, 1.0}) {  // generators, their ends left out (rims judge those)
         const Eigen::Vector3d foot = rimPoint(phi + side * half_angle, -0.5 * h);
         const Eigen::Vector3d top = cone ? apex : rimPoint(phi + side * half_angle, 0.5 * h);
-        for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0));
+        for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0), top - foot);
       }
     }
     return samples ? double(hits) / samples : 0.0;
@@ -436,6 +504,46 @@ struct DetectionSession::State {
     return best;
   }
 
+  /// A rim-only cylinder's base points (Shape2D::base), from a search over the heights its top
+  /// rim allows (DetectorConfig::rim_only_orientation_deg and the keys after it): the tallest
+  /// height whose outline runs along image edges within 0.02 as well as the best one's,
+  /// skipping heights whose generators run on below their feet. Below a printed band the true
+  /// base is about as well supported and lower; past the base the outline runs over ground
+  /// texture, whose edgels do not run along it. False when no height shows generators as long
+  /// as the rim's minor axis (and min_side_px) with an oriented support of at least
+  /// rim_only_min_support.
+  bool placeRimOnlyBase(Shape2D& s) const {
+    const Camera& cam = detector->camera();
+    const DetectorConfig& cfg = detector->config();
+    const Ellipse& top = grouper->ellipses()[size_t(s.ellipses[0])];
+    const double min_generator_px = std::max(cfg.grouping.min_side_px, top.minor);
+    double best = -1;
+    for (double h = cfg.min_size_m; h <= cfg.max_size_m; h *= 1.02) {
+      LiftedShape c;
+      double phi = 0, half_angle = 0;
+      if (!cylinderFromTopRim(top, h, cam, world_T_camera, c) ||
+          !silhouetteGenerators(c, phi, half_angle))
+        continue;
+      std::array<Eigen::Vector2d, 2> feet;
+      bool long_enough = true;
+      for (int side = 0; side < 2; ++side) {
+        const double t = phi + (side ? half_angle : -half_angle), r = c.dimensions.x();
+        const Eigen::Vector3d rim(r * std::cos(t), r * std::sin(t), 0);
+        feet[size_t(side)] = cam.project(c.camera_T_object * (rim - Eigen::Vector3d(0, 0, h / 2)));
+        const Eigen::Vector2d head =
+            cam.project(c.camera_T_object * (rim + Eigen::Vector3d(0, 0, h / 2)));
+        long_enough = long_enough && (feet[size_t(side)] - head).norm() >= min_generator_px;
+      }
+      if (!long_enough || runsOn(generatorContinuation(c, 0.3), cfg)) continue;
+      const double support = roundOutlineSupport(c, cfg.rim_only_orientation_deg);
+      best = std::max(best, support);
+      // Heights rise: a later height within 0.02 of the best so far replaces the choice, and
+      // one that raises the best by more than 0.02 does too.
+      if (support >= best - 0.02) s.base = feet;
+    }
+    return best >= cfg.rim_only_min_support;
+  }
+
   /// Grouper acceptor: a hypothesis survives only as a plausible object on the ground.
   bool accept(Shape2D& s) {
     const Camera& cam = detector->camera();
@@ -447,13 +555,17 @@ struct DetectionSession::State {
         ok = liftCuboid(s, cam, world_T_camera, l);
         break;
       case ShapeType::Cylinder:
-        ok = liftCylinder(s, grouper->ellipses(), primitives, cam, world_T_camera, l);
+        ok = (!s.rim_only || placeRimOnlyBase(s)) &&
+             liftCylinder(s, grouper->ellipses(), primitives, cam, world_T_camera, l);
         break;
       case ShapeType::Cone:
         ok = liftCone(s, grouper->ellipses(), primitives, cam, world_T_camera, l);
         break;
     }
     if (!ok || !(l.reprojection_rms_px <= cfg.max_reprojection_px)) return false;
+    if (s.rim_only &&
+        !(l.reprojection_rms_px <= cfg.rim_only_reprojection_factor * cfg.max_reprojection_px))
+      return false;
     double support = 0, runs_on = 1;
     // A flap has fewer redundant vertices than a full cuboid, so a fit that is merely
     // acceptable for seven vertices is suspicious for six.
@@ -484,7 +596,18 @@ struct DetectionSession::State {
       if (support < cfg.min_round_outline_support) return false;
       s.significance *= support;
     }
-    if (s.type == ShapeType::Cylinder && runsOn(generatorContinuation(l, 0.3), cfg)) return false;
+    if (s.type == ShapeType::Cylinder) {
+      // With both rims seen, the bottom has been found, as for a cuboid with a closed side:
+      // one generator running on is then mostly a contact shadow (a band's ellipse has the
+      // silhouette running on at both), so only the mean and an almost complete single
+      // continuation count. Playground at 400 ms: 367 / 28 -> 369 / 28.
+      const Continuation g = generatorContinuation(l, 0.3);
+      const bool two_rims = s.ellipses[1] >= 0;
+      if (two_rims
+              ? g.mean() > cfg.max_edge_continuation || g.largest > cfg.max_closed_side_continuation
+              : runsOn(g, cfg))
+        return false;
+    }
     const Eigen::Vector3d size =
         s.type == ShapeType::Cuboid
             ? l.dimensions

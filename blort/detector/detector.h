@@ -106,6 +106,23 @@ struct DetectorConfig {
   /// real boxes fit them to 0.1-0.2 px where printed quads on the ground with a stray line
   /// mostly reach 0.4-1.2 px (README, "Basic-shape detection", for the measured variants).
   double top_edge_reprojection_factor = 0.16;
+  /// Rim-only cylinders (GroupingOptions::rim_only_cylinders): a top rim fixes a cylinder only
+  /// up to its height, which is searched from min_size_m to max_size_m in 2% steps; each
+  /// height's outline (rim, generators, near half of the bottom rim) is scored by edgels within
+  /// 3 px that also run along it (gradient within rim_only_orientation_deg of the outline's
+  /// normal: a textured ground has edgels everywhere, but not along a cylinder's silhouette),
+  /// heights whose generators run on below their feet (a printed band) are skipped, and the
+  /// tallest within 0.02 of the best score is taken if that best score is at least
+  /// rim_only_min_support. The fit must then be within rim_only_reprojection_factor x
+  /// max_reprojection_px: the base points come from the search, so the residual is the rim's
+  /// own, which is an exact conic on a real rim (true ones 0.24-0.37 px on the playground,
+  /// prints and clutter mostly 0.3-2.4 px). Playground at 400 ms (TP / FP; without rim-only
+  /// cylinders 369 / 28): orientation off, no band skip: 378 / 80; 25 deg: 372 / 43; with the
+  /// band skip 377 / 34; with the grouping factor 0.3 instead of 0.5 381 / 33; fit bound 0.4 px:
+  /// 381 / 30; min support 0.8 instead of 0.7: 380 / 28.
+  double rim_only_orientation_deg = 25;
+  double rim_only_min_support = 0.8;
+  double rim_only_reprojection_factor = 0.16;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

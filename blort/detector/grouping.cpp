@@ -119,6 +119,7 @@ Grouper::Grouper(const Primitives& primitives, int width, int height,
       addSearchLine(SlKind::ArcTangent, a, e, arc.end(e), arc.outward(e), len);
     if (arc.turning_rad > deg(150)) tryEllipse({a});
   }
+  constructed_ = true;
 }
 
 void Grouper::addSearchLine(SlKind kind, int owner, int end, const Eigen::Vector2d& from,
@@ -790,6 +791,18 @@ void Grouper::tryEllipse(std::vector<int> arcs) {
     addSearchLine(SlKind::EllipseAxis, id, v, e.vertices[v], minor_dir, 2 * e.major);
     addSearchLine(SlKind::EllipseAxis, id, v, e.vertices[v], -minor_dir, 2 * e.major);
   }
+  if (opt_.rim_only_cylinders) {
+    // Ranked well below the line-based one-rim cylinder (0.6), since nothing but the rim was
+    // grouped: where side lines exist, their cylinder explains the image. Playground at
+    // 400 ms: 0.5: 377 / 34 TP / FP, 0.3: 381 / 33 (with the detector's other rim-only tests).
+    Shape2D s;
+    s.type = ShapeType::Cylinder;
+    s.ellipses = {id, -1};
+    s.rim_only = true;
+    s.arcs = arcs;
+    s.significance = 0.3 * e.significance;
+    addShape(std::move(s));
+  }
 }
 
 // ---- cylinders and cones: ellipses joined to lines at their major-axis vertices -----------
@@ -955,8 +968,9 @@ void Grouper::addShape(Shape2D shape) {
   if (!shape_keys_.insert(key).second) return;
   // Judging a hypothesis (the detector lifts it to 3D) is the expensive part, and one new
   // junction can raise hundreds at once in dense texture: past the deadline they wait for the
-  // next run() instead of holding this one beyond its budget.
-  if (accept_ && pastDeadline()) {
+  // next run() instead of holding this one beyond its budget. Those raised while the Grouper
+  // is being built wait too: the acceptor may query it.
+  if (accept_ && (!constructed_ || pastDeadline())) {
     pending_shapes_.push_back(std::move(shape));
     return;
   }

@@ -92,6 +92,10 @@ struct Shape2D {
   /// One-rim cylinder (ellipses[1] == -1): the lower ends of its two side lines, where the
   /// hidden or faint bottom rim touches them (on the ground). One-face cuboid: base[0].
   std::array<Eigen::Vector2d, 2> base{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+  /// Rim-only cylinder (ellipses[1] == -1, no lines): the top rim alone, whose side silhouettes
+  /// formed no lines (cut into short pieces by print, or broken where the ground's texture
+  /// meets them). The acceptor finds `base` from the image edges along the silhouette.
+  bool rim_only = false;
   double found_ms = 0;  ///< processing time at which the hypothesis was formed
   bool masked = false;  ///< true when a more significant shape owns one of its features
   int user_index = -1;  ///< free for the acceptor (the detector stores its 3D model index)
@@ -128,6 +132,8 @@ struct GroupingOptions {
   /// Collinear junctions between the pieces of one bent edge (Grouper::joinBentPieces); the
   /// folded outlines need them (quads only, without: 355 / 35).
   bool join_split_pieces = true;
+  /// Every ellipse is also tried as the top rim of a cylinder on its own (Shape2D::rim_only).
+  bool rim_only_cylinders = true;
 };
 
 /// The incremental grouping engine over one image's primitives.
@@ -243,6 +249,7 @@ class Grouper {
   void admitShape(Shape2D shape);
   double nowMs() const;
 
+  bool constructed_ = false;  ///< false while the constructor runs (shapes then wait)
   const Primitives& prim_;
   int width_, height_;
   GroupingOptions opt_;

@@ -629,6 +629,20 @@ bool liftCylinder(const Shape2D& s, const std::vector<Ellipse>& ellipses, const 
   return true;
 }
 
+bool cylinderFromTopRim(const Ellipse& top, double height, const Camera& cam,
+                        const Isometry3d& world_T_camera, LiftedShape& out) {
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  Eigen::Vector2d c;
+  double r;
+  if (!(height > 0) || !backProjectCircle(cam, camera_T_world, top, height, c, r)) return false;
+  out.type = ShapeType::Cylinder;
+  out.world_T_object = worldTObject(c.x(), c.y(), height / 2, 0);
+  out.camera_T_object = camera_T_world * out.world_T_object;
+  out.dimensions = Eigen::Vector3d(r, height, 0);
+  out.reprojection_rms_px = 0;
+  return out.camera_T_object.translation().z() > 0;
+}
+
 bool liftCone(const Shape2D& s, const std::vector<Ellipse>& ellipses, const Primitives& prim,
               const Camera& cam, const Isometry3d& world_T_camera, LiftedShape& out) {
   if (s.type != ShapeType::Cone || s.ellipses[0] < 0) return false;

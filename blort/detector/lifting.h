@@ -43,6 +43,12 @@ bool liftCuboid(const Shape2D& shape, const Camera& camera, const Isometry3d& wo
 bool liftCylinder(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
                   const Primitives& primitives, const Camera& camera,
                   const Isometry3d& world_T_camera, LiftedShape& out);
+/// The cylinder of height `height` (metres) whose top rim projects to `top`: the ellipse read
+/// as a circle in the plane z = height, the base on the ground below it. A top rim alone fixes
+/// a cylinder only up to this height (a scale about the camera centre). False when the ellipse
+/// is no circle's image in that plane.
+bool cylinderFromTopRim(const Ellipse& top, double height, const Camera& camera,
+                        const Isometry3d& world_T_camera, LiftedShape& out);
 /// Lifts a cone from its base ellipse (on the ground) and apex.
 bool liftCone(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
               const Primitives& primitives, const Camera& camera, const Isometry3d& world_T_camera,

@@ -227,7 +227,8 @@ struct DetectionSession::State {
   }
 
   /// The nearest-edgel orientation table, built when an oriented outline test first needs it
-  /// (a labelled distance transform and a Sobel pass: a few milliseconds).
+  /// (a labelled distance transform, about 10 ms at 640x480 here, and a 3x3 Sobel gradient at
+  /// each edgel of the smoothed image).
   const EdgelOrientation& edgelOrientation() const {
     EdgelOrientation& o = edgel_orientation;
     if (!o.nearest.empty()) return o;
@@ -237,14 +238,15 @@ struct DetectionSession::State {
     double max_label = 0;
     cv::minMaxLoc(o.nearest, nullptr, &max_label);
     o.normal.assign(size_t(max_label) + 1, Eigen::Vector2f::Zero());
-    cv::Mat gx, gy;
-    cv::Sobel(smooth_grey, gx, CV_32F, 1, 0, 3);
-    cv::Sobel(smooth_grey, gy, CV_32F, 0, 1, 3);
-    for (int y = 0; y < primitives.edges.rows; ++y)
-      for (int x = 0; x < primitives.edges.cols; ++x) {
+    const cv::Mat& g = smooth_grey;
+    for (int y = 1; y + 1 < g.rows; ++y)
+      for (int x = 1; x + 1 < g.cols; ++x) {
         if (!primitives.edges.at<uint8_t>(y, x)) continue;
-        const Eigen::Vector2f g(gx.at<float>(y, x), gy.at<float>(y, x));
-        if (g.norm() > 1e-6f) o.normal[size_t(o.nearest.at<int>(y, x))] = g.normalized();
+        auto at = [&](int dx, int dy) { return float(g.at<uint8_t>(y + dy, x + dx)); };
+        const Eigen::Vector2f grad(
+            at(1, -1) + 2 * at(1, 0) + at(1, 1) - at(-1, -1) - 2 * at(-1, 0) - at(-1, 1),
+            at(-1, 1) + 2 * at(0, 1) + at(1, 1) - at(-1, -1) - 2 * at(0, -1) - at(1, -1));
+        if (grad.norm() > 1e-6f) o.normal[size_t(o.nearest.at<int>(y, x))] = grad.normalized();
       }
     return o;
   }

@@ -140,6 +140,8 @@ struct GroupingOptions {
 class Grouper {
  public:
   /// A new shape is kept only when accept(shape) is true (e.g. it lifts to a valid 3D object).
+  /// The acceptor may query the Grouper: shapes raised while it is being constructed (rim-only
+  /// cylinders of the closed arcs' ellipses) are judged at the first run().
   using Acceptor = std::function<bool(Shape2D&)>;
   Grouper(const Primitives& primitives, int width, int height, const GroupingOptions& options,
           Acceptor accept = nullptr);

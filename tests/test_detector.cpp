@@ -76,6 +76,36 @@ void faceCamera(test::PlaygroundScene& scene, double offset_rad) {
 }
 
 /// Detector that stops at the first shape (deterministic); the budget is only a safety cap.
+/// The first detected cylinder within 1.5 cm of `gt` (world centre) and within 10% of the
+/// radius and height in `dims`, or nullptr.
+const DetectedShape* matchingCylinder(const DetectionResult& r, const Eigen::Vector3d& gt,
+                                      const Eigen::Vector3d& dims) {
+  for (const DetectedShape& d : r.shapes)
+    if (d.type == ShapeType::Cylinder && (d.world_T_object.translation() - gt).norm() <= 0.015 &&
+        std::fabs(d.dimensions.x() - dims.x()) <= 0.1 * dims.x() &&
+        std::fabs(d.dimensions.y() - dims.y()) <= 0.1 * dims.y())
+      return &d;
+  return nullptr;
+}
+
+/// A playground scene of one image and what the detector found in it.
+struct GroundDetection {
+  test::PlaygroundScene scene;
+  DetectionResult result;
+};
+
+/// Detections on one rendered playground image (ground `seed`) with `objects` only.
+GroundDetection detectOnGround(gl::Context& context, const std::vector<test::PlayObject>& objects,
+                               unsigned seed, const DetectorConfig& config) {
+  test::PlaygroundSpec spec;
+  spec.frames = 1;
+  spec.seed = seed;
+  test::PlaygroundScene scene = test::makePlaygroundWith(spec, objects);
+  const cv::Mat image = test::renderPlayground(context, scene, 0);
+  DetectionResult result = Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+  return {std::move(scene), std::move(result)};
+}
+
 DetectorConfig firstShapeConfig() {
   DetectorConfig c;
   c.target_shapes = 1;
@@ -489,28 +519,16 @@ TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {
     int found = 0;
     double error_sum = 0;
     for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
-      test::PlaygroundSpec spec;
-      spec.frames = 1;
-      spec.seed = seed;
       test::PlayObject cylinder =
           makeObject(test::PlayShape::Cylinder, dims, 0.0, 0.0, 0, textured);
       if (textured)
         cylinder.mesh = makeCylinder(0.035f, 0.10f, 48, synth::makeCylinderTexture(seed));
-      auto scene = test::makePlaygroundWith(spec, {cylinder});
-      const cv::Mat image = test::renderPlayground(*context, scene, 0);
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
-      const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
-      for (const DetectedShape& d : r.shapes) {
-        const double error = (d.world_T_object.translation() - gt).norm();
-        if (d.type != ShapeType::Cylinder || error > 0.015 ||
-            std::fabs(d.dimensions.x() - dims.x()) > 0.1 * dims.x() ||
-            std::fabs(d.dimensions.y() - dims.y()) > 0.1 * dims.y())
-          continue;
-        EXPECT_NO_THROW(d.mesh.validate());
+      const GroundDetection g = detectOnGround(*context, {cylinder}, seed, config);
+      const Eigen::Vector3d gt = g.scene.objects[0].world_T_object.translation();
+      if (const DetectedShape* d = matchingCylinder(g.result, gt, dims)) {
+        EXPECT_NO_THROW(d->mesh.validate());
         ++found;
-        error_sum += error;
-        break;
+        error_sum += (d->world_T_object.translation() - gt).norm();
       }
     }
     if (!textured) {
@@ -546,24 +564,12 @@ TEST(Detector, ACylinderWhoseSidesFormNoLinesIsFoundFromItsRim) {
     int found = 0;
     from_rim = 0;
     for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
-      test::PlaygroundSpec spec;
-      spec.frames = 1;
-      spec.seed = seed;
-      auto scene = test::makePlaygroundWith(spec, {cylinder});
-      const cv::Mat image = test::renderPlayground(*context, scene, 0);
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
-      const Eigen::Vector3d gt = scene.objects[0].world_T_object.translation();
-      for (const DetectedShape& d : r.shapes) {
-        const double error = (d.world_T_object.translation() - gt).norm();
-        if (d.type != ShapeType::Cylinder || error > 0.015 ||
-            std::fabs(d.dimensions.x() - dims.x()) > 0.1 * dims.x() ||
-            std::fabs(d.dimensions.y() - dims.y()) > 0.1 * dims.y())
-          continue;
+      const GroundDetection g = detectOnGround(*context, {cylinder}, seed, config);
+      const Eigen::Vector3d gt = g.scene.objects[0].world_T_object.translation();
+      if (const DetectedShape* d = matchingCylinder(g.result, gt, dims)) {
         ++found;
-        from_rim += d.image_shape.rim_only;
-        error_sum += error;
-        break;
+        from_rim += d->image_shape.rim_only;
+        error_sum += (d->world_T_object.translation() - gt).norm();
       }
     }
     return found;

@@ -75,7 +75,6 @@ void faceCamera(test::PlaygroundScene& scene, double offset_rad) {
       Eigen::AngleAxisd(azimuth + offset_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
-/// Detector that stops at the first shape (deterministic); the budget is only a safety cap.
 /// The first detected cylinder within 1.5 cm of `gt` (world centre) and within 10% of the
 /// radius and height in `dims`, or nullptr.
 const DetectedShape* matchingCylinder(const DetectionResult& r, const Eigen::Vector3d& gt,
@@ -106,6 +105,7 @@ GroundDetection detectOnGround(gl::Context& context, const std::vector<test::Pla
   return {std::move(scene), std::move(result)};
 }
 
+/// Detector that stops at the first shape (deterministic); the budget is only a safety cap.
 DetectorConfig firstShapeConfig() {
   DetectorConfig c;
   c.target_shapes = 1;
@@ -446,6 +446,36 @@ TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
     EXPECT_LT((c_T_o.matrix() - d.camera_T_object.matrix()).norm(), 1e-9);
     EXPECT_NO_THROW(d.mesh.validate());
   }
+}
+
+TEST(Detector, ACubeWithASideSeenEdgeOnIsNotDroppedForItsOwnEdge) {
+  // Playground scene 12 (blort_detect_bench), frame 0: a plain 59 mm cube whose right side is
+  // seen nearly edge-on. That side's bottom edge then points, in the image, almost along its
+  // vertical silhouette edge (15 deg apart), and the test for image edges running on beyond a
+  // bottom edge's end (an occluder hiding the real bottom) found the cube's own silhouette
+  // edge there: its correct two-face lift (0.12 px, 59 x 59 x 59 mm) was dropped, and nothing
+  // else lifted. (Frames 1 and 2 still miss it: there the vertical continuation below a foot
+  // runs along a bottom edge, and leaving that out too let sheets through as low boxes.)
+  auto context = gl::Context::create();
+  test::PlaygroundSpec spec;
+  spec.seed = 1012;
+  const test::PlaygroundScene scene = test::makePlayground(spec);
+  ASSERT_EQ(scene.objects.size(), 3u);
+  const test::PlayObject& cube = scene.objects[2];
+  ASSERT_EQ(cube.shape, test::PlayShape::Cuboid);
+  ASSERT_FALSE(cube.textured);
+  DetectorConfig config;
+  config.max_search_steps = 150000;  // deterministic budget
+  config.budget_ms = 60000;
+  const cv::Mat image = test::renderPlayground(*context, scene, 0, spec.seed);
+  const DetectionResult r = Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+  const Eigen::Vector3d gt = cube.world_T_object.translation();
+  bool found = false;
+  for (const DetectedShape& d : r.shapes)
+    found = found ||
+            (d.type == ShapeType::Cuboid && (d.world_T_object.translation() - gt).norm() < 0.01 &&
+             (d.dimensions - cube.dimensions).cwiseAbs().maxCoeff() < 0.1 * cube.dimensions.x());
+  EXPECT_TRUE(found);
 }
 
 TEST(Detector, APlainCubeWithEquallyLitSidesIsDetectedFromItsOutline) {

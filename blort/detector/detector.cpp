@@ -383,19 +383,39 @@ struct DetectionSession::State {
   /// Share of the image continuation of the segment a -> b beyond b (by `extension` of its
   /// image length, starting 3 px past b so that b's own edgels do not count) that lies within
   /// 2 px of an edgel; -1 when the segment is too short or the continuation leaves the image.
+  /// Samples within 2 px of one of the `own` image segments (the shape's own projected edges
+  /// at b, from b to each of own_ends) are left out: seen with a side nearly edge-on, that
+  /// side's bottom edge points in the image almost along its vertical silhouette edge, and its
+  /// continuation would measure the box's own outline (a 59 mm plain cube lifted to 0.12 px
+  /// was dropped so). Playground at 400 ms: 380 / 28 -> 384 / 27 TP / FP. Left out of the
+  /// vertical continuation as well: 390 / 36 (plain cubes 66 -> 75 of 96, but sheets on the
+  /// ground lifted as boxes 15-40 mm tall came through).
   double continuationSupport(const Eigen::Vector3d& a_camera, const Eigen::Vector3d& b_camera,
-                             double extension) const {
+                             double extension,
+                             const std::vector<Eigen::Vector3d>& own_ends = {}) const {
     if (a_camera.z() < 1e-3 || b_camera.z() < 1e-3) return -1;
     const Camera& cam = detector->camera();
     const Eigen::Vector2d a = cam.project(a_camera), b = cam.project(b_camera);
     const double len = (b - a).norm();
     if (len < 10) return -1;
     const Eigen::Vector2d dir = (b - a) / len;
+    std::vector<Eigen::Vector2d> own;
+    for (const Eigen::Vector3d& e : own_ends)
+      if (e.z() > 1e-3) own.push_back(cam.project(e));
+    auto onOwnEdge = [&](const Eigen::Vector2d& u) {
+      for (const Eigen::Vector2d& e : own) {
+        const Eigen::Vector2d d = e - b;
+        const double t = std::clamp((u - b).dot(d) / std::max(1e-9, d.squaredNorm()), 0.0, 1.0);
+        if ((b + t * d - u).norm() <= 2.0) return true;
+      }
+      return false;
+    };
     int hits = 0, samples = 0;
     for (double t = 3; t <= 3 + extension * len; t += 1.0) {
       const Eigen::Vector2d u = b + t * dir;
       const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
       if (x < 0 || y < 0 || x >= edge_distance.cols || y >= edge_distance.rows) break;
+      if (onOwnEdge(u)) continue;
       ++samples;
       hits += edge_distance.at<float>(y, x) <= 2.0f;
     }
@@ -424,9 +444,12 @@ struct DetectionSession::State {
       if (x_side == y_side) continue;  // not a silhouette edge
       vertical.add(continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension));
       // The visible side at this silhouette edge; its bottom edge runs from the far corner
-      // (along the other axis) to this one and must stop here.
+      // (along the other axis) to this one and must stop here. Beyond the foot it may run, in
+      // the image, along the box's own vertical edge or other bottom edge there.
       const Eigen::Vector3d from = x_side ? corner(sx, -sy, -1) : corner(-sx, sy, -1);
-      bottom.add(continuationSupport(from, corner(sx, sy, -1), extension));
+      const std::vector<Eigen::Vector3d> own{corner(sx, sy, 1), corner(sx, -sy, -1),
+                                             corner(-sx, sy, -1)};
+      bottom.add(continuationSupport(from, corner(sx, sy, -1), extension, own));
     }
   }
 

@@ -387,9 +387,8 @@ struct DetectionSession::State {
   /// at b, from b to each of own_ends) are left out: seen with a side nearly edge-on, that
   /// side's bottom edge points in the image almost along its vertical silhouette edge, and its
   /// continuation would measure the box's own outline (a 59 mm plain cube lifted to 0.12 px
-  /// was dropped so). Playground at 400 ms: 380 / 28 -> 384 / 27 TP / FP. Left out of the
-  /// vertical continuation as well: 390 / 36 (plain cubes 66 -> 75 of 96, but sheets on the
-  /// ground lifted as boxes 15-40 mm tall came through).
+  /// was dropped so). Playground at 400 ms: 380 / 28 -> 384 / 27 TP / FP for bottom edges;
+  /// for vertical edges too (edgeContinuation) 397 / 29.
   double continuationSupport(const Eigen::Vector3d& a_camera, const Eigen::Vector3d& b_camera,
                              double extension,
                              const std::vector<Eigen::Vector3d>& own_ends = {}) const {
@@ -442,13 +441,21 @@ struct DetectionSession::State {
       const double sx = e & 1 ? 1 : -1, sy = e & 2 ? 1 : -1;
       const bool x_side = sx * eye.x() > half.x(), y_side = sy * eye.y() > half.y();
       if (x_side == y_side) continue;  // not a silhouette edge
-      vertical.add(continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension));
+      // The box's own edges at the foot, which a continuation may run along in the image.
+      const std::vector<Eigen::Vector3d> own{corner(sx, sy, 1), corner(sx, -sy, -1),
+                                             corner(-sx, sy, -1)};
+      // Below the foot a bottom edge can point downwards in the image too. But a sheet on the
+      // ground lifted as a low box then lost the continuation of its print lines that rejects
+      // it, so a box lower than 0.6 x its shorter side keeps them (playground at 400 ms: own
+      // edges left out for every box 390 / 36, for boxes at least 0.4 / 0.6 x their shorter
+      // side tall 392 / 34 and 397 / 29, never 384 / 27).
+      const bool tall = l.dimensions.z() >= 0.6 * std::min(l.dimensions.x(), l.dimensions.y());
+      vertical.add(continuationSupport(corner(sx, sy, 1), corner(sx, sy, -1), extension,
+                                       tall ? own : std::vector<Eigen::Vector3d>{}));
       // The visible side at this silhouette edge; its bottom edge runs from the far corner
       // (along the other axis) to this one and must stop here. Beyond the foot it may run, in
       // the image, along the box's own vertical edge or other bottom edge there.
       const Eigen::Vector3d from = x_side ? corner(sx, -sy, -1) : corner(-sx, sy, -1);
-      const std::vector<Eigen::Vector3d> own{corner(sx, sy, 1), corner(sx, -sy, -1),
-                                             corner(-sx, sy, -1)};
       bottom.add(continuationSupport(from, corner(sx, sy, -1), extension, own));
     }
   }

@@ -109,8 +109,10 @@ const char* const kFalseKindNames[3] = {"other kind", "wrong size", "background"
 /// object's smaller footprint size. Returns, per detection, why it is false (kTrue if matched).
 std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& dets,
                                  const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
-                                 std::vector<Match>* gt_matches) {
+                                 std::vector<Match>* gt_matches,
+                                 std::vector<int>* det_to_gt = nullptr) {
   std::vector<bool> used(gt.size(), false);
+  if (det_to_gt) det_to_gt->assign(dets.size(), -1);
   std::vector<int> false_kind(dets.size(), kTrue);
   tp = fp = 0;
   for (size_t det_index = 0; det_index < dets.size(); ++det_index) {
@@ -150,6 +152,7 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
     }
     used[size_t(best)] = true;
     ++tp;
+    if (det_to_gt) (*det_to_gt)[det_index] = best;
     if (gt_matches) {
       Match& m = (*gt_matches)[size_t(best)];
       m.matched = true;
@@ -342,8 +345,9 @@ int main(int argc, char** argv) {
     // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
     long long type_views[3][2] = {}, type_tp[3][2] = {};
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
-    // At 400 ms, per grouping (variantOf): true and false positives.
-    std::array<std::array<long long, 2>, kVariants> by_variant{};
+    // At 400 ms, per grouping (variantOf): true positives, false positives, and true positives
+    // within 1 cm and 10% size.
+    std::array<std::array<long long, 3>, kVariants> by_variant{};
     // At 400 ms, per object type (cube, box, cylinder): missed views by miss-funnel stage.
     long long miss_stage[3][kMissStages] = {};
     long long rim_detail[2][3] = {};  // [plain, textured] x rimEvidence
@@ -393,17 +397,27 @@ int main(int argc, char** argv) {
             printGroupingInRect(session.grouper(), rect);
           int tp, fp, fn;
           std::vector<Match> m(scene.objects.size());
+          std::vector<int> det_to_gt;
           const std::vector<int> false_kind =
-              matchDetections(r.shapes, scene.objects, tp, fp, fn, &m);
+              matchDetections(r.shapes, scene.objects, tp, fp, fn, &m, &det_to_gt);
           for (size_t k = 0; checkpoints[c] == 400 && k < r.shapes.size(); ++k) {
             const detector::DetectedShape& d = r.shapes[k];
             ++by_variant[size_t(variantOf(d))][false_kind[k] == kTrue ? 0 : 1];
-            if (false_kind[k] == kTrue && std::getenv("BLORT_DETECT_TP"))
-              std::fprintf(
-                  stderr,
-                  "scene %d frame %d: TP #%zu %s %.3f x %.3f x %.3f m, score %.3f, %.2f px\n", sc,
-                  f, k, kVariantNames[variantOf(d)], d.dimensions.x(), d.dimensions.y(),
-                  d.dimensions.z(), d.score, d.reprojection_px);
+            if (false_kind[k] == kTrue) {
+              const Match& mm = m[size_t(det_to_gt[k])];
+              const bool accurate = mm.pos_err <= 0.01 && mm.size_err <= 0.1;
+              by_variant[size_t(variantOf(d))][2] += accurate;
+              const test::PlayObject& g = scene.objects[size_t(det_to_gt[k])];
+              if (std::getenv("BLORT_DETECT_TP"))
+                std::fprintf(stderr,
+                             "scene %d frame %d: TP #%zu %s %.3f x %.3f x %.3f m (true %.3f x "
+                             "%.3f x %.3f%s), score %.3f, %.2f px, error %.1f mm %.1f%%%s\n",
+                             sc, f, k, kVariantNames[variantOf(d)], d.dimensions.x(),
+                             d.dimensions.y(), d.dimensions.z(), g.dimensions.x(), g.dimensions.y(),
+                             g.dimensions.z(), g.textured ? " textured" : "", d.score,
+                             d.reprojection_px, 1000 * mm.pos_err, 100 * mm.size_err,
+                             accurate ? "" : " INACCURATE");
+            }
             if (false_kind[k] == kTrue) continue;
             ++fp_kinds[size_t(false_kind[k])];
             if (std::getenv("BLORT_DETECT_VERBOSE"))
@@ -489,10 +503,10 @@ int main(int argc, char** argv) {
         "false positives at 400 ms: %lld on an object of the other kind, %lld duplicates "
         "or wrong-size copies of an object, %lld on the background\n",
         fp_kinds[0], fp_kinds[1], fp_kinds[2]);
-    std::printf("detections at 400 ms by grouping (TP / FP):\n");
+    std::printf("detections at 400 ms by grouping (TP / FP, TPs within 1 cm and 10%% size):\n");
     for (int v = 0; v < kVariants; ++v)
-      std::printf("  %-24s %4lld / %4lld\n", kVariantNames[v], by_variant[size_t(v)][0],
-                  by_variant[size_t(v)][1]);
+      std::printf("  %-24s %4lld / %4lld  %4lld\n", kVariantNames[v], by_variant[size_t(v)][0],
+                  by_variant[size_t(v)][1], by_variant[size_t(v)][2]);
     auto stats = [](std::vector<double> v, const char* name, double scale, const char* unit) {
       if (v.empty()) return;
       std::sort(v.begin(), v.end());

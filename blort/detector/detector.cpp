@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "blort/core/config_file.h"
 #include "blort/core/error.h"
@@ -80,6 +81,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("rim_only_orientation_deg", c.rim_only_orientation_deg);
   v("rim_only_min_support", c.rim_only_min_support);
   v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
+  v("polish_on_edges", c.polish_on_edges);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
@@ -158,8 +160,9 @@ namespace {
 
 /// Per pixel the label of the nearest edgel, per label the unit image gradient there.
 struct EdgelOrientation {
-  cv::Mat nearest;  // CV_32S
-  std::vector<Eigen::Vector2f> normal;
+  cv::Mat nearest;                        // CV_32S: label of the nearest edgel per pixel
+  std::vector<Eigen::Vector2f> normal;    // per label: unit gradient at the edgel
+  std::vector<Eigen::Vector2f> position;  // per label: the edgel's pixel
 };
 
 /// How far image edges run on past where an object must end, over several of its edges:
@@ -218,12 +221,22 @@ struct DetectionSession::State {
   /// outline run any way; the object's own outline edgels run along it.
   bool nearEdgelAlong(const Eigen::Vector2d& u, const Eigen::Vector2d& tangent, float max_px,
                       double max_deg) const {
+    Eigen::Vector2d edgel;
+    return nearestEdgelAlong(u, tangent, max_px, max_deg, edgel);
+  }
+
+  /// nearEdgelAlong, also giving the edgel's pixel.
+  bool nearestEdgelAlong(const Eigen::Vector2d& u, const Eigen::Vector2d& tangent, float max_px,
+                         double max_deg, Eigen::Vector2d& edgel) const {
     if (!nearEdgel(u, max_px)) return false;
     const EdgelOrientation& o = edgelOrientation();
     const int label = o.nearest.at<int>(int(std::lround(u.y())), int(std::lround(u.x())));
     if (label <= 0 || size_t(label) >= o.normal.size()) return false;
     const Eigen::Vector2f& n = o.normal[size_t(label)];
-    return std::fabs(n.x() * tangent.y() - n.y() * tangent.x()) >= std::cos(max_deg * kPi / 180);
+    if (std::fabs(n.x() * tangent.y() - n.y() * tangent.x()) < std::cos(max_deg * kPi / 180))
+      return false;
+    edgel = o.position[size_t(label)].cast<double>();
+    return true;
   }
 
   /// The nearest-edgel orientation table, built when an oriented outline test first needs it
@@ -238,10 +251,12 @@ struct DetectionSession::State {
     double max_label = 0;
     cv::minMaxLoc(o.nearest, nullptr, &max_label);
     o.normal.assign(size_t(max_label) + 1, Eigen::Vector2f::Zero());
+    o.position.assign(size_t(max_label) + 1, Eigen::Vector2f::Zero());
     const cv::Mat& g = smooth_grey;
     for (int y = 1; y + 1 < g.rows; ++y)
       for (int x = 1; x + 1 < g.cols; ++x) {
         if (!primitives.edges.at<uint8_t>(y, x)) continue;
+        o.position[size_t(o.nearest.at<int>(y, x))] = Eigen::Vector2f(float(x), float(y));
         auto at = [&](int dx, int dy) { return float(g.at<uint8_t>(y + dy, x + dx)); };
         const Eigen::Vector2f grad(
             at(1, -1) + 2 * at(1, 0) + at(1, 1) - at(-1, -1) - 2 * at(-1, 0) - at(-1, 1),
@@ -249,6 +264,33 @@ struct DetectionSession::State {
         if (grad.norm() > 1e-6f) o.normal[size_t(o.nearest.at<int>(y, x))] = grad.normalized();
       }
     return o;
+  }
+
+  /// How far (deg) an edgel's gradient may turn from an outline's normal to pair with it in the
+  /// polish. Playground at 400 ms, TPs within 1 cm and 10% size: 25 deg 322, 20 deg 324,
+  /// 15 deg 325 (without the polish 317).
+  static constexpr double kPolishOrientationDeg = 15;
+
+  /// Per lifted shape, its pose and size polished on the image edges (polished()), once asked.
+  mutable std::vector<std::optional<LiftedShape>> polished_cache;
+
+  /// The lifted shape `index` as reported: polished on the image edges
+  /// (DetectorConfig::polish_on_edges; cuboids) once it has been chosen for a result. Only
+  /// reported shapes are polished, after every decision about them was taken on the lift, so
+  /// the polish changes where a shape is, not whether it is found.
+  const LiftedShape& polished(size_t index) const {
+    if (polished_cache.size() < lifted.size()) polished_cache.resize(lifted.size());
+    std::optional<LiftedShape>& p = polished_cache[index];
+    if (p) return *p;
+    p = lifted[index];
+    if (p->type == ShapeType::Cuboid && detector->config().polish_on_edges) {
+      const EdgelLookup lookup = [this](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
+                                        double max_px, Eigen::Vector2d& edgel) {
+        return nearestEdgelAlong(u, dir, float(max_px), kPolishOrientationDeg, edgel);
+      };
+      polishCuboidOnEdges(*p, detector->camera(), world_T_camera, lookup);
+    }
+    return *p;
   }
 
   /// Where a lifted cylinder's or cone's two silhouette generators touch its base rim, as
@@ -782,6 +824,14 @@ DetectionResult DetectionSession::result() const {
   std::vector<DetectedShape> visible;
   for (size_t i = 0; i < r.shapes.size(); ++i)
     if (keep[i]) visible.push_back(std::move(r.shapes[i]));
+  for (DetectedShape& d : visible) {
+    const LiftedShape& p = st.polished(size_t(d.image_shape.user_index));
+    if (p.type != ShapeType::Cuboid) continue;
+    d.camera_T_object = p.camera_T_object;
+    d.world_T_object = p.world_T_object;
+    d.dimensions = p.dimensions;
+    d.mesh = shapeMesh(p, st.detector->config().mesh_segments);
+  }
   r.shapes = std::move(visible);
   return r;
 }

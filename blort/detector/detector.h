@@ -123,6 +123,12 @@ struct DetectorConfig {
   double rim_only_orientation_deg = 25;
   double rim_only_min_support = 0.8;
   double rim_only_reprojection_factor = 0.16;
+  /// polish_on_edges: a cuboid that passed every test is polished on the image edges before it
+  /// is reported (polishCuboidOnEdges: all its visible edges, also those its hypothesis did
+  /// not group, paired with the edgels running along them). The lift fits only the grouped
+  /// corners, so a flap's unseen depth or a height taken at a shadow's edge stays off by
+  /// 10-30%.
+  int polish_on_edges = 1;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

@@ -536,6 +536,122 @@ bool liftCuboid(const Shape2D& s, const Camera& cam, const Isometry3d& world_T_c
 
 namespace {
 
+/// A sample of a box's visible outline paired with an image edgel (polishCuboidOnEdges).
+struct EdgePair {
+  Eigen::Vector3d signs;  ///< the sample's box point as multiples of the extents (boxPoint)
+  Eigen::Vector2d edgel, normal;
+};
+
+/// A point of the box p = (centre x, centre y, yaw, w, d, h) in its base frame, given as
+/// multiples of its extents: (sx w/2, sy d/2, up h).
+Eigen::Vector3d boxPoint(const Eigen::VectorXd& p, const Eigen::Vector3d& signs) {
+  return Eigen::Vector3d(signs.x() * p[3] / 2, signs.y() * p[4] / 2, signs.z() * p[5]);
+}
+
+/// Samples (every 3 px, the ends left out) the visible edges of the box p as it stands: edges
+/// between two faces of which at least one faces the camera (the bottom face never does for a
+/// box on the ground), projected at least 10 px long. Appends the samples `lookup` pairs with
+/// an edgel within max_px to `pairs`; returns the number of samples.
+int pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
+                          const Isometry3d& camera_T_world, const EdgelLookup& lookup,
+                          double max_px, std::vector<EdgePair>& pairs) {
+  const Isometry3d T = camera_T_world * worldTObject(p[0], p[1], 0, p[2]);
+  const Eigen::Vector3d half(p[3] / 2, p[4] / 2, p[5] / 2);
+  const Eigen::Vector3d eye = T.inverse().translation() - Eigen::Vector3d(0, 0, half.z());
+  auto front = [&](int axis, double sign) { return sign * eye[axis] > half[axis]; };
+  int samples = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int e = 0; e < 4; ++e) {
+      const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+      const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
+      if (!front(a1, s1) && !front(a2, s2)) continue;
+      // End points as signs in the centred box, then z mapped from -1 / +1 to up 0 / 1.
+      Eigen::Vector3d c0, c1;
+      c0[axis] = -1, c1[axis] = 1;
+      c0[a1] = c1[a1] = s1;
+      c0[a2] = c1[a2] = s2;
+      c0.z() = (c0.z() + 1) / 2, c1.z() = (c1.z() + 1) / 2;
+      Eigen::Vector2d u0, u1;
+      if (!projectWorld(cam, T, boxPoint(p, c0), u0) || !projectWorld(cam, T, boxPoint(p, c1), u1))
+        continue;
+      const double len = (u1 - u0).norm();
+      if (len < 10) continue;
+      const Eigen::Vector2d dir = (u1 - u0) / len;
+      for (double t = 0.1; t <= 0.9; t += 3.0 / len) {
+        const Eigen::Vector3d signs = c0 + t * (c1 - c0);
+        Eigen::Vector2d u, edgel;
+        if (!projectWorld(cam, T, boxPoint(p, signs), u)) continue;
+        ++samples;
+        if (lookup(u, dir, max_px, edgel))
+          pairs.push_back({signs, edgel, Eigen::Vector2d(-dir.y(), dir.x())});
+      }
+    }
+  return samples;
+}
+
+}  // namespace
+
+int polishCuboidOnEdges(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
+                        const EdgelLookup& lookup, int min_pairs) {
+  if (shape.type != ShapeType::Cuboid) return 0;
+  const Isometry3d camera_T_world = world_T_camera.inverse();
+  const Eigen::Matrix3d R = shape.world_T_object.linear();
+  Eigen::VectorXd q(6);
+  q << shape.world_T_object.translation().x(), shape.world_T_object.translation().y(),
+      std::atan2(R(1, 0), R(0, 0)), shape.dimensions.x(), shape.dimensions.y(),
+      shape.dimensions.z();
+  const Eigen::VectorXd start = q;
+  auto cameraTBox = [&](const Eigen::VectorXd& p) {
+    return camera_T_world * worldTObject(p[0], p[1], 0, p[2]);
+  };
+  auto corner = [](int k) {
+    return Eigen::Vector3d(k & 1 ? 1 : -1, k & 2 ? 1 : -1, k & 4 ? 1 : 0);
+  };
+  Eigen::Vector2d start_corners[8];
+  bool start_visible[8];
+  for (int k = 0; k < 8; ++k)
+    start_visible[k] =
+        projectWorld(cam, cameraTBox(start), boxPoint(start, corner(k)), start_corners[k]);
+  int pairs_found = 0;
+  for (const double max_px : {4.0, 3.0, 2.0}) {
+    std::vector<EdgePair> pairs;
+    pairOutlineWithEdgels(q, cam, camera_T_world, lookup, max_px, pairs);
+    if (int(pairs.size()) < min_pairs) break;
+    pairs_found = int(pairs.size());
+    // Point-to-edge distances, plus the start's corners with weight 0.2 so that a parameter
+    // no paired edge constrains (a height whose bottom edges show no edgel) stays put.
+    auto residuals = [&](const Eigen::VectorXd& p, Eigen::VectorXd& r) {
+      if (p[3] <= 0 || p[4] <= 0 || p[5] <= 0) return false;
+      const Isometry3d Tp = cameraTBox(p);
+      r.resize(static_cast<Eigen::Index>(pairs.size()) + 16);
+      Eigen::Index i = 0;
+      for (const EdgePair& pr : pairs) {
+        Eigen::Vector2d u;
+        if (!projectWorld(cam, Tp, boxPoint(p, pr.signs), u)) return false;
+        r[i++] = pr.normal.dot(u - pr.edgel);
+      }
+      for (int k = 0; k < 8; ++k) {
+        Eigen::Vector2d u = start_corners[k];
+        if (start_visible[k] && !projectWorld(cam, Tp, boxPoint(p, corner(k)), u)) return false;
+        r.segment<2>(i) = 0.2 * (u - start_corners[k]);
+        i += 2;
+      }
+      return true;
+    };
+    Eigen::VectorXd trial = q;
+    if (!std::isfinite(levenbergMarquardt(trial, residuals, 10))) break;
+    q = trial;
+  }
+  if (!pairs_found) return 0;
+  // A polish moves the box by a few pixels; a large change means it locked onto other edges.
+  for (int k = 3; k < 6; ++k)
+    if (!(std::fabs(q[k] - start[k]) <= 0.3 * start[k])) return 0;
+  setCuboid(q, shape.reprojection_rms_px, camera_T_world, shape);
+  return pairs_found;
+}
+
+namespace {
+
 /// One-rim cylinder: the ground intersections of the sides' lower ends give centre and radius,
 /// the top rim's centre the height; refined on the top rim's edgels and the two base points.
 bool liftOneRimCylinder(const Shape2D& s, const Ellipse& et, const Primitives& prim,

@@ -3,6 +3,7 @@
 // view rays are intersected with the plane for position and unambiguous size, the unseen back
 // is filled in by symmetry, and the result is refined by minimising the reprojection error.
 #include <Eigen/Core>
+#include <functional>
 #include <opencv2/core/types.hpp>
 #include <string>
 #include <vector>
@@ -37,6 +38,23 @@ bool intersectGround(const Camera& camera, const Isometry3d& world_T_camera,
 /// as top + one side from its six vertices. False when no labelling gives a box.
 bool liftCuboid(const Shape2D& shape, const Camera& camera, const Isometry3d& world_T_camera,
                 LiftedShape& out);
+/// The image edgel an outline sample corresponds to: given a projected outline point and the
+/// outline's unit image direction there, sets `edgel` (pixels) and returns true when an edgel
+/// running along that direction lies within `max_px`.
+using EdgelLookup =
+    std::function<bool(const Eigen::Vector2d& point, const Eigen::Vector2d& direction,
+                       double max_px, Eigen::Vector2d& edgel)>;
+
+/// Polishes a lifted cuboid on the image edges, ICP-style: every visible edge of the box (its
+/// silhouette and the inner edges between seen faces, also those its hypothesis did not group)
+/// is sampled every 3 px, each sample is paired with the edgel along it (`lookup`, within 4,
+/// then 3, then 2 px), and centre, yaw and extents are refined by Levenberg-Marquardt on the
+/// point-to-edge distances, tethered weakly to the start's projected corners. Returns the
+/// number of paired samples of the last round; `shape` is left as it was when fewer than
+/// `min_pairs` samples pair up.
+int polishCuboidOnEdges(LiftedShape& shape, const Camera& camera, const Isometry3d& world_T_camera,
+                        const EdgelLookup& lookup, int min_pairs = 12);
+
 /// Lifts a cylinder from its two ellipses: the bottom one back-projected onto the ground gives
 /// centre and radius, the top one the height; refined on the arcs' edgels (Sampson distance to
 /// the projected rims). Tries both ellipses as the bottom.

@@ -312,6 +312,28 @@ struct DetectionSession::State {
     return true;
   }
 
+  /// A silhouette generator of a lifted cylinder or cone in its object frame: from its foot on
+  /// the base rim to its top (on the top rim; a cone's apex).
+  struct Generator {
+    Eigen::Vector3d foot, top;
+  };
+
+  /// The two silhouette generators (silhouetteGenerators), at phi - half_angle and then at
+  /// phi + half_angle; false when there are none.
+  static bool generatorLines(const LiftedShape& l, std::array<Generator, 2>& lines) {
+    double phi = 0, half_angle = 0;
+    if (!silhouetteGenerators(l, phi, half_angle)) return false;
+    const double r = l.dimensions.x(), h = l.dimensions.y();
+    for (int side = 0; side < 2; ++side) {
+      const double t = phi + (side ? half_angle : -half_angle);
+      const Eigen::Vector3d foot(r * std::cos(t), r * std::sin(t), -0.5 * h);
+      lines[size_t(side)] = {foot, l.type == ShapeType::Cone
+                                       ? Eigen::Vector3d(0, 0, 0.5 * h)
+                                       : Eigen::Vector3d(foot.x(), foot.y(), 0.5 * h)};
+    }
+    return true;
+  }
+
   /// Share of the lifted box's projected outline (edges between a front- and a back-facing
   /// face, projected longer than 10 px) that has an edgel within 3 px (0..1), of the part
   /// where the image shows contrast across it. A box whose
@@ -411,14 +433,10 @@ struct DetectionSession::State {
       const double t = phi - half_angle + 2 * half_angle * k / base_samples;
       sample(rimPoint(t, -0.5 * h), rimTangent(t));
     }
-    if (generators) {
-      const Eigen::Vector3d apex(0, 0, 0.5 * h);
-      for (double side : {-1.0, 1.0}) {  // generators, their ends left out (rims judge those)
-        const Eigen::Vector3d foot = rimPoint(phi + side * half_angle, -0.5 * h);
-        const Eigen::Vector3d top = cone ? apex : rimPoint(phi + side * half_angle, 0.5 * h);
-        for (int k = 1; k < 20; ++k) sample(foot + (top - foot) * (k / 20.0), top - foot);
-      }
-    }
+    std::array<Generator, 2> lines;
+    if (generators && generatorLines(l, lines))
+      for (const Generator& g : lines)  // their ends left out (the rims judge those)
+        for (int k = 1; k < 20; ++k) sample(g.foot + (g.top - g.foot) * (k / 20.0), g.top - g.foot);
     return samples ? double(hits) / samples : 0.0;
   }
 
@@ -506,16 +524,11 @@ struct DetectionSession::State {
   /// generators (as edgeContinuation's `vertical`): where they do, its bottom is a printed band
   /// or shading step partway down a taller cylinder.
   Continuation generatorContinuation(const LiftedShape& l, double extension) const {
-    const double r = l.dimensions.x(), h = l.dimensions.y();
     Continuation c;
-    double phi = 0, half_angle = 0;
-    if (!silhouetteGenerators(l, phi, half_angle)) return c;
-    for (double side : {-1.0, 1.0}) {
-      const double t = phi + side * half_angle;
-      const Eigen::Vector3d top(r * std::cos(t), r * std::sin(t), 0.5 * h);
-      const Eigen::Vector3d foot(top.x(), top.y(), -0.5 * h);
-      c.add(continuationSupport(l.camera_T_object * top, l.camera_T_object * foot, extension));
-    }
+    std::array<Generator, 2> lines;
+    if (!generatorLines(l, lines)) return c;
+    for (const Generator& g : lines)
+      c.add(continuationSupport(l.camera_T_object * g.top, l.camera_T_object * g.foot, extension));
     return c;
   }
 
@@ -594,19 +607,15 @@ struct DetectionSession::State {
     double best = -1;
     for (double h = cfg.min_size_m; h <= cfg.max_size_m; h *= 1.02) {
       LiftedShape c;
-      double phi = 0, half_angle = 0;
-      if (!cylinderFromTopRim(top, h, cam, world_T_camera, c) ||
-          !silhouetteGenerators(c, phi, half_angle))
+      std::array<Generator, 2> lines;
+      if (!cylinderFromTopRim(top, h, cam, world_T_camera, c) || !generatorLines(c, lines))
         continue;
       std::array<Eigen::Vector2d, 2> feet;
       bool long_enough = true;
-      for (int side = 0; side < 2; ++side) {
-        const double t = phi + (side ? half_angle : -half_angle), r = c.dimensions.x();
-        const Eigen::Vector3d rim(r * std::cos(t), r * std::sin(t), 0);
-        feet[size_t(side)] = cam.project(c.camera_T_object * (rim - Eigen::Vector3d(0, 0, h / 2)));
-        const Eigen::Vector2d head =
-            cam.project(c.camera_T_object * (rim + Eigen::Vector3d(0, 0, h / 2)));
-        long_enough = long_enough && (feet[size_t(side)] - head).norm() >= min_generator_px;
+      for (size_t side = 0; side < 2; ++side) {
+        feet[side] = cam.project(c.camera_T_object * lines[side].foot);
+        const Eigen::Vector2d head = cam.project(c.camera_T_object * lines[side].top);
+        long_enough = long_enough && (feet[side] - head).norm() >= min_generator_px;
       }
       if (!long_enough || runsOn(generatorContinuation(c, 0.3), cfg)) continue;
       const double support = roundOutlineSupport(c, cfg.rim_only_orientation_deg);

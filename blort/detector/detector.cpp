@@ -26,6 +26,7 @@ void DetectorConfig::validate() const {
   if (!(min_outline_support >= 0 && min_outline_support <= 1))
     bad("min_outline_support must be in [0, 1]");
   if (!(min_cuboid_score >= 0 && min_cuboid_score <= 1)) bad("min_cuboid_score must be in [0, 1]");
+  if (!(min_round_score >= 0 && min_round_score <= 1)) bad("min_round_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
     bad("min_outline_contrast must be in [0, 255]");
   if (!(min_round_outline_support >= 0 && min_round_outline_support <= 1))
@@ -69,6 +70,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("max_reprojection_px", c.max_reprojection_px);
   v("min_outline_support", c.min_outline_support);
   v("min_cuboid_score", c.min_cuboid_score);
+  v("min_round_score", c.min_round_score);
   v("min_outline_contrast", c.min_outline_contrast);
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
@@ -678,6 +680,7 @@ struct DetectionSession::State {
       support = roundOutlineSupport(l);
       if (support < cfg.min_round_outline_support) return false;
       s.significance *= support;
+      if (s.significance < cfg.min_round_score) return false;
     }
     if (s.type == ShapeType::Cylinder) {
       // With both rims seen, the bottom has been found, as for a cuboid with a closed side:

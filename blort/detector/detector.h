@@ -45,6 +45,13 @@ struct DetectorConfig {
   /// with a line at a corner, mostly as one face and a hanging edge); TP / FP 367 / 35 at 0,
   /// 366 / 28 at 0.15, 359 / 26 at 0.2.
   double min_cuboid_score = 0.15;
+  /// min_round_score: the same floor for cylinders and cones (significance x round outline
+  /// support). Playground at 400 ms: the five true positives below 0.12 (one-rim cylinders
+  /// whose side lines ran on into the contact shadow or a neighbour) were all lifted 19-47% off
+  /// in size, and five false positives scored below it (discs printed on the ground, cones
+  /// from a rim and two stray lines): TP / FP 396 / 30 -> 391 / 25 with the TPs within 1 cm
+  /// and 10% unchanged (325); 0.15: 390 / 25, 324.
+  double min_round_score = 0.12;
   /// min_outline_contrast: outline samples without an edgel count against a cuboid only where
   /// the smoothed image differs across the outline by at least this many grey levels (0..255)
   /// 4 px either side, i.e. where an edge could have been seen (a dark side over its dark

@@ -595,29 +595,30 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
   }
 }
 
-TEST(Detector, WeakRoundExplanationsAreNotReported) {
-  // Playground scenes 12, 7 and 19 (blort_detect_bench): a disc printed on the ground lifted as
-  // a cylinder of r 154 mm and h 19 mm (score 0.099), a rim joined to two stray lines (0.031)
-  // and a cone from a rim and two lines (0.086), each 10-60 cm from any object. Below
-  // min_round_score (0.12) they are dropped; the true cylinders of scene 19 stay.
+TEST(Detector, WeakExplanationsAreNotReported) {
+  // Playground scenes 12, 19 and 33 (blort_detect_bench): a disc printed on the ground lifted
+  // as a cylinder of r 154 mm and h 19 mm (score 0.099), a cone from a rim and two stray lines
+  // (0.086), and a one-face cuboid of 27 x 26 x 25 mm from a sheet's corner and a line (0.217),
+  // each 10-60 cm from any object. Below min_round_score (0.12) and min_top_edge_score (0.25)
+  // they are dropped; the true objects of the same images stay.
   auto context = gl::Context::create();
-  const int cases[][2] = {{12, 0}, {7, 2}, {19, 2}};
+  const int cases[][2] = {{12, 0}, {19, 2}, {33, 3}};
   for (const auto& c : cases) {
     test::PlaygroundSpec spec;
     spec.seed = 1000 + unsigned(c[0]);
     const test::PlaygroundScene scene = test::makePlayground(spec);
     const cv::Mat image = test::renderPlayground(*context, scene, c[1], spec.seed);
-    // Round shapes reported farther than 5 cm from every object / near a true cylinder.
-    auto roundShapes = [&](double floor, int& false_ones, int& true_ones) {
+    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    // Shapes reported farther than 5 cm from every object / near one, with the floors or not.
+    auto shapes = [&](bool floors, int& false_ones, int& true_ones) {
       DetectorConfig config;
       config.max_search_steps = 200000;  // deterministic budget
       config.budget_ms = 60000;
-      config.min_round_score = floor;
+      if (!floors) config.min_round_score = config.min_top_edge_score = 0;
       const DetectionResult r =
           Detector(scene.camera, config).detect(image, scene.world_T_camera[size_t(c[1])]);
       false_ones = true_ones = 0;
       for (const DetectedShape& d : r.shapes) {
-        if (d.type == ShapeType::Cuboid) continue;
         double nearest = INFINITY;
         for (const test::PlayObject& o : scene.objects)
           nearest = std::min(
@@ -627,10 +628,9 @@ TEST(Detector, WeakRoundExplanationsAreNotReported) {
         true_ones += nearest <= 0.025;
       }
     };
-    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
     int false_without = 0, true_without = 0, false_with = 0, true_with = 0;
-    roundShapes(0.0, false_without, true_without);
-    roundShapes(DetectorConfig{}.min_round_score, false_with, true_with);
+    shapes(false, false_without, true_without);
+    shapes(true, false_with, true_with);
     EXPECT_GE(false_without, 1) << what;  // the case the floor is for
     EXPECT_EQ(false_with, 0) << what;
     EXPECT_EQ(true_with, true_without) << what;
@@ -1145,6 +1145,9 @@ TEST(Detector, ClosureSearchTriesSeveralQuadsPerJunction) {
   EXPECT_THROW(config.validate(), Error);
   config = DetectorConfig{};
   config.min_round_score = 1.5;
+  EXPECT_THROW(config.validate(), Error);
+  config = DetectorConfig{};
+  config.min_top_edge_score = -1;
   EXPECT_THROW(config.validate(), Error);
   config = DetectorConfig{};
   config.rim_only_orientation_deg = 0;

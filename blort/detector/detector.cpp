@@ -27,6 +27,8 @@ void DetectorConfig::validate() const {
     bad("min_outline_support must be in [0, 1]");
   if (!(min_cuboid_score >= 0 && min_cuboid_score <= 1)) bad("min_cuboid_score must be in [0, 1]");
   if (!(min_round_score >= 0 && min_round_score <= 1)) bad("min_round_score must be in [0, 1]");
+  if (!(min_top_edge_score >= 0 && min_top_edge_score <= 1))
+    bad("min_top_edge_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
     bad("min_outline_contrast must be in [0, 255]");
   if (!(min_round_outline_support >= 0 && min_round_outline_support <= 1))
@@ -71,6 +73,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("min_outline_support", c.min_outline_support);
   v("min_cuboid_score", c.min_cuboid_score);
   v("min_round_score", c.min_round_score);
+  v("min_top_edge_score", c.min_top_edge_score);
   v("min_outline_contrast", c.min_outline_contrast);
   v("min_round_outline_support", c.min_round_outline_support);
   v("max_edge_continuation", c.max_edge_continuation);
@@ -665,6 +668,7 @@ struct DetectionSession::State {
       if (support < cfg.min_outline_support) return false;
       s.significance *= support;  // of two explanations of one box, the better-fitting wins
       if (s.significance < cfg.min_cuboid_score) return false;
+      if (s.face_count == 1 && s.significance < cfg.min_top_edge_score) return false;
       Continuation vertical, bottom;
       edgeContinuation(l, 0.3, vertical, bottom);
       // Below a closed side quad, contact shadows and ground print run on as often for real

@@ -52,6 +52,11 @@ struct DetectorConfig {
   /// from a rim and two stray lines): TP / FP 396 / 30 -> 391 / 25 with the TPs within 1 cm
   /// and 10% unchanged (325); 0.15: 390 / 25, 324.
   double min_round_score = 0.12;
+  /// min_top_edge_score: the floor for one-face cuboids (a top quad and one vertical edge
+  /// hanging from it, the grouping with the least evidence). Playground at 400 ms: its 14 true
+  /// positives scored 0.29-0.40, three of its five false positives (sheets and mats with a line
+  /// at a corner) 0.20-0.22; TP / FP 391 / 25 -> 391 / 22.
+  double min_top_edge_score = 0.25;
   /// min_outline_contrast: outline samples without an edgel count against a cuboid only where
   /// the smoothed image differs across the outline by at least this many grey levels (0..255)
   /// 4 px either side, i.e. where an edge could have been seen (a dark side over its dark

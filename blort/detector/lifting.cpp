@@ -551,15 +551,14 @@ Eigen::Vector3d boxPoint(const Eigen::VectorXd& p, const Eigen::Vector3d& signs)
 /// Samples (every 3 px, the ends left out) the visible edges of the box p as it stands: edges
 /// between two faces of which at least one faces the camera (the bottom face never does for a
 /// box on the ground), projected at least 10 px long. Appends the samples `lookup` pairs with
-/// an edgel within max_px to `pairs`; returns the number of samples.
-int pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
-                          const Isometry3d& camera_T_world, const EdgelLookup& lookup,
-                          double max_px, std::vector<EdgePair>& pairs) {
+/// an edgel within max_px to `pairs`.
+void pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
+                           const Isometry3d& camera_T_world, const EdgelLookup& lookup,
+                           double max_px, std::vector<EdgePair>& pairs) {
   const Isometry3d T = camera_T_world * worldTObject(p[0], p[1], 0, p[2]);
   const Eigen::Vector3d half(p[3] / 2, p[4] / 2, p[5] / 2);
   const Eigen::Vector3d eye = T.inverse().translation() - Eigen::Vector3d(0, 0, half.z());
   auto front = [&](int axis, double sign) { return sign * eye[axis] > half[axis]; };
-  int samples = 0;
   for (int axis = 0; axis < 3; ++axis)
     for (int e = 0; e < 4; ++e) {
       const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
@@ -580,13 +579,10 @@ int pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
       for (double t = 0.1; t <= 0.9; t += 3.0 / len) {
         const Eigen::Vector3d signs = c0 + t * (c1 - c0);
         Eigen::Vector2d u, edgel;
-        if (!projectWorld(cam, T, boxPoint(p, signs), u)) continue;
-        ++samples;
-        if (lookup(u, dir, max_px, edgel))
+        if (projectWorld(cam, T, boxPoint(p, signs), u) && lookup(u, dir, max_px, edgel))
           pairs.push_back({signs, edgel, Eigen::Vector2d(-dir.y(), dir.x())});
       }
     }
-  return samples;
 }
 
 }  // namespace

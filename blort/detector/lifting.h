@@ -50,8 +50,9 @@ using EdgelLookup =
 /// is sampled every 3 px, each sample is paired with the edgel along it (`lookup`, within 4,
 /// then 3, then 2 px), and centre, yaw and extents are refined by Levenberg-Marquardt on the
 /// point-to-edge distances, tethered weakly to the start's projected corners. Returns the
-/// number of paired samples of the last round; `shape` is left as it was when fewer than
-/// `min_pairs` samples pair up.
+/// number of paired samples of the last round, or 0 when `shape` was left as it was: fewer
+/// than `min_pairs` samples paired up, or an extent would change by more than 30% (the polish
+/// locked onto other edges). The reported reprojection_rms_px stays the lift's.
 int polishCuboidOnEdges(LiftedShape& shape, const Camera& camera, const Isometry3d& world_T_camera,
                         const EdgelLookup& lookup, int min_pairs = 12);
 

@@ -67,6 +67,19 @@ test::PlayObject makeObject(test::PlayShape shape, const Eigen::Vector3d& dims, 
   return o;
 }
 
+/// A 9 x 6 x 5 cm box on the ground, turned 0.3 rad, seen from (-0.45, -0.35, 0.5) m: the
+/// camera sees its top and its -x and -y sides.
+struct SyntheticBox {
+  Camera cam = testCamera();
+  Isometry3d world_T_camera = lookAt({-0.45, -0.35, 0.5}, {0.0, 0.0, 0});
+  Eigen::Vector3d extents{0.09, 0.06, 0.05};
+  Isometry3d world_T_object = Isometry3d::Identity();
+  SyntheticBox() {
+    world_T_object.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    world_T_object.translation() = Eigen::Vector3d(0.02, -0.01, extents.z() / 2);
+  }
+};
+
 /// Turns object 0 so that the camera of frame 0 sees two sides well (a generic view).
 void faceCamera(test::PlaygroundScene& scene, double offset_rad) {
   const Eigen::Vector3d view = scene.world_T_camera[0].linear().col(2);
@@ -138,12 +151,11 @@ TEST(Detector, GroundIntersectionIsExact) {
 }
 
 TEST(Detector, CuboidLiftingIsExactOnSyntheticProjection) {
-  const Camera cam = testCamera();
-  const Isometry3d w_T_c = lookAt({-0.45, -0.35, 0.5}, {0.0, 0.0, 0});
-  const Eigen::Vector3d ext(0.09, 0.06, 0.05);
-  Isometry3d w_T_o = Isometry3d::Identity();
-  w_T_o.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  w_T_o.translation() = Eigen::Vector3d(0.02, -0.01, ext.z() / 2);
+  const SyntheticBox box;
+  const Camera& cam = box.cam;
+  const Isometry3d& w_T_c = box.world_T_camera;
+  const Eigen::Vector3d& ext = box.extents;
+  const Isometry3d& w_T_o = box.world_T_object;
   auto corner = [&](double sx, double sy, double sz) {
     return projectWorld(
         cam, w_T_c, w_T_o * Eigen::Vector3d(sx * ext.x() / 2, sy * ext.y() / 2, sz * ext.z() / 2));
@@ -173,26 +185,23 @@ TEST(Detector, CuboidPolishConvergesOnTheEdgesOfTheTrueBox) {
   // A lift 7-10% off in every extent, 4 mm and 2 deg off in place, polished on the exact
   // image edges of the true box (the lookup returns the nearest point of a projected visible
   // edge running the same way): the polish must land on the true box.
-  const Camera cam = testCamera();
-  const Isometry3d w_T_c = lookAt({-0.45, -0.35, 0.5}, {0.0, 0.0, 0});
-  const Eigen::Vector3d ext(0.09, 0.06, 0.05);
-  Isometry3d w_T_o = Isometry3d::Identity();
-  w_T_o.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  w_T_o.translation() = Eigen::Vector3d(0.02, -0.01, ext.z() / 2);
+  const SyntheticBox box;
+  const Camera& cam = box.cam;
+  const Isometry3d& w_T_c = box.world_T_camera;
   // The true box's visible edges in the image (at least one adjacent face towards the camera).
-  const Eigen::Vector3d eye = (w_T_o.inverse() * w_T_c).translation();
+  const Eigen::Vector3d eye = (box.world_T_object.inverse() * w_T_c).translation();
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> edges;
   for (int axis = 0; axis < 3; ++axis)
     for (int e = 0; e < 4; ++e) {
       const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
       const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
-      if (!(s1 * eye[a1] > ext[a1] / 2) && !(s2 * eye[a2] > ext[a2] / 2)) continue;
+      if (!(s1 * eye[a1] > box.extents[a1] / 2) && !(s2 * eye[a2] > box.extents[a2] / 2)) continue;
       Eigen::Vector3d p0, p1;
-      p0[axis] = -ext[axis] / 2, p1[axis] = ext[axis] / 2;
-      p0[a1] = p1[a1] = s1 * ext[a1] / 2;
-      p0[a2] = p1[a2] = s2 * ext[a2] / 2;
-      edges.emplace_back(projectWorld(cam, w_T_c, w_T_o * p0),
-                         projectWorld(cam, w_T_c, w_T_o * p1));
+      p0[axis] = -box.extents[axis] / 2, p1[axis] = box.extents[axis] / 2;
+      p0[a1] = p1[a1] = s1 * box.extents[a1] / 2;
+      p0[a2] = p1[a2] = s2 * box.extents[a2] / 2;
+      edges.emplace_back(projectWorld(cam, w_T_c, box.world_T_object * p0),
+                         projectWorld(cam, w_T_c, box.world_T_object * p1));
     }
   ASSERT_EQ(edges.size(), 9u);  // top, and two sides: 3 + 3 + 3 edges
   const EdgelLookup lookup = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
@@ -210,7 +219,8 @@ TEST(Detector, CuboidPolishConvergesOnTheEdgesOfTheTrueBox) {
   };
   LiftedShape l;
   l.type = ShapeType::Cuboid;
-  l.dimensions = Eigen::Vector3d(ext.x() * 1.08, ext.y() * 0.93, ext.z() * 1.1);
+  l.dimensions =
+      Eigen::Vector3d(box.extents.x() * 1.08, box.extents.y() * 0.93, box.extents.z() * 1.1);
   l.world_T_object.linear() =
       Eigen::AngleAxisd(0.3 + 2 * kPi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   l.world_T_object.translation() =
@@ -219,8 +229,10 @@ TEST(Detector, CuboidPolishConvergesOnTheEdgesOfTheTrueBox) {
   l.reprojection_rms_px = 0.5;
   LiftedShape polished = l;
   EXPECT_GT(polishCuboidOnEdges(polished, cam, w_T_c, lookup), 50);
-  EXPECT_LT((polished.world_T_object.translation() - w_T_o.translation()).norm(), 0.001);
-  EXPECT_LT((polished.dimensions - ext).cwiseQuotient(ext).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((polished.world_T_object.translation() - box.world_T_object.translation()).norm(),
+            0.001);
+  EXPECT_LT((polished.dimensions - box.extents).cwiseQuotient(box.extents).cwiseAbs().maxCoeff(),
+            0.02);
   EXPECT_LT(
       (polished.camera_T_object.matrix() - (w_T_c.inverse() * polished.world_T_object).matrix())
           .norm(),

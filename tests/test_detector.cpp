@@ -575,7 +575,7 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
     // Position (m) and largest relative extent error of the flap nearest an object of the scene.
     auto flapError = [&](bool polish, double& position, double& size) {
       DetectorConfig config;
-      config.max_search_steps = 200000;  // deterministic budget
+      config.max_search_steps = 150000;  // deterministic budget
       config.budget_ms = 60000;
       config.polish_on_edges = polish;
       const DetectionResult r =
@@ -624,7 +624,7 @@ TEST(Detector, WeakExplanationsAreNotReported) {
     // Shapes reported farther than 5 cm from every object / near one, with the floors or not.
     auto shapes = [&](bool floors, int& false_ones, int& true_ones) {
       DetectorConfig config;
-      config.max_search_steps = 200000;  // deterministic budget
+      config.max_search_steps = 100000;  // deterministic budget
       config.budget_ms = 60000;
       if (!floors) config.min_round_score = config.min_top_edge_score = 0;
       const DetectionResult r =

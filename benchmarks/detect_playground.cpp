@@ -30,19 +30,6 @@ struct Match {
   double pos_err = 0, size_err = 0;
 };
 
-/// Relative size error: cuboid extents compared as the sorted horizontal pair plus height.
-double sizeError(const detector::DetectedShape& d, const test::PlayObject& g) {
-  if (g.shape == test::PlayShape::Cuboid) {
-    double a[2] = {d.dimensions.x(), d.dimensions.y()}, b[2] = {g.dimensions.x(), g.dimensions.y()};
-    std::sort(a, a + 2);
-    std::sort(b, b + 2);
-    return std::max({std::fabs(a[0] - b[0]) / b[0], std::fabs(a[1] - b[1]) / b[1],
-                     std::fabs(d.dimensions.z() - g.dimensions.z()) / g.dimensions.z()});
-  }
-  return std::max(std::fabs(d.dimensions.x() - g.dimensions.x()) / g.dimensions.x(),
-                  std::fabs(d.dimensions.y() - g.dimensions.y()) / g.dimensions.y());
-}
-
 /// Which grouping produced a detection: full cuboid, flap (two faces), one-face cuboid,
 /// two-rim cylinder, one-rim cylinder, cone, outline (hexagon), folded outline (quad), rim-only
 /// cylinder.
@@ -158,7 +145,7 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
       m.matched = true;
       m.pos_err =
           (d.world_T_object.translation() - gt[size_t(best)].world_T_object.translation()).norm();
-      m.size_err = sizeError(d, gt[size_t(best)]);
+      m.size_err = test::relativeSizeError(d.dimensions, gt[size_t(best)]);
     }
   }
   fn = int(gt.size()) - tp;

@@ -190,19 +190,11 @@ TEST(Detector, CuboidPolishConvergesOnTheEdgesOfTheTrueBox) {
   const Isometry3d& w_T_c = box.world_T_camera;
   // The true box's visible edges in the image (at least one adjacent face towards the camera).
   const Eigen::Vector3d eye = (box.world_T_object.inverse() * w_T_c).translation();
+  const Eigen::Vector3d half = box.extents / 2;
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> edges;
-  for (int axis = 0; axis < 3; ++axis)
-    for (int e = 0; e < 4; ++e) {
-      const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-      const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
-      if (!(s1 * eye[a1] > box.extents[a1] / 2) && !(s2 * eye[a2] > box.extents[a2] / 2)) continue;
-      Eigen::Vector3d p0, p1;
-      p0[axis] = -box.extents[axis] / 2, p1[axis] = box.extents[axis] / 2;
-      p0[a1] = p1[a1] = s1 * box.extents[a1] / 2;
-      p0[a2] = p1[a2] = s2 * box.extents[a2] / 2;
-      edges.emplace_back(projectWorld(cam, w_T_c, box.world_T_object * p0),
-                         projectWorld(cam, w_T_c, box.world_T_object * p1));
-    }
+  for (const BoxEdge& e : visibleBoxEdges(half, eye))
+    edges.emplace_back(projectWorld(cam, w_T_c, box.world_T_object * e.from.cwiseProduct(half)),
+                       projectWorld(cam, w_T_c, box.world_T_object * e.to.cwiseProduct(half)));
   ASSERT_EQ(edges.size(), 9u);  // top, and two sides: 3 + 3 + 3 edges
   const EdgelLookup lookup = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
                                  double max_px, Eigen::Vector2d& edgel) {
@@ -539,9 +531,8 @@ TEST(Detector, ACubeWithASideSeenEdgeOnIsNotDroppedForItsOwnEdge) {
   // else lifted. (Frames 1 and 2 still miss it: there the vertical continuation below a foot
   // runs along a bottom edge, and leaving that out too let sheets through as low boxes.)
   auto context = gl::Context::create();
-  test::PlaygroundSpec spec;
-  spec.seed = 1012;
-  const test::PlaygroundScene scene = test::makePlayground(spec);
+  const test::BenchView view = test::benchView(*context, 12, 0);
+  const test::PlaygroundScene& scene = view.scene;
   ASSERT_EQ(scene.objects.size(), 3u);
   const test::PlayObject& cube = scene.objects[2];
   ASSERT_EQ(cube.shape, test::PlayShape::Cuboid);
@@ -549,8 +540,7 @@ TEST(Detector, ACubeWithASideSeenEdgeOnIsNotDroppedForItsOwnEdge) {
   DetectorConfig config;
   config.max_search_steps = 150000;  // deterministic budget
   config.budget_ms = 60000;
-  const cv::Mat image = test::renderPlayground(*context, scene, 0, spec.seed);
-  const DetectionResult r = Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+  const DetectionResult r = Detector(scene.camera, config).detect(view.image, view.worldTCamera(0));
   const Eigen::Vector3d gt = cube.world_T_object.translation();
   bool found = false;
   for (const DetectedShape& d : r.shapes)
@@ -568,10 +558,8 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
   auto context = gl::Context::create();
   const int cases[][2] = {{6, 0}, {19, 2}};
   for (const auto& c : cases) {
-    test::PlaygroundSpec spec;
-    spec.seed = 1000 + unsigned(c[0]);
-    const test::PlaygroundScene scene = test::makePlayground(spec);
-    const cv::Mat image = test::renderPlayground(*context, scene, c[1], spec.seed);
+    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+    const test::PlaygroundScene& scene = view.scene;
     // Position (m) and largest relative extent error of the flap nearest an object of the scene.
     auto flapError = [&](bool polish, double& position, double& size) {
       DetectorConfig config;
@@ -579,7 +567,7 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
       config.budget_ms = 60000;
       config.polish_on_edges = polish;
       const DetectionResult r =
-          Detector(scene.camera, config).detect(image, scene.world_T_camera[size_t(c[1])]);
+          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
       position = INFINITY;
       for (const DetectedShape& d : r.shapes)
         for (const test::PlayObject& o : scene.objects) {
@@ -588,13 +576,8 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
             continue;
           const double e = (d.world_T_object.translation() - o.world_T_object.translation()).norm();
           if (e >= position) continue;
-          double a[2] = {d.dimensions.x(), d.dimensions.y()};
-          double b[2] = {o.dimensions.x(), o.dimensions.y()};
-          std::sort(a, a + 2);
-          std::sort(b, b + 2);
           position = e;
-          size = std::max({std::fabs(a[0] - b[0]) / b[0], std::fabs(a[1] - b[1]) / b[1],
-                           std::fabs(d.dimensions.z() - o.dimensions.z()) / o.dimensions.z()});
+          size = test::relativeSizeError(d.dimensions, o);
         }
     };
     double lift_position = 0, lift_size = 0, position = 0, size = 0;
@@ -616,10 +599,8 @@ TEST(Detector, WeakExplanationsAreNotReported) {
   auto context = gl::Context::create();
   const int cases[][2] = {{12, 0}, {19, 2}, {33, 3}};
   for (const auto& c : cases) {
-    test::PlaygroundSpec spec;
-    spec.seed = 1000 + unsigned(c[0]);
-    const test::PlaygroundScene scene = test::makePlayground(spec);
-    const cv::Mat image = test::renderPlayground(*context, scene, c[1], spec.seed);
+    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+    const test::PlaygroundScene& scene = view.scene;
     const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
     // Shapes reported farther than 5 cm from every object / near one, with the floors or not.
     auto shapes = [&](bool floors, int& false_ones, int& true_ones) {
@@ -628,7 +609,7 @@ TEST(Detector, WeakExplanationsAreNotReported) {
       config.budget_ms = 60000;
       if (!floors) config.min_round_score = config.min_top_edge_score = 0;
       const DetectionResult r =
-          Detector(scene.camera, config).detect(image, scene.world_T_camera[size_t(c[1])]);
+          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
       false_ones = true_ones = 0;
       for (const DetectedShape& d : r.shapes) {
         double nearest = INFINITY;

@@ -349,40 +349,25 @@ struct DetectionSession::State {
     const DetectorConfig& cfg = detector->config();
     const Eigen::Vector3d half = l.dimensions / 2;
     const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
-    // Face k: normal axis k/2, sign +-; front-facing when the camera is on its outer side.
-    bool front[6];
-    for (int k = 0; k < 6; ++k) {
-      const int axis = k / 2;
-      const double sign = k % 2 ? 1 : -1;
-      front[k] = sign * eye[axis] > half[axis];
-    }
     int all_hits = 0, all_samples = 0, unseen = 0;
-    for (int axis = 0; axis < 3; ++axis)
-      for (int e = 0; e < 4; ++e) {
-        // The edge runs along `axis`; the other two coordinates are at +-half.
-        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-        const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
-        const bool f1 = front[2 * a1 + (s1 > 0)], f2 = front[2 * a2 + (s2 > 0)];
-        if (f1 == f2) continue;  // hidden (both back) or inner (both front): not the outline
-        Eigen::Vector3d p0, p1;
-        p0[axis] = -half[axis], p1[axis] = half[axis];
-        p0[a1] = p1[a1] = s1 * half[a1];
-        p0[a2] = p1[a2] = s2 * half[a2];
-        const Eigen::Vector3d c0 = l.camera_T_object * p0, c1 = l.camera_T_object * p1;
-        if (c0.z() < 1e-3 || c1.z() < 1e-3) return 0;
-        const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
-        const double len = (u1 - u0).norm();
-        if (len < 10) continue;  // too short to judge
-        const Eigen::Vector2d normal = Eigen::Vector2d(u0.y() - u1.y(), u1.x() - u0.x()) / len;
-        for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
-          const Eigen::Vector2d u = u0 + t * (u1 - u0);
-          ++all_samples;
-          if (nearEdgel(u, 3.0f))
-            ++all_hits;
-          else
-            unseen += contrastAcross(u, normal) < cfg.min_outline_contrast;
-        }
+    for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
+      if (!edge.silhouette) continue;  // inner edges are not the outline
+      const Eigen::Vector3d p0 = edge.from.cwiseProduct(half), p1 = edge.to.cwiseProduct(half);
+      const Eigen::Vector3d c0 = l.camera_T_object * p0, c1 = l.camera_T_object * p1;
+      if (c0.z() < 1e-3 || c1.z() < 1e-3) return 0;
+      const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
+      const double len = (u1 - u0).norm();
+      if (len < 10) continue;  // too short to judge
+      const Eigen::Vector2d normal = Eigen::Vector2d(u0.y() - u1.y(), u1.x() - u0.x()) / len;
+      for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
+        const Eigen::Vector2d u = u0 + t * (u1 - u0);
+        ++all_samples;
+        if (nearEdgel(u, 3.0f))
+          ++all_hits;
+        else
+          unseen += contrastAcross(u, normal) < cfg.min_outline_contrast;
       }
+    }
     if (!all_samples) return 1.0;
     // Where the image shows no contrast across the outline (a dark side over its dark contact
     // shadow, two sides of one shade) no edge could have been seen: those samples do not

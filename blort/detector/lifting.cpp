@@ -558,34 +558,46 @@ void pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
   const Isometry3d T = camera_T_world * worldTObject(p[0], p[1], 0, p[2]);
   const Eigen::Vector3d half(p[3] / 2, p[4] / 2, p[5] / 2);
   const Eigen::Vector3d eye = T.inverse().translation() - Eigen::Vector3d(0, 0, half.z());
-  auto front = [&](int axis, double sign) { return sign * eye[axis] > half[axis]; };
-  for (int axis = 0; axis < 3; ++axis)
-    for (int e = 0; e < 4; ++e) {
-      const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-      const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
-      if (!front(a1, s1) && !front(a2, s2)) continue;
-      // End points as signs in the centred box, then z mapped from -1 / +1 to up 0 / 1.
-      Eigen::Vector3d c0, c1;
-      c0[axis] = -1, c1[axis] = 1;
-      c0[a1] = c1[a1] = s1;
-      c0[a2] = c1[a2] = s2;
-      c0.z() = (c0.z() + 1) / 2, c1.z() = (c1.z() + 1) / 2;
-      Eigen::Vector2d u0, u1;
-      if (!projectWorld(cam, T, boxPoint(p, c0), u0) || !projectWorld(cam, T, boxPoint(p, c1), u1))
-        continue;
-      const double len = (u1 - u0).norm();
-      if (len < 10) continue;
-      const Eigen::Vector2d dir = (u1 - u0) / len;
-      for (double t = 0.1; t <= 0.9; t += 3.0 / len) {
-        const Eigen::Vector3d signs = c0 + t * (c1 - c0);
-        Eigen::Vector2d u, edgel;
-        if (projectWorld(cam, T, boxPoint(p, signs), u) && lookup(u, dir, max_px, edgel))
-          pairs.push_back({signs, edgel, Eigen::Vector2d(-dir.y(), dir.x())});
-      }
+  // Centred signs to boxPoint's: z from -1 / +1 to up 0 / 1.
+  auto fromCentred = [](Eigen::Vector3d c) { return c.z() = (c.z() + 1) / 2, c; };
+  for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
+    const Eigen::Vector3d c0 = fromCentred(edge.from), c1 = fromCentred(edge.to);
+    Eigen::Vector2d u0, u1;
+    if (!projectWorld(cam, T, boxPoint(p, c0), u0) || !projectWorld(cam, T, boxPoint(p, c1), u1))
+      continue;
+    const double len = (u1 - u0).norm();
+    if (len < 10) continue;
+    const Eigen::Vector2d dir = (u1 - u0) / len;
+    for (double t = 0.1; t <= 0.9; t += 3.0 / len) {
+      const Eigen::Vector3d signs = c0 + t * (c1 - c0);
+      Eigen::Vector2d u, edgel;
+      if (projectWorld(cam, T, boxPoint(p, signs), u) && lookup(u, dir, max_px, edgel))
+        pairs.push_back({signs, edgel, Eigen::Vector2d(-dir.y(), dir.x())});
     }
+  }
 }
 
 }  // namespace
+
+std::vector<BoxEdge> visibleBoxEdges(const Eigen::Vector3d& half, const Eigen::Vector3d& eye) {
+  auto front = [&](int axis, double sign) { return sign * eye[axis] > half[axis]; };
+  std::vector<BoxEdge> edges;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int e = 0; e < 4; ++e) {
+      // The edge runs along `axis`; the other two coordinates are at +-half.
+      const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+      const double s1 = e & 1 ? 1 : -1, s2 = e & 2 ? 1 : -1;
+      const bool f1 = front(a1, s1), f2 = front(a2, s2);
+      if (!f1 && !f2) continue;  // both faces turned away: hidden
+      BoxEdge edge;
+      edge.from[axis] = -1, edge.to[axis] = 1;
+      edge.from[a1] = edge.to[a1] = s1;
+      edge.from[a2] = edge.to[a2] = s2;
+      edge.silhouette = f1 != f2;
+      edges.push_back(edge);
+    }
+  return edges;
+}
 
 int polishCuboidOnEdges(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
                         const EdgelLookup& lookup, int min_pairs) {

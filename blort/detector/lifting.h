@@ -38,6 +38,18 @@ bool intersectGround(const Camera& camera, const Isometry3d& world_T_camera,
 /// as top + one side from its six vertices. False when no labelling gives a box.
 bool liftCuboid(const Shape2D& shape, const Camera& camera, const Isometry3d& world_T_camera,
                 LiftedShape& out);
+/// An edge of a box centred at its origin, its end corners as signs: multiples (+-1) of the
+/// half extents along each axis.
+struct BoxEdge {
+  Eigen::Vector3d from, to;
+  bool silhouette = false;  ///< between a face towards the camera and one away from it
+};
+
+/// The edges of a box with half extents `half` (centred at its origin) that a camera at `eye`
+/// (same frame) sees: between two faces of which at least one faces the camera; inner edges
+/// (both faces towards it) have silhouette = false. Along x, then y, then z.
+std::vector<BoxEdge> visibleBoxEdges(const Eigen::Vector3d& half, const Eigen::Vector3d& eye);
+
 /// The image edgel an outline sample corresponds to: given a projected outline point and the
 /// outline's unit image direction there, sets `edgel` (pixels) and returns true when an edgel
 /// running along that direction lies within `max_px`.

@@ -301,4 +301,25 @@ cv::Mat renderPlayground(gl::Context& context, const PlaygroundScene& scene, int
   return out;
 }
 
+double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& truth) {
+  const Eigen::Vector3d& g = truth.dimensions;
+  if (truth.shape == PlayShape::Cuboid) {
+    double a[2] = {dimensions.x(), dimensions.y()}, b[2] = {g.x(), g.y()};
+    std::sort(a, a + 2);
+    std::sort(b, b + 2);
+    return std::max({std::fabs(a[0] - b[0]) / b[0], std::fabs(a[1] - b[1]) / b[1],
+                     std::fabs(dimensions.z() - g.z()) / g.z()});
+  }
+  return std::max(std::fabs(dimensions.x() - g.x()) / g.x(),
+                  std::fabs(dimensions.y() - g.y()) / g.y());
+}
+
+BenchView benchView(gl::Context& context, int index, int frame) {
+  PlaygroundSpec spec;
+  spec.seed = 1000 + unsigned(index);
+  BenchView view{makePlayground(spec), {}};
+  view.image = renderPlayground(context, view.scene, frame, spec.seed);
+  return view;
+}
+
 }  // namespace blort::test

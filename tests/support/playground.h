@@ -62,4 +62,18 @@ PlaygroundScene makePlaygroundWith(const PlaygroundSpec& spec, std::vector<PlayO
 cv::Mat renderPlayground(gl::Context& context, const PlaygroundScene& scene, int index,
                          unsigned noise_seed = 0);
 
+/// Relative size error of detected `dimensions` (cuboid: x, y, z extents; cylinder: radius,
+/// height) against object `truth`: the largest over a cuboid's sorted horizontal pair and its
+/// height, or over a cylinder's radius and height.
+double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& truth);
+
+/// Playground scene `index` of blort_detect_bench (seed 1000 + index, the bench's defaults)
+/// and its rendered frame `frame`.
+struct BenchView {
+  PlaygroundScene scene;
+  cv::Mat image;
+  const Isometry3d& worldTCamera(int frame) const { return scene.world_T_camera[size_t(frame)]; }
+};
+BenchView benchView(gl::Context& context, int index, int frame);
+
 }  // namespace blort::test

@@ -566,6 +566,7 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
       config.max_search_steps = 150000;  // deterministic budget
       config.budget_ms = 60000;
       config.polish_on_edges = polish;
+      config.base_from_colour = 0;  // the edge polish alone
       const DetectionResult r =
           Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
       position = INFINITY;
@@ -587,6 +588,114 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
     EXPECT_GT(lift_size, 0.1) << what;  // the case the polish is for
     EXPECT_LT(position, 0.01) << what;
     EXPECT_LT(size, 0.1) << what;
+  }
+}
+
+TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
+  // Playground scenes 35, 23 and 7 (blort_detect_bench): two textured cylinders lifted from
+  // their top rims alone, a plain one from a rim and its sides, and a plain cube seen as top +
+  // one side. Their contact shadows continue the silhouettes below the bases, and the lifts
+  // came out 16-28% too tall. Re-read where the base differs from the ground in colour, not
+  // only in brightness, they are within 10% and 1 cm. A grey image has no colour to read, and
+  // the lift is kept as it is.
+  auto context = gl::Context::create();
+  const int cases[][2] = {{35, 0}, {23, 0}, {7, 1}};
+  for (const auto& c : cases) {
+    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+    const test::PlaygroundScene& scene = view.scene;
+    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    // Per object of the scene, the nearest reported shape of its kind: position (m), relative
+    // size error and dimensions; position infinity when none was reported.
+    struct Match {
+      double position = INFINITY, size = 0;
+      Eigen::Vector3d dimensions = Eigen::Vector3d::Zero();
+    };
+    auto matches = [&](bool from_colour, const cv::Mat& image) {
+      DetectorConfig config;
+      config.max_search_steps = 150000;  // deterministic budget
+      config.budget_ms = 60000;
+      config.base_from_colour = from_colour ? 3 : 0;
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(image, view.worldTCamera(c[1]));
+      std::vector<Match> out;
+      for (const test::PlayObject& o : scene.objects) {
+        const ShapeType type =
+            o.shape == test::PlayShape::Cuboid ? ShapeType::Cuboid : ShapeType::Cylinder;
+        Match m;
+        for (const DetectedShape& d : r.shapes) {
+          const double e = (d.world_T_object.translation() - o.world_T_object.translation()).norm();
+          if (d.type != type || e >= m.position) continue;
+          m = {e, test::relativeSizeError(d.dimensions, o), d.dimensions};
+        }
+        out.push_back(m);
+      }
+      return out;
+    };
+    const std::vector<Match> lifted = matches(false, view.image);
+    const std::vector<Match> polished = matches(true, view.image);
+    ASSERT_EQ(lifted.size(), polished.size()) << what;
+    int cases_for_the_polish = 0;
+    for (size_t k = 0; k < lifted.size(); ++k) {
+      const bool accurate = lifted[k].position < 0.01 && lifted[k].size < 0.1;
+      // A too tall lift (the polish's case), 15-30% off; a grossly wrong one (in scene 7 a
+      // cube lifted from a wrong face, 47% off) lies outside the heights its top allows.
+      const bool too_tall = lifted[k].size > 0.15 && lifted[k].size < 0.3;
+      if (!accurate && !too_tall) continue;
+      cases_for_the_polish += too_tall;
+      EXPECT_LT(polished[k].position, 0.01) << what << " object " << k;
+      EXPECT_LT(polished[k].size, 0.1) << what << " object " << k;
+    }
+    EXPECT_GE(cases_for_the_polish, 1) << what;  // the lifts the polish is for
+    if (c[0] == 35) {
+      cv::Mat grey;
+      cv::cvtColor(view.image, grey, cv::COLOR_BGR2GRAY);
+      const std::vector<Match> from_grey = matches(true, grey);
+      ASSERT_EQ(from_grey.size(), lifted.size());
+      for (size_t k = 0; k < lifted.size(); ++k)
+        EXPECT_EQ(from_grey[k].dimensions, lifted[k].dimensions) << what << " object " << k;
+    }
+  }
+}
+
+TEST(Detector, ShapeWithTopAtKeepsTheTopsImage) {
+  // The one-parameter family a top face leaves open: every member projects its top (a
+  // cylinder's rim, a cuboid's face) onto the same image outline and stands on the ground.
+  const Camera camera = testCamera();
+  const Isometry3d world_T_camera = lookAt({-0.35, -0.3, 0.45}, {0.0, 0.0, 0});
+  for (const ShapeType type : {ShapeType::Cylinder, ShapeType::Cuboid}) {
+    const bool cuboid = type == ShapeType::Cuboid;
+    LiftedShape shape;
+    shape.type = type;
+    shape.dimensions = cuboid ? Eigen::Vector3d(0.08, 0.05, 0.09) : Eigen::Vector3d(0.04, 0.09, 0);
+    shape.world_T_object.linear() =
+        Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    shape.world_T_object.translation() = Eigen::Vector3d(0.03, 0.01, 0.045);
+    shape.camera_T_object = world_T_camera.inverse() * shape.world_T_object;
+    // Points of the top outline: the rim at 8 angles, or the face's 4 corners.
+    auto top = [&](const LiftedShape& l) {
+      std::vector<Eigen::Vector2d> points;
+      const Eigen::Vector3d& d = l.dimensions;
+      const double z = 0.5 * (cuboid ? d.z() : d.y());
+      for (int k = 0; k < (cuboid ? 4 : 8); ++k) {
+        const double t = 2 * kPi * k / 8;
+        const Eigen::Vector3d p =
+            cuboid ? Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * d.x(), (k & 2 ? 0.5 : -0.5) * d.y(), z)
+                   : Eigen::Vector3d(d.x() * std::cos(t), d.x() * std::sin(t), z);
+        points.push_back(camera.project(l.camera_T_object * p));
+      }
+      return points;
+    };
+    for (const double height : {0.06, 0.09, 0.13}) {
+      LiftedShape other;
+      ASSERT_TRUE(shapeWithTopAt(shape, world_T_camera, height, other));
+      EXPECT_NEAR(cuboid ? other.dimensions.z() : other.dimensions.y(), height, 1e-12);
+      EXPECT_NEAR((other.world_T_object * Eigen::Vector3d(0, 0, -0.5 * height)).z(), 0, 1e-12);
+      EXPECT_TRUE(other.world_T_object.linear().isApprox(shape.world_T_object.linear()));
+      const std::vector<Eigen::Vector2d> a = top(shape), b = top(other);
+      for (size_t k = 0; k < a.size(); ++k) EXPECT_LT((a[k] - b[k]).norm(), 1e-9) << height;
+    }
+    LiftedShape above_camera;
+    EXPECT_FALSE(shapeWithTopAt(shape, world_T_camera, 0.5, above_camera));
   }
 }
 

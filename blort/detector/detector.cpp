@@ -87,6 +87,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("rim_only_min_support", c.rim_only_min_support);
   v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
   v("polish_on_edges", c.polish_on_edges);
+  v("base_from_colour", c.base_from_colour);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
@@ -200,8 +201,33 @@ struct DetectionSession::State {
   Clock::time_point start;
   double preprocess_ms = 0;
 
-  cv::Mat edge_distance;  // CV_32F: pixels to the nearest edgel
-  cv::Mat smooth_grey;    // CV_8U, Gaussian sigma 1.5: contrast across predicted edges
+  cv::Mat edge_distance;       // CV_32F: pixels to the nearest edgel
+  cv::Mat smooth_grey;         // CV_8U, Gaussian sigma 1.5: contrast across predicted edges
+  cv::Mat colour;              // CV_8UC3 copy of a colour input; empty for a grey one
+  mutable cv::Mat log_colour;  // CV_32FC3 log(BGR + 8), sigma 1.5; built on first use
+
+  /// Contrast between the colours 3 px either side of u along `normal` in log chromaticity:
+  /// the difference of log(B, G, R) with its mean over the channels taken out, so that a
+  /// change of brightness alone (a shadow, shading) scores 0 and a change of hue or saturation
+  /// does not; 0 off the image or for grey input.
+  double chromaAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
+    if (colour.empty()) return 0;
+    if (log_colour.empty()) {
+      // +8 keeps the logarithm of dark, noisy pixels from dominating.
+      colour.convertTo(log_colour, CV_32FC3, 1.0, 8.0);
+      cv::GaussianBlur(log_colour, log_colour, cv::Size(0, 0), 1.5);
+      cv::log(log_colour, log_colour);
+    }
+    const Eigen::Vector2d a = u + 3 * normal, b = u - 3 * normal;
+    const int ax = int(std::lround(a.x())), ay = int(std::lround(a.y()));
+    const int bx = int(std::lround(b.x())), by = int(std::lround(b.y()));
+    const cv::Rect image(0, 0, log_colour.cols, log_colour.rows);
+    if (!image.contains({ax, ay}) || !image.contains({bx, by})) return 0;
+    const cv::Vec3f d = log_colour.at<cv::Vec3f>(ay, ax) - log_colour.at<cv::Vec3f>(by, bx);
+    const float mean = (d[0] + d[1] + d[2]) / 3;
+    const cv::Vec3f chroma = d - cv::Vec3f(mean, mean, mean);
+    return double(std::sqrt(chroma.dot(chroma)));
+  }
   mutable EdgelOrientation edgel_orientation;  // built on first use (edgelOrientation())
 
   /// Grey-level difference 4 px either side of u along `normal` (255 where off the image).
@@ -276,6 +302,11 @@ struct DetectionSession::State {
   /// 15 deg 325 (without the polish 317).
   static constexpr double kPolishOrientationDeg = 15;
 
+  /// The least median log-chromaticity contrast along a cylinder's base rim for
+  /// polishCylinderBase to move it (object against ground on the playground: 0.1-1.3 at the
+  /// true base; a contact shadow's edge 0.01-0.05).
+  static constexpr double kMinBaseChroma = 0.05;
+
   /// Per lifted shape, its pose and size polished on the image edges (polished()), once asked.
   mutable std::vector<std::optional<LiftedShape>> polished_cache;
 
@@ -295,26 +326,14 @@ struct DetectionSession::State {
       };
       polishCuboidOnEdges(*p, detector->camera(), world_T_camera, lookup);
     }
+    if (detector->config().base_from_colour & (p->type == ShapeType::Cuboid ? 2 : 1)) {
+      const ContactContrast contrast = [this](const Eigen::Vector2d& u,
+                                              const Eigen::Vector2d& outward) {
+        return chromaAcross(u, outward);
+      };
+      polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
+    }
     return *p;
-  }
-
-  /// Where a lifted cylinder's or cone's two silhouette generators touch its base rim, as
-  /// polar angles phi +- half_angle in the object frame (phi: azimuth of the camera). For a
-  /// cylinder the view ray grazes the side there (cos = r / d); for a cone the tangent plane
-  /// along the generator contains the eye, n(t) . (eye - B(t)) = 0 with
-  /// n(t) ~ (h cos t, h sin t, r). False when the camera is over the top (d <= r) or a cone
-  /// shows no generators (seen from above its apex cone); half_angle is then pi.
-  static bool silhouetteGenerators(const LiftedShape& l, double& phi, double& half_angle) {
-    const double r = l.dimensions.x(), h = l.dimensions.y();
-    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
-    const double d = eye.head<2>().norm();
-    phi = std::atan2(eye.y(), eye.x());
-    half_angle = kPi;
-    if (!(d > r)) return false;
-    const double cos_half = l.type == ShapeType::Cone ? r * (0.5 * h - eye.z()) / (h * d) : r / d;
-    if (!(std::fabs(cos_half) < 1)) return false;
-    half_angle = std::acos(cos_half);
-    return true;
   }
 
   /// A silhouette generator of a lifted cylinder or cone in its object frame: from its foot on
@@ -734,9 +753,10 @@ DetectionSession::DetectionSession(const Detector& detector, const cv::Mat& imag
   else
     throw Error("detector: image must be 8-bit grey, BGR or BGRA");
   st.primitives = extractPrimitives(input, detector.config().primitives);
-  if (input.channels() == 3)
+  if (input.channels() == 3) {
     cv::cvtColor(input, st.smooth_grey, cv::COLOR_BGR2GRAY);
-  else
+    st.colour = input.clone();  // the caller may reuse its buffer before result() is asked
+  } else
     st.smooth_grey = input.clone();
   cv::GaussianBlur(st.smooth_grey, st.smooth_grey, cv::Size(0, 0), 1.5);
   cv::distanceTransform(255 - st.primitives.edges, st.edge_distance, cv::DIST_L2, 3);
@@ -827,7 +847,6 @@ DetectionResult DetectionSession::result() const {
     if (keep[i]) visible.push_back(std::move(r.shapes[i]));
   for (DetectedShape& d : visible) {
     const LiftedShape& p = st.polished(size_t(d.image_shape.user_index));
-    if (p.type != ShapeType::Cuboid) continue;
     d.camera_T_object = p.camera_T_object;
     d.world_T_object = p.world_T_object;
     d.dimensions = p.dimensions;

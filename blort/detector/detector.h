@@ -141,6 +141,14 @@ struct DetectorConfig {
   /// corners, so a flap's unseen depth or a height taken at a shadow's edge stays off by
   /// 10-30%.
   int polish_on_edges = 1;
+  /// base_from_colour: a reported shape's height is re-read where its base shows the
+  /// strongest colour contrast to the ground (polishBaseOnColour), not a change of brightness
+  /// alone: a contact shadow continues the silhouette below the base and a printed band draws
+  /// an outline above it, and the lift's height ended at either (cylinders 15-25% too tall).
+  /// Bit 1: cylinders, bit 2: cuboids (3: both, 0: off). Colour input only; a grey image is
+  /// lifted as before. Playground at 400 ms, TPs within 1 cm and 10% size: off 323 of 390,
+  /// cylinders 351 of 392, both 355 of 391 (cylinders 115 of 120, flaps 131 of 159).
+  int base_from_colour = 3;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

@@ -767,6 +767,127 @@ bool cylinderFromTopRim(const Ellipse& top, double height, const Camera& cam,
   return out.camera_T_object.translation().z() > 0;
 }
 
+bool silhouetteGenerators(const LiftedShape& l, double& phi, double& half_angle) {
+  const double r = l.dimensions.x(), h = l.dimensions.y();
+  const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
+  const double d = eye.head<2>().norm();
+  phi = std::atan2(eye.y(), eye.x());
+  half_angle = kPi;
+  if (!(d > r)) return false;
+  const double cos_half = l.type == ShapeType::Cone ? r * (0.5 * h - eye.z()) / (h * d) : r / d;
+  if (!(std::fabs(cos_half) < 1)) return false;
+  half_angle = std::acos(cos_half);
+  return true;
+}
+
+bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, double height,
+                    LiftedShape& out) {
+  const Eigen::Vector3d eye = world_T_camera.translation();
+  const bool cuboid = shape.type == ShapeType::Cuboid;
+  const double h0 = cuboid ? shape.dimensions.z() : shape.dimensions.y();
+  if (shape.type == ShapeType::Cone || !(height > 0) || !(eye.z() > std::max(h0, height)))
+    return false;
+  const Eigen::Vector3d top0 = shape.world_T_object * Eigen::Vector3d(0, 0, 0.5 * h0);
+  const double scale = (eye.z() - height) / (eye.z() - h0);
+  const Eigen::Vector3d top = eye + scale * (top0 - eye);
+  out = shape;
+  out.dimensions =
+      cuboid ? Eigen::Vector3d(scale * shape.dimensions.x(), scale * shape.dimensions.y(), height)
+             : Eigen::Vector3d(scale * shape.dimensions.x(), height, 0);
+  out.world_T_object.translation() = Eigen::Vector3d(top.x(), top.y(), 0.5 * height);
+  out.camera_T_object = world_T_camera.inverse() * out.world_T_object;
+  return true;
+}
+
+namespace {
+
+/// `contrast` at the image of the object point `p` on a ground-contact outline running along
+/// `along` (object frame), outwards from the image point `centre`; false when the point is
+/// behind the camera.
+bool contactSample(const LiftedShape& l, const Camera& cam, const ContactContrast& contrast,
+                   const Eigen::Vector3d& p, const Eigen::Vector3d& along,
+                   const Eigen::Vector2d& centre, double& value) {
+  const Eigen::Vector3d a = l.camera_T_object * p, b = l.camera_T_object * (p + 1e-3 * along);
+  if (a.z() < 1e-3 || b.z() < 1e-3) return false;
+  const Eigen::Vector2d u = cam.project(a), tangent = cam.project(b) - u;
+  if (!(tangent.norm() > 1e-9)) return false;
+  Eigen::Vector2d outward = Eigen::Vector2d(-tangent.y(), tangent.x()).normalized();
+  if (outward.dot(u - centre) < 0) outward = -outward;
+  value = contrast(u, outward);
+  return true;
+}
+
+/// Median `contrast` along where a lifted cylinder or cuboid meets the ground in the image,
+/// outwards from the base's projected centre: a cylinder's base rim between the feet of its
+/// silhouette generators, a cuboid's visible bottom edges (the ends left out); -1 when none is
+/// visible or the base leaves the image plane.
+double baseContrast(const LiftedShape& l, const Camera& cam, const ContactContrast& contrast) {
+  const bool cuboid = l.type == ShapeType::Cuboid;
+  const double z = -0.5 * (cuboid ? l.dimensions.z() : l.dimensions.y());
+  const Eigen::Vector3d centre_camera = l.camera_T_object * Eigen::Vector3d(0, 0, z);
+  if (centre_camera.z() < 1e-3) return -1;
+  const Eigen::Vector2d centre = cam.project(centre_camera);
+  constexpr int kSamples = 36;  // along a cylinder's rim, or along each edge of a cuboid's base
+  std::vector<double> values;
+  double value = 0;
+  if (cuboid) {
+    const Eigen::Vector3d half = l.dimensions / 2;
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
+    for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
+      if (edge.from.z() > -1 || edge.to.z() > -1) continue;  // not on the ground
+      const Eigen::Vector3d p0 = edge.from.cwiseProduct(half), p1 = edge.to.cwiseProduct(half);
+      for (int k = 2; k < kSamples - 1; ++k) {
+        if (!contactSample(l, cam, contrast, p0 + (p1 - p0) * (double(k) / kSamples), p1 - p0,
+                           centre, value))
+          return -1;
+        values.push_back(value);
+      }
+    }
+  } else {
+    double phi = 0, half_angle = 0;
+    if (!silhouetteGenerators(l, phi, half_angle)) return -1;
+    const double r = l.dimensions.x();
+    for (int k = 1; k < kSamples; ++k) {
+      const double t = phi - half_angle + 2 * half_angle * k / kSamples;
+      if (!contactSample(l, cam, contrast, Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z),
+                         Eigen::Vector3d(-std::sin(t), std::cos(t), 0), centre, value))
+        return -1;
+      values.push_back(value);
+    }
+  }
+  if (values.empty()) return -1;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+}  // namespace
+
+double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
+                          const ContactContrast& contrast, double min_contrast) {
+  if (shape.type == ShapeType::Cone) return 0;
+  const double h0 = shape.type == ShapeType::Cuboid ? shape.dimensions.z() : shape.dimensions.y();
+  double best = -1;
+  LiftedShape best_shape;
+  for (double h = 0.75 * h0; h <= 1.33 * h0; h *= 1.015) {
+    LiftedShape c;
+    if (!shapeWithTopAt(shape, world_T_camera, h, c)) continue;
+    const double value = baseContrast(c, cam, contrast);
+    if (value > best) best = value, best_shape = c;
+  }
+  // A cuboid's lift already fits its bottom corners, and its polish on the edges its bottom
+  // edges; its base moves only when the lifted one shows no colour edge (3x less than the
+  // best). Playground at 400 ms, flaps within 1 cm and 10%: always moved 105 of 151, moved at
+  // 1.5x 124 of 159, at 3x 131 of 159 (127 of 160 unmoved). A cylinder's lift ends where the
+  // edges end, which is not where its base is, and it always moves (at 3x 113 of 118 cylinders
+  // within 1 cm and 10%, always 115 of 117, the heights 1-4% nearer).
+  const double factor = shape.type == ShapeType::Cuboid ? 3 : 0;
+  if (!(best >= min_contrast) || !(best >= factor * baseContrast(shape, cam, contrast))) return 0;
+  const double rms = shape.reprojection_rms_px;
+  shape = best_shape;
+  shape.reprojection_rms_px = rms;
+  return best;
+}
+
 bool liftCone(const Shape2D& s, const std::vector<Ellipse>& ellipses, const Primitives& prim,
               const Camera& cam, const Isometry3d& world_T_camera, LiftedShape& out) {
   if (s.type != ShapeType::Cone || s.ellipses[0] < 0) return false;

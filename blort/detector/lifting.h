@@ -80,6 +80,42 @@ bool liftCylinder(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
 /// is no circle's image in that plane.
 bool cylinderFromTopRim(const Ellipse& top, double height, const Camera& camera,
                         const Isometry3d& world_T_camera, LiftedShape& out);
+/// Where a lifted cylinder's or cone's two silhouette generators touch its base rim, as polar
+/// angles phi +- half_angle in the object frame (phi: azimuth of the camera). For a cylinder
+/// the view ray grazes the side there (cos = r / d); for a cone the tangent plane along the
+/// generator contains the eye, n(t) . (eye - B(t)) = 0 with n(t) ~ (h cos t, h sin t, r).
+/// False when the camera is over the top (d <= r) or a cone shows no generators (seen from
+/// above its apex cone); half_angle is then pi.
+bool silhouetteGenerators(const LiftedShape& shape, double& phi, double& half_angle);
+/// The cylinder or cuboid whose top (rim or face) projects where `shape`'s does, `height`
+/// (metres) tall: a top alone fixes the object only up to a scale about the camera centre
+/// (cylinderFromTopRim), so its centre and horizontal extents scale with the top's distance
+/// from the camera; orientation is kept. False for a cone, or when the camera is not above
+/// both tops.
+bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, double height,
+                    LiftedShape& out);
+
+/// Contrast across a ground-contact outline point `point` (pixels), between the image a few
+/// pixels inside and outside along the unit image direction `outward`, in a measure that a
+/// shadow (a darkening of the ground) does not produce; 0 where it cannot be measured.
+using ContactContrast =
+    std::function<double(const Eigen::Vector2d& point, const Eigen::Vector2d& outward)>;
+
+/// Re-reads a lifted cylinder's or cuboid's height where its base meets the ground. Along the
+/// family its top allows (shapeWithTopAt, 0.75 to 1.33 x the lifted height in 1.5% steps) the
+/// base's visible outline (a cylinder's near half rim, a cuboid's visible bottom edges) is
+/// sampled, 35 points per rim or edge, and scored by the median `contrast` across it; the
+/// height whose base scores highest is taken when that median is at least `min_contrast`, and
+/// for a cuboid 3x the lifted base's. Edge evidence alone cannot place a base that stands on
+/// its own contact shadow: the shadow's edge continues the silhouette and draws an outline of
+/// its own below the base, and a printed band draws one above it. Object against ground
+/// differs in colour; shadow against ground does not. Returns the chosen height's median
+/// contrast, or 0 when `shape` was left as it was (a cone, or no height qualified). The
+/// reported reprojection_rms_px stays the lift's.
+double polishBaseOnColour(LiftedShape& shape, const Camera& camera,
+                          const Isometry3d& world_T_camera, const ContactContrast& contrast,
+                          double min_contrast);
+
 /// Lifts a cone from its base ellipse (on the ground) and apex.
 bool liftCone(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
               const Primitives& primitives, const Camera& camera, const Isometry3d& world_T_camera,

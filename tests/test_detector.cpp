@@ -699,6 +699,46 @@ TEST(Detector, ShapeWithTopAtKeepsTheTopsImage) {
   }
 }
 
+TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
+  // Playground scenes 26 and 30 (blort_detect_bench): a one-face cuboid of 86 x 86 x 38 mm
+  // from a cube's top and a line of the ground below it, and a cylinder of r 95 mm and h 18 mm
+  // from a rim printed on the ground. At no height their tops allow do their bases differ from
+  // the ground in colour (median log-chromaticity contrast 0.01; every true positive of the
+  // bench 0.07 or more), so below min_base_contrast they are dropped; the shapes that match an
+  // object of the same images stay.
+  auto context = gl::Context::create();
+  const int cases[][2] = {{26, 1}, {30, 2}};
+  for (const auto& c : cases) {
+    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+    const test::PlaygroundScene& scene = view.scene;
+    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    // Reported shapes within 1 cm and 10% of an object of their kind, and the others.
+    auto shapes = [&](double floor, int& true_ones, int& false_ones) {
+      DetectorConfig config;
+      config.max_search_steps = 150000;  // deterministic budget
+      config.budget_ms = 60000;
+      config.min_base_contrast = floor;
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
+      true_ones = false_ones = 0;
+      for (const DetectedShape& d : r.shapes) {
+        bool matches = false;
+        for (const test::PlayObject& o : scene.objects)
+          matches |=
+              (o.shape == test::PlayShape::Cuboid) == (d.type == ShapeType::Cuboid) &&
+              (d.world_T_object.translation() - o.world_T_object.translation()).norm() < 0.01 &&
+              test::relativeSizeError(d.dimensions, o) < 0.1;
+        (matches ? true_ones : false_ones) += 1;
+      }
+    };
+    int true_without = 0, false_without = 0, true_with = 0, false_with = 0;
+    shapes(0, true_without, false_without);
+    shapes(DetectorConfig{}.min_base_contrast, true_with, false_with);
+    EXPECT_LT(false_with, false_without) << what;  // the case the floor is for
+    EXPECT_EQ(true_with, true_without) << what;
+  }
+}
+
 TEST(Detector, WeakExplanationsAreNotReported) {
   // Playground scenes 12, 19 and 33 (blort_detect_bench): a disc printed on the ground lifted
   // as a cylinder of r 154 mm and h 19 mm (score 0.099), a cone from a rim and two stray lines
@@ -717,6 +757,7 @@ TEST(Detector, WeakExplanationsAreNotReported) {
       config.max_search_steps = 100000;  // deterministic budget
       config.budget_ms = 60000;
       if (!floors) config.min_round_score = config.min_top_edge_score = 0;
+      config.min_base_contrast = 0;  // the score floors alone (it drops two of these, too)
       const DetectionResult r =
           Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
       false_ones = true_ones = 0;

@@ -27,6 +27,9 @@ void DetectorConfig::validate() const {
     bad("min_outline_support must be in [0, 1]");
   if (!(min_cuboid_score >= 0 && min_cuboid_score <= 1)) bad("min_cuboid_score must be in [0, 1]");
   if (!(min_round_score >= 0 && min_round_score <= 1)) bad("min_round_score must be in [0, 1]");
+  if (base_from_colour < 0 || base_from_colour > 3) bad("base_from_colour must be 0, 1, 2 or 3");
+  if (!(min_base_contrast >= 0) || !std::isfinite(min_base_contrast))
+    bad("min_base_contrast must be >= 0");
   if (!(min_top_edge_score >= 0 && min_top_edge_score <= 1))
     bad("min_top_edge_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
@@ -88,6 +91,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
   v("polish_on_edges", c.polish_on_edges);
   v("base_from_colour", c.base_from_colour);
+  v("min_base_contrast", c.min_base_contrast);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
@@ -302,20 +306,26 @@ struct DetectionSession::State {
   /// 15 deg 325 (without the polish 317).
   static constexpr double kPolishOrientationDeg = 15;
 
-  /// The least median log-chromaticity contrast along a cylinder's base rim for
-  /// polishCylinderBase to move it (object against ground on the playground: 0.1-1.3 at the
-  /// true base; a contact shadow's edge 0.01-0.05).
+  /// The least median log-chromaticity contrast along a shape's base for polishBaseOnColour
+  /// to move it (object against ground on the playground: 0.1-1.3 at the true base; a contact
+  /// shadow's edge 0.01-0.05).
   static constexpr double kMinBaseChroma = 0.05;
 
   /// Per lifted shape, its pose and size polished on the image edges (polished()), once asked.
   mutable std::vector<std::optional<LiftedShape>> polished_cache;
+  /// Per lifted shape, once polished: the strongest median colour contrast its base showed
+  /// over the heights its top allows (polishBaseOnColour), -1 where it was not read.
+  mutable std::vector<double> base_contrast;
 
   /// The lifted shape `index` as reported: polished on the image edges
   /// (DetectorConfig::polish_on_edges; cuboids) once it has been chosen for a result. Only
   /// reported shapes are polished, after every decision about them was taken on the lift, so
   /// the polish changes where a shape is, not whether it is found.
   const LiftedShape& polished(size_t index) const {
-    if (polished_cache.size() < lifted.size()) polished_cache.resize(lifted.size());
+    if (polished_cache.size() < lifted.size()) {
+      polished_cache.resize(lifted.size());
+      base_contrast.resize(lifted.size(), -1);
+    }
     std::optional<LiftedShape>& p = polished_cache[index];
     if (p) return *p;
     p = lifted[index];
@@ -331,7 +341,9 @@ struct DetectionSession::State {
                                               const Eigen::Vector2d& outward) {
         return chromaAcross(u, outward);
       };
-      polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
+      if (!colour.empty())
+        base_contrast[index] =
+            polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
     }
     return *p;
   }
@@ -845,14 +857,21 @@ DetectionResult DetectionSession::result() const {
   std::vector<DetectedShape> visible;
   for (size_t i = 0; i < r.shapes.size(); ++i)
     if (keep[i]) visible.push_back(std::move(r.shapes[i]));
+  r.shapes.clear();
   for (DetectedShape& d : visible) {
-    const LiftedShape& p = st.polished(size_t(d.image_shape.user_index));
+    const size_t index = size_t(d.image_shape.user_index);
+    const LiftedShape& p = st.polished(index);
+    // An object stands on the ground with a base of its own colour at some height its top
+    // allows; an outline lifted from ground print, or from a sheet's corner and a stray line,
+    // has the ground on both sides of every such base.
+    const double base = st.base_contrast[index];
+    if (base >= 0 && base < st.detector->config().min_base_contrast) continue;
     d.camera_T_object = p.camera_T_object;
     d.world_T_object = p.world_T_object;
     d.dimensions = p.dimensions;
     d.mesh = shapeMesh(p, st.detector->config().mesh_segments);
+    r.shapes.push_back(std::move(d));
   }
-  r.shapes = std::move(visible);
   return r;
 }
 

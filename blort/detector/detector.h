@@ -149,6 +149,14 @@ struct DetectorConfig {
   /// lifted as before. Playground at 400 ms, TPs within 1 cm and 10% size: off 323 of 390,
   /// cylinders 351 of 392, both 355 of 391 (cylinders 115 of 120, flaps 131 of 159).
   int base_from_colour = 3;
+  /// min_base_contrast: a shape whose base is read (base_from_colour) is reported only if, at
+  /// some height its top allows, the base differs from the ground in colour by at least this
+  /// median log-chromaticity contrast (0: off). Playground at 400 ms: every true positive
+  /// 0.07 or more, two false positives 0.009-0.01 (a one-face cuboid from a cube's top and a
+  /// ground line, a rim printed on the ground): 392 / 20 -> 392 / 18; one-colour playground
+  /// 359 / 22 -> 359 / 19. An object whose base has the ground's colour (a green box on a
+  /// green table) is dropped too, so the floor sits well below the true bases seen.
+  double min_base_contrast = 0.03;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

@@ -864,7 +864,7 @@ double baseContrast(const LiftedShape& l, const Camera& cam, const ContactContra
 
 double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
                           const ContactContrast& contrast, double min_contrast) {
-  if (shape.type == ShapeType::Cone) return 0;
+  if (shape.type == ShapeType::Cone) return -1;
   const double h0 = shape.type == ShapeType::Cuboid ? shape.dimensions.z() : shape.dimensions.y();
   double best = -1;
   LiftedShape best_shape;
@@ -881,7 +881,8 @@ double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3
   // edges end, which is not where its base is, and it always moves (at 3x 113 of 118 cylinders
   // within 1 cm and 10%, always 115 of 117, the heights 1-4% nearer).
   const double factor = shape.type == ShapeType::Cuboid ? 3 : 0;
-  if (!(best >= min_contrast) || !(best >= factor * baseContrast(shape, cam, contrast))) return 0;
+  if (!(best >= min_contrast) || !(best >= factor * baseContrast(shape, cam, contrast)))
+    return best;
   const double rms = shape.reprojection_rms_px;
   shape = best_shape;
   shape.reprojection_rms_px = rms;

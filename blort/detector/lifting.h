@@ -109,9 +109,9 @@ using ContactContrast =
 /// for a cuboid 3x the lifted base's. Edge evidence alone cannot place a base that stands on
 /// its own contact shadow: the shadow's edge continues the silhouette and draws an outline of
 /// its own below the base, and a printed band draws one above it. Object against ground
-/// differs in colour; shadow against ground does not. Returns the chosen height's median
-/// contrast, or 0 when `shape` was left as it was (a cone, or no height qualified). The
-/// reported reprojection_rms_px stays the lift's.
+/// differs in colour; shadow against ground does not. Returns the highest median contrast over
+/// the family (whether or not `shape` moved to it), -1 when no height could be measured (a
+/// cone, a base off the image plane). The reported reprojection_rms_px stays the lift's.
 double polishBaseOnColour(LiftedShape& shape, const Camera& camera,
                           const Isometry3d& world_T_camera, const ContactContrast& contrast,
                           double min_contrast);

@@ -318,9 +318,11 @@ struct DetectionSession::State {
   mutable std::vector<double> base_contrast;
 
   /// The lifted shape `index` as reported: polished on the image edges
-  /// (DetectorConfig::polish_on_edges; cuboids) once it has been chosen for a result. Only
-  /// reported shapes are polished, after every decision about them was taken on the lift, so
-  /// the polish changes where a shape is, not whether it is found.
+  /// (DetectorConfig::polish_on_edges; cuboids) and its height re-read at the colour edge of
+  /// its base (base_from_colour, which also fills base_contrast) once it has been chosen for
+  /// a result. Only reported shapes are polished, after every decision about them was taken
+  /// on the lift, so the polish changes where a shape is, not whether it is found; only
+  /// min_base_contrast may then still drop it.
   const LiftedShape& polished(size_t index) const {
     if (polished_cache.size() < lifted.size()) {
       polished_cache.resize(lifted.size());

@@ -104,11 +104,11 @@ using ContactContrast =
 /// Re-reads a lifted cylinder's or cuboid's height where its base meets the ground. Along the
 /// family its top allows (shapeWithTopAt, 0.75 to 1.33 x the lifted height in 1.5% steps) the
 /// base's visible outline (a cylinder's near half rim, a cuboid's visible bottom edges) is
-/// sampled, 35 points per rim or edge, and scored by the median `contrast` across it; the
-/// height whose base scores highest is taken when that median is at least `min_contrast`, and
-/// for a cuboid 3x the lifted base's. Edge evidence alone cannot place a base that stands on
-/// its own contact shadow: the shadow's edge continues the silhouette and draws an outline of
-/// its own below the base, and a printed band draws one above it. Object against ground
+/// sampled (35 points on a rim, 33 on each edge, their ends left out) and scored by the median
+/// `contrast` across it; the height whose base scores highest is taken when that median is at least
+/// `min_contrast`, and for a cuboid 3x the lifted base's. Edge evidence alone cannot place a base
+/// that stands on its own contact shadow: the shadow's edge continues the silhouette and draws an
+/// outline of its own below the base, and a printed band draws one above it. Object against ground
 /// differs in colour; shadow against ground does not. Returns the highest median contrast over
 /// the family (whether or not `shape` moved to it), -1 when no height could be measured (a
 /// cone, a base off the image plane). The reported reprojection_rms_px stays the lift's.

@@ -1117,6 +1117,63 @@ TEST(DetectAndTrack, TracksTheDetectedCubeFromAMovingCamera) {
       1000 * max_lateral, 1000 * max_depth, 1000 * sum_t / spec.frames, max_r * 180 / M_PI);
 }
 
+TEST(DetectAndTrack, TracksTheDetectedCylinderFromAMovingCamera) {
+  // A textured can of r 35 mm and h 100 mm on its contact shadow: detected (its height read at
+  // the colour edge of its base), its label captured as texture at detection, then tracked
+  // while the camera orbits and re-detected without becoming a second object. Measured
+  // (Release): translation max 5.9 mm, mean 2.1 mm, tilt max 0.8 deg. The view is one the
+  // detector gets right: over 24 single-can views (two camera heights, 24 labels) it found 20
+  // cans, 18 within 1 cm and 10%; the misses of size took a printed ring of the cap for the
+  // top rim (r 22-29 mm), and a tracker started on such a can follows it 2-5 cm off in depth.
+  auto context = gl::Context::create();
+  test::PlaygroundSpec spec;
+  spec.frames = 20;
+  spec.orbit_deg = 16;
+  spec.camera_height_m = 0.4;
+  spec.seed = 102;
+  const Eigen::Vector3d dims(0.035, 0.1, 0);  // radius, height
+  test::PlayObject can = makeObject(test::PlayShape::Cylinder, dims, 0.0, 0.0, 0, true);
+  can.mesh = makeCylinder(float(dims.x()), float(dims.y()), 48, synth::makeCylinderTexture(2));
+  auto scene = test::makePlaygroundWith(spec, {can});
+  const Isometry3d& w_T_o = scene.objects[0].world_T_object;
+
+  DetectAndTrackConfig cfg;
+  cfg.detector.max_search_steps = 150000;  // deterministic budget
+  cfg.detector.budget_ms = 60000;
+  cfg.detect_every = 10;
+  cfg.redetect_budget_ms = 60000;
+  cfg.camera_moves = true;
+  DetectAndTrack dt(scene.camera, scene.world_T_camera[0], cfg);
+  double max_t = 0, sum_t = 0, max_tilt = 0;
+  for (int f = 0; f < spec.frames; ++f) {
+    const cv::Mat frame = test::renderPlayground(*context, scene, f, 7);
+    const DetectAndTrackFrame r = dt.process(frame);
+    ASSERT_EQ(r.estimates.size(), 1u) << "frame " << f;
+    if (f == 0) {
+      ASSERT_EQ(r.new_ids.size(), 1u);
+      const DetectedShape& d = dt.objects()[0].detection;
+      EXPECT_EQ(d.type, ShapeType::Cylinder);
+      EXPECT_NEAR(d.dimensions.x(), dims.x(), 0.1 * dims.x());
+      EXPECT_NEAR(d.dimensions.y(), dims.y(), 0.1 * dims.y());
+    }
+    const Isometry3d truth = scene.world_T_camera[size_t(f)].inverse() * w_T_o;
+    const ObjectEstimate& e = r.estimates[0];
+    const double t = (e.camera_T_object.translation() - truth.translation()).norm();
+    // The axis' tilt (the spin about the axis is the label's business, not checked here).
+    const double tilt = std::acos(
+        std::clamp(e.camera_T_object.linear().col(2).dot(truth.linear().col(2)), -1.0, 1.0));
+    max_t = std::max(max_t, t), sum_t += t, max_tilt = std::max(max_tilt, tilt);
+    EXPECT_NE(e.state, TrackState::Lost) << "frame " << f;
+  }
+  EXPECT_EQ(dt.objects().size(), 1u) << "re-detection duplicated the tracked can";
+  EXPECT_LT(sum_t / spec.frames, 0.01);
+  EXPECT_LT(max_t, 0.025);
+  EXPECT_LT(max_tilt * 180 / M_PI, 5.0);
+  std::printf(
+      "tracked can from detection: translation max %.1f mm, mean %.1f mm, tilt max %.2f deg\n",
+      1000 * max_t, 1000 * sum_t / spec.frames, max_tilt * 180 / M_PI);
+}
+
 TEST(DetectAndTrack, BadConfigIsReported) {
   const Camera cam = testCamera();
   const Isometry3d w_T_c = lookAt({-0.4, 0, 0.5}, {0, 0, 0});

@@ -657,6 +657,54 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
   }
 }
 
+TEST(Detector, APrintedRingOnACansCapIsNotTakenForItsRim) {
+  // Single textured cans (r 35 mm, h 100 mm) on the ground. In view 4 the top rim grouped is a
+  // printed ring of the cap, and the can is lifted 17% too narrow; re-read at the colour edge
+  // of its silhouette it is within 10% and 1 cm. Views 5, 7 and 11 are lifted right, and their
+  // radius stays (their silhouettes' plateaus lie 7-9% out: the re-read must not grow them).
+  auto context = gl::Context::create();
+  const Eigen::Vector3d dims(0.035, 0.1, 0);
+  for (const int view : {4, 5, 7, 11}) {
+    test::PlaygroundSpec spec;
+    spec.frames = 1;
+    spec.orbit_deg = 16;
+    spec.camera_height_m = view % 2 ? 0.55 : 0.4;
+    spec.seed = unsigned(100 + view);
+    test::PlayObject can = makeObject(test::PlayShape::Cylinder, dims, 0.0, 0.0, 0, true);
+    can.mesh = makeCylinder(float(dims.x()), float(dims.y()), 48,
+                            synth::makeCylinderTexture(unsigned(view)));
+    const auto scene = test::makePlaygroundWith(spec, {can});
+    const cv::Mat image = test::renderPlayground(*context, scene, 0, 7);
+    // The reported cylinder nearest the can: centre error (m) and radius (m).
+    auto lift = [&](int base_from_colour, double& error, double& radius, double& size) {
+      DetectorConfig config;
+      config.max_search_steps = 150000;  // deterministic budget
+      config.budget_ms = 60000;
+      config.base_from_colour = base_from_colour;
+      const DetectionResult r =
+          Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
+      error = INFINITY;
+      for (const DetectedShape& d : r.shapes) {
+        const double e =
+            (d.world_T_object.translation() - scene.objects[0].world_T_object.translation()).norm();
+        if (d.type != ShapeType::Cylinder || e >= error) continue;
+        error = e, radius = d.dimensions.x();
+        size = test::relativeSizeError(d.dimensions, scene.objects[0]);
+      }
+    };
+    double error = 0, radius = 0, size = 0;
+    lift(3, error, radius, size);
+    const std::string what = "view " + std::to_string(view);
+    EXPECT_LT(error, 0.01) << what;
+    EXPECT_LT(size, view == 4 ? 0.1 : 0.05) << what;  // the right lifts within 1% before
+    if (view == 4) {
+      double lifted_error = 0, lifted_radius = 0, lifted_size = 0;
+      lift(0, lifted_error, lifted_radius, lifted_size);
+      EXPECT_LT(lifted_radius, 0.88 * dims.x()) << what;  // the case the re-read is for
+    }
+  }
+}
+
 TEST(Detector, ShapeWithTopAtKeepsTheTopsImage) {
   // The one-parameter family a top face leaves open: every member projects its top (a
   // cylinder's rim, a cuboid's face) onto the same image outline and stands on the ground.

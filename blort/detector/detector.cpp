@@ -343,6 +343,8 @@ struct DetectionSession::State {
                                               const Eigen::Vector2d& outward) {
         return chromaAcross(u, outward);
       };
+      // A cylinder's radius first: its base is then searched along the right top's family.
+      if (!colour.empty()) polishRadiusOnColour(*p, detector->camera(), contrast, kMinBaseChroma);
       if (!colour.empty())
         base_contrast[index] =
             polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);

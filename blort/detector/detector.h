@@ -147,7 +147,10 @@ struct DetectorConfig {
   /// an outline above it, and the lift's height ended at either (cylinders 15-25% too tall).
   /// Bit 1: cylinders, bit 2: cuboids (3: both, 0: off). Colour input only; a grey image is
   /// lifted as before. Playground at 400 ms, TPs within 1 cm and 10% size: off 323 of 390,
-  /// cylinders 351 of 392, both 355 of 391 (cylinders 115 of 120, flaps 131 of 159).
+  /// cylinders 351 of 392, both 355 of 391 (cylinders 115 of 120, flaps 131 of 159). A
+  /// cylinder's radius is re-read first at the colour edge of its silhouette
+  /// (polishRadiusOnColour: a printed ring on the cap grouped as its top rim): one more
+  /// playground cylinder within 10%, single cans 18 -> 19 of 20.
   int base_from_colour = 3;
   /// min_base_contrast: a shape whose base is read (base_from_colour) is reported only if, at
   /// some height its top allows, the base differs from the ground in colour by at least this

@@ -862,6 +862,60 @@ double baseContrast(const LiftedShape& l, const Camera& cam, const ContactContra
 
 }  // namespace
 
+namespace {
+
+/// Median `contrast` across the two silhouette generators (their ends left out) of the
+/// cylinder `c`, outwards from its axis; -1 when it shows none or leaves the image plane.
+double generatorContrast(const LiftedShape& c, const Camera& cam, const ContactContrast& contrast) {
+  double phi = 0, half_angle = 0;
+  if (!silhouetteGenerators(c, phi, half_angle)) return -1;
+  const Eigen::Vector3d centre_camera = c.camera_T_object.translation();
+  if (centre_camera.z() < 1e-3) return -1;
+  const Eigen::Vector2d centre = cam.project(centre_camera);
+  const double r = c.dimensions.x(), h = c.dimensions.y();
+  std::vector<double> values;
+  double value = 0;
+  for (const double t : {phi - half_angle, phi + half_angle})
+    for (int k = 2; k < 19; ++k) {
+      const Eigen::Vector3d p(r * std::cos(t), r * std::sin(t), h * (k / 20.0 - 0.5));
+      if (!contactSample(c, cam, contrast, p, Eigen::Vector3d::UnitZ(), centre, value)) return -1;
+      values.push_back(value);
+    }
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+}  // namespace
+
+double polishRadiusOnColour(LiftedShape& shape, const Camera& cam, const ContactContrast& contrast,
+                            double min_contrast) {
+  if (shape.type != ShapeType::Cylinder) return -1;
+  const double r0 = shape.dimensions.x();
+  std::vector<std::pair<double, double>> scan;  // radius, generator contrast
+  double best = -1;
+  for (double r = 0.9 * r0; r <= 1.35 * r0; r *= 1.01) {
+    LiftedShape c = shape;
+    c.dimensions.x() = r;
+    scan.push_back({r, generatorContrast(c, cam, contrast)});
+    best = std::max(best, scan.back().second);
+  }
+  if (!(best >= min_contrast)) return best;
+  // Print inside the label scores high too; the silhouette is the outermost strong plateau.
+  // The probe compares points 3 px either side, so the plateau straddles the silhouette by
+  // about that much, and its middle is taken.
+  constexpr double kStrong = 0.8;  // of the best
+  int outer = -1;
+  for (int i = 0; i < int(scan.size()); ++i)
+    if (scan[size_t(i)].second >= kStrong * best) outer = i;
+  int inner = outer;
+  while (inner > 0 && scan[size_t(inner - 1)].second >= kStrong * best) --inner;
+  const double r = std::sqrt(scan[size_t(inner)].first * scan[size_t(outer)].first);
+  // Only a clearly wider can: on correctly lifted ones the plateau's middle lies within
+  // 0-9% of the lift (playground), and growing them by that was a loss.
+  if (r > 1.1 * r0) shape.dimensions.x() = r;
+  return best;
+}
+
 double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
                           const ContactContrast& contrast, double min_contrast) {
   if (shape.type == ShapeType::Cone) return -1;

@@ -116,6 +116,17 @@ double polishBaseOnColour(LiftedShape& shape, const Camera& camera,
                           const Isometry3d& world_T_camera, const ContactContrast& contrast,
                           double min_contrast);
 
+/// Re-reads a lifted cylinder's radius (centre and height kept) at the colour edge of its
+/// silhouette: a printed ring on the cap, concentric with the rim, can be grouped as the top
+/// rim, and the can is then lifted 15-35% too narrow. The two silhouette generators are
+/// sampled for radii 0.9 to 1.35 x the lifted one (1% steps), each scored by the median
+/// `contrast` across them; print inside the label scores high too, so the outermost plateau
+/// of scores within 0.8 of the best is the silhouette, and its middle is taken when it is more
+/// than 1.1 x the lifted radius and the best reaches `min_contrast`. Returns the best score,
+/// -1 when the shape is no cylinder or shows no generators.
+double polishRadiusOnColour(LiftedShape& shape, const Camera& camera,
+                            const ContactContrast& contrast, double min_contrast);
+
 /// Lifts a cone from its base ellipse (on the ground) and apex.
 bool liftCone(const Shape2D& shape, const std::vector<Ellipse>& ellipses,
               const Primitives& primitives, const Camera& camera, const Isometry3d& world_T_camera,

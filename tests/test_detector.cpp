@@ -118,6 +118,29 @@ GroundDetection detectOnGround(gl::Context& context, const std::vector<test::Pla
   return {std::move(scene), std::move(result)};
 }
 
+/// A detector whose budget is `steps` search steps, the same on any machine (the wall-clock
+/// budget only a safety cap).
+DetectorConfig stepBudgetConfig(int steps) {
+  DetectorConfig c;
+  c.max_search_steps = steps;
+  c.budget_ms = 60000;
+  return c;
+}
+
+/// Shapes detected in a bench view's image (or `image`, another version of it).
+DetectionResult detectIn(const test::BenchView& view, const DetectorConfig& config,
+                         const cv::Mat& image = cv::Mat()) {
+  return Detector(view.scene.camera, config)
+      .detect(image.empty() ? view.image : image, view.worldTCamera());
+}
+
+/// Calls check(view) for each blort_detect_bench view {scene, frame}.
+template <typename Check>
+void forEachBenchView(std::initializer_list<std::pair<int, int>> views, Check&& check) {
+  auto context = gl::Context::create();
+  for (const auto& [scene, frame] : views) check(test::benchView(*context, scene, frame));
+}
+
 /// Detector that stops at the first shape (deterministic); the budget is only a safety cap.
 DetectorConfig firstShapeConfig() {
   DetectorConfig c;
@@ -537,10 +560,7 @@ TEST(Detector, ACubeWithASideSeenEdgeOnIsNotDroppedForItsOwnEdge) {
   const test::PlayObject& cube = scene.objects[2];
   ASSERT_EQ(cube.shape, test::PlayShape::Cuboid);
   ASSERT_FALSE(cube.textured);
-  DetectorConfig config;
-  config.max_search_steps = 150000;  // deterministic budget
-  config.budget_ms = 60000;
-  const DetectionResult r = Detector(scene.camera, config).detect(view.image, view.worldTCamera(0));
+  const DetectionResult r = detectIn(view, stepBudgetConfig(150000));
   const Eigen::Vector3d gt = cube.world_T_object.translation();
   bool found = false;
   for (const DetectedShape& d : r.shapes)
@@ -555,20 +575,14 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
   // The lift fits only the six grouped corners, and its unseen depth and height came out
   // 10.5-12.5% off (4.6-7.0 mm); polished on all the box's visible edges they are within 6%
   // and 4 mm.
-  auto context = gl::Context::create();
-  const int cases[][2] = {{6, 0}, {19, 2}};
-  for (const auto& c : cases) {
-    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+  forEachBenchView({{6, 0}, {19, 2}}, [](const test::BenchView& view) {
     const test::PlaygroundScene& scene = view.scene;
     // Position (m) and largest relative extent error of the flap nearest an object of the scene.
     auto flapError = [&](bool polish, double& position, double& size) {
-      DetectorConfig config;
-      config.max_search_steps = 150000;  // deterministic budget
-      config.budget_ms = 60000;
+      DetectorConfig config = stepBudgetConfig(150000);
       config.polish_on_edges = polish;
       config.base_from_colour = 0;  // the edge polish alone
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
+      const DetectionResult r = detectIn(view, config);
       position = INFINITY;
       for (const DetectedShape& d : r.shapes)
         for (const test::PlayObject& o : scene.objects) {
@@ -584,11 +598,11 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
     double lift_position = 0, lift_size = 0, position = 0, size = 0;
     flapError(false, lift_position, lift_size);
     flapError(true, position, size);
-    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    const std::string what = view.name();
     EXPECT_GT(lift_size, 0.1) << what;  // the case the polish is for
     EXPECT_LT(position, 0.01) << what;
     EXPECT_LT(size, 0.1) << what;
-  }
+  });
 }
 
 TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
@@ -598,12 +612,9 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
   // came out 16-28% too tall. Re-read where the base differs from the ground in colour, not
   // only in brightness, they are within 10% and 1 cm. A grey image has no colour to read, and
   // the lift is kept as it is.
-  auto context = gl::Context::create();
-  const int cases[][2] = {{35, 0}, {23, 0}, {7, 1}};
-  for (const auto& c : cases) {
-    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+  forEachBenchView({{35, 0}, {23, 0}, {7, 1}}, [](const test::BenchView& view) {
     const test::PlaygroundScene& scene = view.scene;
-    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    const std::string what = view.name();
     // Per object of the scene, the nearest reported shape of its kind: position (m), relative
     // size error and dimensions; position infinity when none was reported.
     struct Match {
@@ -611,12 +622,9 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
       Eigen::Vector3d dimensions = Eigen::Vector3d::Zero();
     };
     auto matches = [&](bool from_colour, const cv::Mat& image) {
-      DetectorConfig config;
-      config.max_search_steps = 150000;  // deterministic budget
-      config.budget_ms = 60000;
+      DetectorConfig config = stepBudgetConfig(150000);
       config.base_from_colour = from_colour ? 3 : 0;
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(image, view.worldTCamera(c[1]));
+      const DetectionResult r = detectIn(view, config, image);
       std::vector<Match> out;
       for (const test::PlayObject& o : scene.objects) {
         const ShapeType type =
@@ -646,7 +654,7 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
       EXPECT_LT(polished[k].size, 0.1) << what << " object " << k;
     }
     EXPECT_GE(cases_for_the_polish, 1) << what;  // the lifts the polish is for
-    if (c[0] == 35) {
+    if (view.index == 35) {
       cv::Mat grey;
       cv::cvtColor(view.image, grey, cv::COLOR_BGR2GRAY);
       const std::vector<Match> from_grey = matches(true, grey);
@@ -654,7 +662,7 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
       for (size_t k = 0; k < lifted.size(); ++k)
         EXPECT_EQ(from_grey[k].dimensions, lifted[k].dimensions) << what << " object " << k;
     }
-  }
+  });
 }
 
 TEST(Detector, APrintedRingOnACansCapIsNotTakenForItsRim) {
@@ -677,9 +685,7 @@ TEST(Detector, APrintedRingOnACansCapIsNotTakenForItsRim) {
     const cv::Mat image = test::renderPlayground(*context, scene, 0, 7);
     // The reported cylinder nearest the can: centre error (m) and radius (m).
     auto lift = [&](int base_from_colour, double& error, double& radius, double& size) {
-      DetectorConfig config;
-      config.max_search_steps = 150000;  // deterministic budget
-      config.budget_ms = 60000;
+      DetectorConfig config = stepBudgetConfig(150000);
       config.base_from_colour = base_from_colour;
       const DetectionResult r =
           Detector(scene.camera, config).detect(image, scene.world_T_camera[0]);
@@ -754,20 +760,14 @@ TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
   // the ground in colour (median log-chromaticity contrast 0.01; every true positive of the
   // bench 0.07 or more), so below min_base_contrast they are dropped; the shapes that match an
   // object of the same images stay.
-  auto context = gl::Context::create();
-  const int cases[][2] = {{26, 1}, {30, 2}};
-  for (const auto& c : cases) {
-    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+  forEachBenchView({{26, 1}, {30, 2}}, [](const test::BenchView& view) {
     const test::PlaygroundScene& scene = view.scene;
-    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    const std::string what = view.name();
     // Reported shapes within 1 cm and 10% of an object of their kind, and the others.
     auto shapes = [&](double floor, int& true_ones, int& false_ones) {
-      DetectorConfig config;
-      config.max_search_steps = 150000;  // deterministic budget
-      config.budget_ms = 60000;
+      DetectorConfig config = stepBudgetConfig(150000);
       config.min_base_contrast = floor;
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
+      const DetectionResult r = detectIn(view, config);
       true_ones = false_ones = 0;
       for (const DetectedShape& d : r.shapes) {
         bool matches = false;
@@ -784,7 +784,7 @@ TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
     shapes(DetectorConfig{}.min_base_contrast, true_with, false_with);
     EXPECT_LT(false_with, false_without) << what;  // the case the floor is for
     EXPECT_EQ(true_with, true_without) << what;
-  }
+  });
 }
 
 TEST(Detector, WeakExplanationsAreNotReported) {
@@ -793,21 +793,15 @@ TEST(Detector, WeakExplanationsAreNotReported) {
   // (0.086), and a one-face cuboid of 27 x 26 x 25 mm from a sheet's corner and a line (0.217),
   // each 10-60 cm from any object. Below min_round_score (0.12) and min_top_edge_score (0.25)
   // they are dropped; the true objects of the same images stay.
-  auto context = gl::Context::create();
-  const int cases[][2] = {{12, 0}, {19, 2}, {33, 3}};
-  for (const auto& c : cases) {
-    const test::BenchView view = test::benchView(*context, c[0], c[1]);
+  forEachBenchView({{12, 0}, {19, 2}, {33, 3}}, [](const test::BenchView& view) {
     const test::PlaygroundScene& scene = view.scene;
-    const std::string what = "scene " + std::to_string(c[0]) + " frame " + std::to_string(c[1]);
+    const std::string what = view.name();
     // Shapes reported farther than 5 cm from every object / near one, with the floors or not.
     auto shapes = [&](bool floors, int& false_ones, int& true_ones) {
-      DetectorConfig config;
-      config.max_search_steps = 100000;  // deterministic budget
-      config.budget_ms = 60000;
+      DetectorConfig config = stepBudgetConfig(100000);
       if (!floors) config.min_round_score = config.min_top_edge_score = 0;
       config.min_base_contrast = 0;  // the score floors alone (it drops two of these, too)
-      const DetectionResult r =
-          Detector(scene.camera, config).detect(view.image, view.worldTCamera(c[1]));
+      const DetectionResult r = detectIn(view, config);
       false_ones = true_ones = 0;
       for (const DetectedShape& d : r.shapes) {
         double nearest = INFINITY;
@@ -825,7 +819,7 @@ TEST(Detector, WeakExplanationsAreNotReported) {
     EXPECT_GE(false_without, 1) << what;  // the case the floor is for
     EXPECT_EQ(false_with, 0) << what;
     EXPECT_EQ(true_with, true_without) << what;
-  }
+  });
 }
 
 TEST(Detector, APlainCubeWithEquallyLitSidesIsDetectedFromItsOutline) {
@@ -891,9 +885,7 @@ TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {
   // ellipse grouping's convexity test rejected every such arc and cv::fitEllipse's fits of
   // short pieces stopped rims from growing into arcs, so almost no cylinder was found.
   auto context = gl::Context::create();
-  DetectorConfig config;
-  config.max_search_steps = 150000;  // deterministic budget
-  config.budget_ms = 60000;
+  DetectorConfig config = stepBudgetConfig(150000);
   const Eigen::Vector3d dims(0.035, 0.10, 0);  // radius, height
   for (bool textured : {false, true}) {
     int found = 0;
@@ -937,9 +929,7 @@ TEST(Detector, ACylinderWhoseSidesFormNoLinesIsFoundFromItsRim) {
   cylinder.mesh = makeCylinder(0.035f, 0.10f, 48, label);
   double error_sum = 0;
   auto count = [&](bool rim_only, int& from_rim) {
-    DetectorConfig config;
-    config.max_search_steps = 150000;  // deterministic budget
-    config.budget_ms = 60000;
+    DetectorConfig config = stepBudgetConfig(150000);
     config.grouping.rim_only_cylinders = rim_only;
     int found = 0;
     from_rim = 0;
@@ -1186,8 +1176,7 @@ TEST(DetectAndTrack, TracksTheDetectedCylinderFromAMovingCamera) {
   const Isometry3d& w_T_o = scene.objects[0].world_T_object;
 
   DetectAndTrackConfig cfg;
-  cfg.detector.max_search_steps = 150000;  // deterministic budget
-  cfg.detector.budget_ms = 60000;
+  cfg.detector = stepBudgetConfig(150000);
   cfg.detect_every = 10;
   cfg.redetect_budget_ms = 60000;
   cfg.camera_moves = true;

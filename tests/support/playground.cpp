@@ -317,9 +317,13 @@ double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& tr
 BenchView benchView(gl::Context& context, int index, int frame) {
   PlaygroundSpec spec;
   spec.seed = 1000 + unsigned(index);
-  BenchView view{makePlayground(spec), {}};
+  BenchView view{makePlayground(spec), {}, index, frame};
   view.image = renderPlayground(context, view.scene, frame, spec.seed);
   return view;
+}
+
+std::string BenchView::name() const {
+  return "scene " + std::to_string(index) + " frame " + std::to_string(frame);
 }
 
 }  // namespace blort::test

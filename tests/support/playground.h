@@ -72,7 +72,12 @@ double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& tr
 struct BenchView {
   PlaygroundScene scene;
   cv::Mat image;
-  const Isometry3d& worldTCamera(int frame) const { return scene.world_T_camera[size_t(frame)]; }
+  int index = 0, frame = 0;  ///< the bench's scene and camera pose
+  const Isometry3d& worldTCamera(int pose) const { return scene.world_T_camera[size_t(pose)]; }
+  /// The camera pose `image` was rendered from.
+  const Isometry3d& worldTCamera() const { return worldTCamera(frame); }
+  /// "scene S frame F", for failure messages.
+  std::string name() const;
 };
 BenchView benchView(gl::Context& context, int index, int frame);
 

@@ -1161,8 +1161,9 @@ TEST(DetectAndTrack, TracksTheDetectedCylinderFromAMovingCamera) {
   // while the camera orbits and re-detected without becoming a second object. Measured
   // (Release): translation max 5.9 mm, mean 2.1 mm, tilt max 0.8 deg. The view is one the
   // detector gets right: over 24 single-can views (two camera heights, 24 labels) it found 20
-  // cans, 18 within 1 cm and 10%; the misses of size took a printed ring of the cap for the
-  // top rim (r 22-29 mm), and a tracker started on such a can follows it 2-5 cm off in depth.
+  // cans, 19 within 1 cm and 10% (18 before the radius re-read); the misses of size took a
+  // printed ring of the cap for the top rim (r 22-29 mm), and a tracker started on such a can
+  // follows it 2-5 cm off in depth.
   auto context = gl::Context::create();
   test::PlaygroundSpec spec;
   spec.frames = 20;

@@ -787,6 +787,38 @@ TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
   });
 }
 
+TEST(Detector, ShapesWhoseBaseIsNotOnTheGroundAreNotReported) {
+  // Playground scenes 21 and 31 (blort_detect_bench): a 76 mm cube read as a flap of
+  // 76 x 80 x 27 mm (its side closed at a printed band) and a flap of 99 x 120 x 35 mm on a
+  // mat. Just outside their bases lies more of the cube, or the mat, not the ground's colour
+  // (log-chromaticity distance 0.96 and 0.70; the bench's true positives within 1 cm and 10%
+  // reach 0.50), so above max_ground_difference they are dropped; the shapes that match an
+  // object of the same images stay.
+  forEachBenchView({{21, 1}, {31, 0}}, [](const test::BenchView& view) {
+    const test::PlaygroundScene& scene = view.scene;
+    // Reported shapes within 1 cm and 10% of an object of their kind, and the others.
+    auto shapes = [&](double limit, int& true_ones, int& false_ones) {
+      DetectorConfig config = stepBudgetConfig(150000);
+      config.max_ground_difference = limit;
+      true_ones = false_ones = 0;
+      for (const DetectedShape& d : detectIn(view, config).shapes) {
+        bool matches = false;
+        for (const test::PlayObject& o : scene.objects)
+          matches |=
+              (o.shape == test::PlayShape::Cuboid) == (d.type == ShapeType::Cuboid) &&
+              (d.world_T_object.translation() - o.world_T_object.translation()).norm() < 0.01 &&
+              test::relativeSizeError(d.dimensions, o) < 0.1;
+        (matches ? true_ones : false_ones) += 1;
+      }
+    };
+    int true_without = 0, false_without = 0, true_with = 0, false_with = 0;
+    shapes(0, true_without, false_without);
+    shapes(DetectorConfig{}.max_ground_difference, true_with, false_with);
+    EXPECT_LT(false_with, false_without) << view.name();  // the case the limit is for
+    EXPECT_EQ(true_with, true_without) << view.name();
+  });
+}
+
 TEST(Detector, WeakExplanationsAreNotReported) {
   // Playground scenes 12, 19 and 33 (blort_detect_bench): a disc printed on the ground lifted
   // as a cylinder of r 154 mm and h 19 mm (score 0.099), a cone from a rim and two stray lines

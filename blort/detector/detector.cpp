@@ -30,6 +30,8 @@ void DetectorConfig::validate() const {
   if (base_from_colour < 0 || base_from_colour > 3) bad("base_from_colour must be 0, 1, 2 or 3");
   if (!(min_base_contrast >= 0) || !std::isfinite(min_base_contrast))
     bad("min_base_contrast must be >= 0");
+  if (!(max_ground_difference >= 0) || !std::isfinite(max_ground_difference))
+    bad("max_ground_difference must be >= 0");
   if (!(min_top_edge_score >= 0 && min_top_edge_score <= 1))
     bad("min_top_edge_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
@@ -92,6 +94,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("polish_on_edges", c.polish_on_edges);
   v("base_from_colour", c.base_from_colour);
   v("min_base_contrast", c.min_base_contrast);
+  v("max_ground_difference", c.max_ground_difference);
   v("min_size_m", c.min_size_m);
   v("max_size_m", c.max_size_m);
   v("mesh_segments", c.mesh_segments);
@@ -316,6 +319,66 @@ struct DetectionSession::State {
   /// Per lifted shape, once polished: the strongest median colour contrast its base showed
   /// over the heights its top allows (polishBaseOnColour), -1 where it was not read.
   mutable std::vector<double> base_contrast;
+  /// Per lifted shape, once polished: groundDifference() of the polished shape, -1 where it
+  /// was not read.
+  mutable std::vector<double> ground_difference;
+
+  /// Log chromaticity (log B, G, R less their mean) at the pixel nearest to u; false off the
+  /// image or for grey input.
+  bool logChromaticity(const Eigen::Vector2d& u, Eigen::Vector3f& chroma) const {
+    if (colour.empty()) return false;
+    chromaAcross(u, Eigen::Vector2d::UnitX());  // builds log_colour on first use
+    const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+    if (x < 0 || y < 0 || x >= log_colour.cols || y >= log_colour.rows) return false;
+    const cv::Vec3f v = log_colour.at<cv::Vec3f>(y, x);
+    const float mean = (v[0] + v[1] + v[2]) / 3;
+    chroma = Eigen::Vector3f(v[0] - mean, v[1] - mean, v[2] - mean);
+    return true;
+  }
+
+  /// How unlike the ground the image just outside a shape's base is: the median, over its base
+  /// outline (baseOutlineMedian), of the log-chromaticity distance between the point 4 px
+  /// outside and the ground's colour (the per-channel median over 48 points on the ground
+  /// around the shape, 1.6 x its footprint radius + 1 cm from its centre, outside its image
+  /// silhouette). Below a real base lies ground; below a base that is really a printed band
+  /// lies more of the object. -1 when fewer than 8 ground points are in view or there is no
+  /// colour.
+  double groundDifference(const LiftedShape& l) const {
+    if (colour.empty()) return -1;
+    const Camera& cam = detector->camera();
+    const std::vector<cv::Point2f> hull = imageSilhouette(shapeMesh(l, 16), l.camera_T_object, cam);
+    const double reach = 1.6 * (l.type == ShapeType::Cuboid ? 0.5 * l.dimensions.head<2>().norm()
+                                                            : l.dimensions.x()) +
+                         0.01;
+    const Eigen::Vector3d centre = l.world_T_object.translation();
+    const Isometry3d camera_T_world = world_T_camera.inverse();
+    std::array<std::vector<float>, 3> ground;
+    for (int k = 0; k < 48; ++k) {
+      const double a = 2 * kPi * k / 48;
+      const Eigen::Vector3d p =
+          camera_T_world *
+          Eigen::Vector3d(centre.x() + reach * std::cos(a), centre.y() + reach * std::sin(a), 0);
+      if (p.z() < 1e-3) continue;
+      const Eigen::Vector2d u = cam.project(p);
+      // Points 4 px or more outside the silhouette only (the shape may hide the ground there).
+      if (cv::pointPolygonTest(hull, cv::Point2f(float(u.x()), float(u.y())), true) > -4) continue;
+      Eigen::Vector3f c;
+      if (!logChromaticity(u, c)) continue;
+      for (int i = 0; i < 3; ++i) ground[size_t(i)].push_back(c[i]);
+    }
+    if (ground[0].size() < 8) return -1;
+    Eigen::Vector3f g;
+    for (int i = 0; i < 3; ++i) {
+      std::vector<float>& v = ground[size_t(i)];
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      g[i] = v[v.size() / 2];
+    }
+    const ContactContrast distance = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& out) {
+      Eigen::Vector3f c;
+      return logChromaticity(u + 4 * out, c) ? double((c - g).norm()) : 0.0;
+    };
+    return baseOutlineMedian(l, cam, distance);
+  }
 
   /// The lifted shape `index` as reported: polished on the image edges
   /// (DetectorConfig::polish_on_edges; cuboids) and its height re-read at the colour edge of
@@ -327,6 +390,7 @@ struct DetectionSession::State {
     if (polished_cache.size() < lifted.size()) {
       polished_cache.resize(lifted.size());
       base_contrast.resize(lifted.size(), -1);
+      ground_difference.resize(lifted.size(), -1);
     }
     std::optional<LiftedShape>& p = polished_cache[index];
     if (p) return *p;
@@ -349,6 +413,8 @@ struct DetectionSession::State {
         base_contrast[index] =
             polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
     }
+    if (detector->config().max_ground_difference > 0)
+      ground_difference[index] = groundDifference(*p);
     return *p;
   }
 
@@ -870,6 +936,11 @@ DetectionResult DetectionSession::result() const {
     // has the ground on both sides of every such base.
     const double base = st.base_contrast[index];
     if (base >= 0 && base < st.detector->config().min_base_contrast) continue;
+    // And just outside its base lies the ground; outside a base that is a printed band (a
+    // flap closed at a band, a can's label read as its foot) lies more of the object.
+    if (!(st.ground_difference[index] <= st.detector->config().max_ground_difference) &&
+        st.ground_difference[index] >= 0)
+      continue;
     d.camera_T_object = p.camera_T_object;
     d.world_T_object = p.world_T_object;
     d.dimensions = p.dimensions;

@@ -160,6 +160,13 @@ struct DetectorConfig {
   /// 359 / 22 -> 359 / 19. An object whose base has the ground's colour (a green box on a
   /// green table) is dropped too, so the floor sits well below the true bases seen.
   double min_base_contrast = 0.03;
+  /// max_ground_difference: a shape is reported only if the image just outside its base looks
+  /// like the ground around it: the median log-chromaticity distance between the points 4 px
+  /// outside its base outline and the ground's median colour on a ring around it is at most
+  /// this (0: off; colour input only). Outside a base that is really a printed band (a flap
+  /// closed at a band, a can's label read as its foot) lies more of the object. Playground at
+  /// 400 ms ...
+  double max_ground_difference = 0.6;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height
   int mesh_segments = 32;     ///< mesh_segments: side faces of cylinder and cone meshes

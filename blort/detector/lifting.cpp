@@ -817,53 +817,6 @@ bool contactSample(const LiftedShape& l, const Camera& cam, const ContactContras
   return true;
 }
 
-/// Median `contrast` along where a lifted cylinder or cuboid meets the ground in the image,
-/// outwards from the base's projected centre: a cylinder's base rim between the feet of its
-/// silhouette generators, a cuboid's visible bottom edges (the ends left out); -1 when none is
-/// visible or the base leaves the image plane.
-double baseContrast(const LiftedShape& l, const Camera& cam, const ContactContrast& contrast) {
-  const bool cuboid = l.type == ShapeType::Cuboid;
-  const double z = -0.5 * (cuboid ? l.dimensions.z() : l.dimensions.y());
-  const Eigen::Vector3d centre_camera = l.camera_T_object * Eigen::Vector3d(0, 0, z);
-  if (centre_camera.z() < 1e-3) return -1;
-  const Eigen::Vector2d centre = cam.project(centre_camera);
-  constexpr int kSamples = 36;  // along a cylinder's rim, or along each edge of a cuboid's base
-  std::vector<double> values;
-  double value = 0;
-  if (cuboid) {
-    const Eigen::Vector3d half = l.dimensions / 2;
-    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
-    for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
-      if (edge.from.z() > -1 || edge.to.z() > -1) continue;  // not on the ground
-      const Eigen::Vector3d p0 = edge.from.cwiseProduct(half), p1 = edge.to.cwiseProduct(half);
-      for (int k = 2; k < kSamples - 1; ++k) {
-        if (!contactSample(l, cam, contrast, p0 + (p1 - p0) * (double(k) / kSamples), p1 - p0,
-                           centre, value))
-          return -1;
-        values.push_back(value);
-      }
-    }
-  } else {
-    double phi = 0, half_angle = 0;
-    if (!silhouetteGenerators(l, phi, half_angle)) return -1;
-    const double r = l.dimensions.x();
-    for (int k = 1; k < kSamples; ++k) {
-      const double t = phi - half_angle + 2 * half_angle * k / kSamples;
-      if (!contactSample(l, cam, contrast, Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z),
-                         Eigen::Vector3d(-std::sin(t), std::cos(t), 0), centre, value))
-        return -1;
-      values.push_back(value);
-    }
-  }
-  if (values.empty()) return -1;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
-}
-
-}  // namespace
-
-namespace {
-
 /// Median `contrast` across the two silhouette generators (their ends left out) of the
 /// cylinder `c`, outwards from its axis; -1 when it shows none or leaves the image plane.
 double generatorContrast(const LiftedShape& c, const Camera& cam, const ContactContrast& contrast) {
@@ -916,6 +869,45 @@ double polishRadiusOnColour(LiftedShape& shape, const Camera& cam, const Contact
   return best;
 }
 
+double baseOutlineMedian(const LiftedShape& l, const Camera& cam, const ContactContrast& contrast) {
+  const bool cuboid = l.type == ShapeType::Cuboid;
+  const double z = -0.5 * (cuboid ? l.dimensions.z() : l.dimensions.y());
+  const Eigen::Vector3d centre_camera = l.camera_T_object * Eigen::Vector3d(0, 0, z);
+  if (centre_camera.z() < 1e-3) return -1;
+  const Eigen::Vector2d centre = cam.project(centre_camera);
+  constexpr int kSamples = 36;  // along a cylinder's rim, or along each edge of a cuboid's base
+  std::vector<double> values;
+  double value = 0;
+  if (cuboid) {
+    const Eigen::Vector3d half = l.dimensions / 2;
+    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
+    for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
+      if (edge.from.z() > -1 || edge.to.z() > -1) continue;  // not on the ground
+      const Eigen::Vector3d p0 = edge.from.cwiseProduct(half), p1 = edge.to.cwiseProduct(half);
+      for (int k = 2; k < kSamples - 1; ++k) {
+        if (!contactSample(l, cam, contrast, p0 + (p1 - p0) * (double(k) / kSamples), p1 - p0,
+                           centre, value))
+          return -1;
+        values.push_back(value);
+      }
+    }
+  } else {
+    double phi = 0, half_angle = 0;
+    if (!silhouetteGenerators(l, phi, half_angle)) return -1;
+    const double r = l.dimensions.x();
+    for (int k = 1; k < kSamples; ++k) {
+      const double t = phi - half_angle + 2 * half_angle * k / kSamples;
+      if (!contactSample(l, cam, contrast, Eigen::Vector3d(r * std::cos(t), r * std::sin(t), z),
+                         Eigen::Vector3d(-std::sin(t), std::cos(t), 0), centre, value))
+        return -1;
+      values.push_back(value);
+    }
+  }
+  if (values.empty()) return -1;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
 double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
                           const ContactContrast& contrast, double min_contrast) {
   if (shape.type == ShapeType::Cone) return -1;
@@ -925,7 +917,7 @@ double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3
   for (double h = 0.75 * h0; h <= 1.33 * h0; h *= 1.015) {
     LiftedShape c;
     if (!shapeWithTopAt(shape, world_T_camera, h, c)) continue;
-    const double value = baseContrast(c, cam, contrast);
+    const double value = baseOutlineMedian(c, cam, contrast);
     if (value > best) best = value, best_shape = c;
   }
   // A cuboid's lift already fits its bottom corners, and its polish on the edges its bottom
@@ -935,7 +927,7 @@ double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3
   // edges end, which is not where its base is, and it always moves (at 3x 113 of 118 cylinders
   // within 1 cm and 10%, always 115 of 117, the heights 1-4% nearer).
   const double factor = shape.type == ShapeType::Cuboid ? 3 : 0;
-  if (!(best >= min_contrast) || !(best >= factor * baseContrast(shape, cam, contrast)))
+  if (!(best >= min_contrast) || !(best >= factor * baseOutlineMedian(shape, cam, contrast)))
     return best;
   const double rms = shape.reprojection_rms_px;
   shape = best_shape;

@@ -101,6 +101,13 @@ bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, 
 using ContactContrast =
     std::function<double(const Eigen::Vector2d& point, const Eigen::Vector2d& outward)>;
 
+/// Median of `contrast` along where a lifted cylinder or cuboid meets the ground in the image,
+/// outwards from the base's projected centre: a cylinder's or cone's base rim between the feet
+/// of its silhouette generators (35 samples), a cuboid's visible bottom edges (33 samples
+/// each, the ends left out); -1 when none is visible or the base leaves the image plane.
+double baseOutlineMedian(const LiftedShape& shape, const Camera& camera,
+                         const ContactContrast& contrast);
+
 /// Re-reads a lifted cylinder's or cuboid's height where its base meets the ground. Along the
 /// family its top allows (shapeWithTopAt, 0.75 to 1.33 x the lifted height in 1.5% steps) the
 /// base's visible outline (a cylinder's near half rim, a cuboid's visible bottom edges) is

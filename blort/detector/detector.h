@@ -164,8 +164,10 @@ struct DetectorConfig {
   /// like the ground around it: the median log-chromaticity distance between the points 4 px
   /// outside its base outline and the ground's median colour on a ring around it is at most
   /// this (0: off; colour input only). Outside a base that is really a printed band (a flap
-  /// closed at a band, a can's label read as its foot) lies more of the object. Playground at
-  /// 400 ms ...
+  /// closed at a band, a can's label read as its foot) lies more of the object. Playground:
+  /// TPs within 1 cm and 10% reach 0.50, most false positives on a band or a mat 0.6-1.1;
+  /// at 400 ms 392 / 18 -> 389 / 15 (the TPs lost were mostly lifted wrong), at 150 ms
+  /// 384 / 18 -> 387 / 12; 0.5: 386 / 15, one-colour playground 359 / 19 -> 354 / 13.
   double max_ground_difference = 0.6;
   double min_size_m = 0.015;  ///< min_size_m: smallest accepted extent / diameter / height
   double max_size_m = 1.0;    ///< max_size_m: largest accepted extent / diameter / height

@@ -134,6 +134,35 @@ DetectionResult detectIn(const test::BenchView& view, const DetectorConfig& conf
       .detect(image.empty() ? view.image : image, view.worldTCamera());
 }
 
+/// Counts the shapes of `r` that lie within 1 cm and 10% size of an object of their kind in
+/// `scene` (accurate) and the others.
+void countAccurate(const DetectionResult& r, const test::PlaygroundScene& scene, int& accurate,
+                   int& others) {
+  accurate = others = 0;
+  for (const DetectedShape& d : r.shapes) {
+    bool matches = false;
+    for (const test::PlayObject& o : scene.objects)
+      matches |= (o.shape == test::PlayShape::Cuboid) == (d.type == ShapeType::Cuboid) &&
+                 (d.world_T_object.translation() - o.world_T_object.translation()).norm() < 0.01 &&
+                 test::relativeSizeError(d.dimensions, o) < 0.1;
+    (matches ? accurate : others) += 1;
+  }
+}
+
+/// Expects that a filter (switched by set(config, on)) drops at least one reported shape of a
+/// bench view that matches no object within 1 cm and 10%, and keeps every one that does.
+template <typename Set>
+void expectDropsOnlyWrongShapes(const test::BenchView& view, Set&& set) {
+  int accurate[2] = {0, 0}, others[2] = {0, 0};
+  for (const int on : {0, 1}) {
+    DetectorConfig config = stepBudgetConfig(150000);
+    set(config, on == 1);
+    countAccurate(detectIn(view, config), view.scene, accurate[on], others[on]);
+  }
+  EXPECT_LT(others[1], others[0]) << view.name();  // the case the filter is for
+  EXPECT_EQ(accurate[1], accurate[0]) << view.name();
+}
+
 /// Calls check(view) for each blort_detect_bench view {scene, frame}.
 template <typename Check>
 void forEachBenchView(std::initializer_list<std::pair<int, int>> views, Check&& check) {
@@ -761,29 +790,9 @@ TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
   // bench 0.07 or more), so below min_base_contrast they are dropped; the shapes that match an
   // object of the same images stay.
   forEachBenchView({{26, 1}, {30, 2}}, [](const test::BenchView& view) {
-    const test::PlaygroundScene& scene = view.scene;
-    const std::string what = view.name();
-    // Reported shapes within 1 cm and 10% of an object of their kind, and the others.
-    auto shapes = [&](double floor, int& true_ones, int& false_ones) {
-      DetectorConfig config = stepBudgetConfig(150000);
-      config.min_base_contrast = floor;
-      const DetectionResult r = detectIn(view, config);
-      true_ones = false_ones = 0;
-      for (const DetectedShape& d : r.shapes) {
-        bool matches = false;
-        for (const test::PlayObject& o : scene.objects)
-          matches |=
-              (o.shape == test::PlayShape::Cuboid) == (d.type == ShapeType::Cuboid) &&
-              (d.world_T_object.translation() - o.world_T_object.translation()).norm() < 0.01 &&
-              test::relativeSizeError(d.dimensions, o) < 0.1;
-        (matches ? true_ones : false_ones) += 1;
-      }
-    };
-    int true_without = 0, false_without = 0, true_with = 0, false_with = 0;
-    shapes(0, true_without, false_without);
-    shapes(DetectorConfig{}.min_base_contrast, true_with, false_with);
-    EXPECT_LT(false_with, false_without) << what;  // the case the floor is for
-    EXPECT_EQ(true_with, true_without) << what;
+    expectDropsOnlyWrongShapes(view, [](DetectorConfig& config, bool on) {
+      if (!on) config.min_base_contrast = 0;
+    });
   });
 }
 
@@ -795,27 +804,9 @@ TEST(Detector, ShapesWhoseBaseIsNotOnTheGroundAreNotReported) {
   // reach 0.50), so above max_ground_difference they are dropped; the shapes that match an
   // object of the same images stay.
   forEachBenchView({{21, 1}, {31, 0}}, [](const test::BenchView& view) {
-    const test::PlaygroundScene& scene = view.scene;
-    // Reported shapes within 1 cm and 10% of an object of their kind, and the others.
-    auto shapes = [&](double limit, int& true_ones, int& false_ones) {
-      DetectorConfig config = stepBudgetConfig(150000);
-      config.max_ground_difference = limit;
-      true_ones = false_ones = 0;
-      for (const DetectedShape& d : detectIn(view, config).shapes) {
-        bool matches = false;
-        for (const test::PlayObject& o : scene.objects)
-          matches |=
-              (o.shape == test::PlayShape::Cuboid) == (d.type == ShapeType::Cuboid) &&
-              (d.world_T_object.translation() - o.world_T_object.translation()).norm() < 0.01 &&
-              test::relativeSizeError(d.dimensions, o) < 0.1;
-        (matches ? true_ones : false_ones) += 1;
-      }
-    };
-    int true_without = 0, false_without = 0, true_with = 0, false_with = 0;
-    shapes(0, true_without, false_without);
-    shapes(DetectorConfig{}.max_ground_difference, true_with, false_with);
-    EXPECT_LT(false_with, false_without) << view.name();  // the case the limit is for
-    EXPECT_EQ(true_with, true_without) << view.name();
+    expectDropsOnlyWrongShapes(view, [](DetectorConfig& config, bool on) {
+      if (!on) config.max_ground_difference = 0;
+    });
   });
 }
 

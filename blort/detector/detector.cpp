@@ -213,27 +213,36 @@ struct DetectionSession::State {
   cv::Mat colour;              // CV_8UC3 copy of a colour input; empty for a grey one
   mutable cv::Mat log_colour;  // CV_32FC3 log(BGR + 8), sigma 1.5; built on first use
 
-  /// Contrast between the colours 3 px either side of u along `normal` in log chromaticity:
-  /// the difference of log(B, G, R) with its mean over the channels taken out, so that a
-  /// change of brightness alone (a shadow, shading) scores 0 and a change of hue or saturation
-  /// does not; 0 off the image or for grey input.
-  double chromaAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
-    if (colour.empty()) return 0;
-    if (log_colour.empty()) {
+  /// log_colour, built on first use (only shapes that are reported read colour).
+  const cv::Mat& logColour() const {
+    if (log_colour.empty() && !colour.empty()) {
       // +8 keeps the logarithm of dark, noisy pixels from dominating.
       colour.convertTo(log_colour, CV_32FC3, 1.0, 8.0);
       cv::GaussianBlur(log_colour, log_colour, cv::Size(0, 0), 1.5);
       cv::log(log_colour, log_colour);
     }
-    const Eigen::Vector2d a = u + 3 * normal, b = u - 3 * normal;
-    const int ax = int(std::lround(a.x())), ay = int(std::lround(a.y()));
-    const int bx = int(std::lround(b.x())), by = int(std::lround(b.y()));
-    const cv::Rect image(0, 0, log_colour.cols, log_colour.rows);
-    if (!image.contains({ax, ay}) || !image.contains({bx, by})) return 0;
-    const cv::Vec3f d = log_colour.at<cv::Vec3f>(ay, ax) - log_colour.at<cv::Vec3f>(by, bx);
-    const float mean = (d[0] + d[1] + d[2]) / 3;
-    const cv::Vec3f chroma = d - cv::Vec3f(mean, mean, mean);
-    return double(std::sqrt(chroma.dot(chroma)));
+    return log_colour;
+  }
+
+  /// Log chromaticity (log B, G, R less their mean) at the pixel nearest to u; false off the
+  /// image or for grey input.
+  bool logChromaticity(const Eigen::Vector2d& u, Eigen::Vector3f& chroma) const {
+    const cv::Mat& l = logColour();
+    const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
+    if (l.empty() || x < 0 || y < 0 || x >= l.cols || y >= l.rows) return false;
+    const cv::Vec3f v = l.at<cv::Vec3f>(y, x);
+    const float mean = (v[0] + v[1] + v[2]) / 3;
+    chroma = Eigen::Vector3f(v[0] - mean, v[1] - mean, v[2] - mean);
+    return true;
+  }
+
+  /// Contrast between the colours 3 px either side of u along `normal` in log chromaticity,
+  /// so that a change of brightness alone (a shadow, shading) scores 0 and a change of hue or
+  /// saturation does not; 0 off the image or for grey input.
+  double chromaAcross(const Eigen::Vector2d& u, const Eigen::Vector2d& normal) const {
+    Eigen::Vector3f a, b;
+    if (!logChromaticity(u + 3 * normal, a) || !logChromaticity(u - 3 * normal, b)) return 0;
+    return double((a - b).norm());
   }
   mutable EdgelOrientation edgel_orientation;  // built on first use (edgelOrientation())
 
@@ -322,19 +331,6 @@ struct DetectionSession::State {
   /// Per lifted shape, once polished: groundDifference() of the polished shape, -1 where it
   /// was not read.
   mutable std::vector<double> ground_difference;
-
-  /// Log chromaticity (log B, G, R less their mean) at the pixel nearest to u; false off the
-  /// image or for grey input.
-  bool logChromaticity(const Eigen::Vector2d& u, Eigen::Vector3f& chroma) const {
-    if (colour.empty()) return false;
-    chromaAcross(u, Eigen::Vector2d::UnitX());  // builds log_colour on first use
-    const int x = int(std::lround(u.x())), y = int(std::lround(u.y()));
-    if (x < 0 || y < 0 || x >= log_colour.cols || y >= log_colour.rows) return false;
-    const cv::Vec3f v = log_colour.at<cv::Vec3f>(y, x);
-    const float mean = (v[0] + v[1] + v[2]) / 3;
-    chroma = Eigen::Vector3f(v[0] - mean, v[1] - mean, v[2] - mean);
-    return true;
-  }
 
   /// How unlike the ground the image just outside a shape's base is: the median, over its base
   /// outline (baseOutlineMedian), of the log-chromaticity distance between the point 4 px

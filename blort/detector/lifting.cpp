@@ -801,6 +801,12 @@ bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, 
 
 namespace {
 
+/// The median (upper middle) of a non-empty sample; reorders it.
+double median(std::vector<double>& values) {
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
 /// `contrast` at the image of the object point `p` on a ground-contact outline running along
 /// `along` (object frame), outwards from the image point `centre`; false when the point is
 /// behind the camera.
@@ -834,8 +840,7 @@ double generatorContrast(const LiftedShape& c, const Camera& cam, const ContactC
       if (!contactSample(c, cam, contrast, p, Eigen::Vector3d::UnitZ(), centre, value)) return -1;
       values.push_back(value);
     }
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
+  return median(values);
 }
 
 }  // namespace
@@ -904,8 +909,7 @@ double baseOutlineMedian(const LiftedShape& l, const Camera& cam, const ContactC
     }
   }
   if (values.empty()) return -1;
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
+  return median(values);
 }
 
 double polishBaseOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,

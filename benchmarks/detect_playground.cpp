@@ -440,9 +440,39 @@ int main(int argc, char** argv) {
               }
               if (detail >= 0) ++rim_detail[tex][detail];
             }
-            if (!overlays.empty())
-              cv::imwrite(overlays + cv::format("/scene%03d_%d.png", sc, f),
-                          detector::drawDetections(image, scene.camera, r, &session.primitives()));
+            if (!overlays.empty()) {
+              cv::Mat overlay =
+                  detector::drawDetections(image, scene.camera, r, &session.primitives());
+              // The truth's silhouettes in white, to see which way a lift is off.
+              const Isometry3d camera_T_world = scene.world_T_camera[size_t(f)].inverse();
+              for (const auto& o : scene.objects) {
+                if (o.shape == test::PlayShape::Cuboid) {
+                  // All twelve edges, the hidden ones too: where the top's front edge is.
+                  auto corner = [&](int k) {
+                    const Eigen::Vector3d p =
+                        camera_T_world * o.world_T_object *
+                        Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * o.dimensions.x(),
+                                        (k & 2 ? 0.5 : -0.5) * o.dimensions.y(),
+                                        (k & 4 ? 0.5 : -0.5) * o.dimensions.z());
+                    const Eigen::Vector2d u = scene.camera.project(p);
+                    return cv::Point2d(u.x(), u.y());
+                  };
+                  for (int a = 0; a < 8; ++a)
+                    for (int bit = 1; bit < 8; bit <<= 1)
+                      if (!(a & bit))
+                        cv::line(overlay, corner(a), corner(a | bit), cv::Scalar(255, 255, 255), 1,
+                                 cv::LINE_AA);
+                  continue;
+                }
+                std::vector<cv::Point> hull;
+                for (const cv::Point2f& q : detector::imageSilhouette(
+                         o.mesh, camera_T_world * o.world_T_object, scene.camera))
+                  hull.emplace_back(cvRound(q.x), cvRound(q.y));
+                if (!hull.empty())
+                  cv::polylines(overlay, hull, true, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+              }
+              cv::imwrite(overlays + cv::format("/scene%03d_%d.png", sc, f), overlay);
+            }
             if (!overlays.empty() && std::getenv("BLORT_DETECT_EDGES"))
               cv::imwrite(overlays + cv::format("/scene%03d_%d_edges.png", sc, f),
                           session.primitives().edges);

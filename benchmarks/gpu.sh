@@ -45,6 +45,18 @@ export BLORT_GL=egl-device
   "$blort" bench --backend gl --gl-backend egl-device --frames 150 --csv "$out/bench.csv" \
     --plot "$out/fig10.png" --plot-particles 50,100,200,400,800,1600 --memory-frames 10000 --schedule 10
   echo
+  # The GL path finishes with the CPU backend's edge alignment by default (a CPU edge
+  # extraction and one more representative render per frame); without it, the pure GPU path.
+  printf '%%YAML:1.0\n---\nalign_iterations: 0\n' > "$out/no-align.yaml"
+  echo "## blort bench --backend gl, align_iterations 0 (GPU only, no CPU alignment)"
+  echo
+  "$blort" bench --backend gl --gl-backend egl-device --frames 150 --objects box,scene \
+    --config "$out/no-align.yaml" --recognition-frames 0
+  echo
+  echo "## blort bench --backend cpu (the CPU likelihood on this machine's cores)"
+  echo
+  "$blort" bench --backend cpu --objects box,scene --frames 150 --recognition-frames 0
+  echo
   echo "## blort bench (default backend choice on this machine)"
   echo
   "$blort" bench --objects box --frames 150

@@ -137,6 +137,51 @@ TEST(Tracking, GlBackendTracksAModerateSequence) {
   EXPECT_LT(r.accuracy.median_translation_m, 0.008);
 }
 
+// The GL backend has no per-sample model edges of its own; the CPU backend's Gauss-Newton edge
+// alignment finishes its estimate (AlignedGlLikelihood). Started off the truth of a still
+// frame, the aligned GL track ends nearer the truth than the particle estimate alone.
+TEST(TrackerApi, TheGlBackendFinishesWithTheEdgeAlignment) {
+  const Mesh box = texturedBox(21);
+  synth::SequenceSpec spec;
+  spec.seed = 21;
+  spec.frames = 2;
+  const Isometry3d truth = makeTransform(
+      {0.01, -0.005, 0.5},
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 0.6, 0.2).normalized())));
+  cv::Mat frame;
+  {
+    auto context = gl::Context::create();
+    synth::SequenceRenderer renderer(*context, box, spec);
+    frame = renderer.renderFrame(0, truth);
+  }
+  const Isometry3d offset = makeTransform(
+      {0.003, -0.002, 0.006},
+      Eigen::Quaterniond(Eigen::AngleAxisd(1.5 * kDeg, Eigen::Vector3d(0.3, 1, 0).normalized())));
+  double error_mm[2] = {0, 0}, error_deg[2] = {0, 0};
+  for (const int iterations : {0, 5}) {
+    TrackerConfig config;
+    config.backend = "gl";
+    config.alignment.iterations = iterations;
+    parseParticleBudget("2x50", config.filter);
+    Tracker tracker(spec.camera(), config);
+    const int id = tracker.addModel(box);
+    tracker.setPose(id, truth * offset);
+    ObjectEstimate e;
+    for (int i = 0; i < 3; ++i) e = tracker.track(frame).at(id);
+    error_mm[iterations > 0] = 1e3 * (e.camera_T_object.translation() - truth.translation()).norm();
+    const double rotation_deg = rotationDistance(e.camera_T_object, truth) / kDeg;
+    error_deg[iterations > 0] = rotation_deg;
+    std::printf("  gl backend, %d alignment iterations (%s): %.2f mm %.2f deg\n", iterations,
+                tracker.rendererName().c_str(), error_mm[iterations > 0], rotation_deg);
+    EXPECT_EQ(tracker.rendererName().find("gl+cpu-align") != std::string::npos, iterations > 0);
+  }
+  // Measured: 2.25 mm / 1.95 deg without, 1.19 mm / 0.66 deg with the alignment.
+  EXPECT_LT(error_mm[1], 1.6);
+  EXPECT_LT(error_deg[1], 1.0);
+  EXPECT_LT(error_mm[1], 0.75 * error_mm[0]);
+  EXPECT_LT(error_deg[1], 0.75 * error_deg[0]);
+}
+
 TEST(TrackerApi, RejectsBadInput) {
   Eigen::Matrix3d K;
   K << 600, 0, 320, 0, 600, 240, 0, 0, 1;

@@ -10,6 +10,7 @@
 #include "blort/gl/context.h"
 #include "blort/gl/renderer.h"
 #include "blort/imgproc/edges.h"
+#include "blort/tracker/aligned_gl_likelihood.h"
 #include "blort/tracker/cpu_likelihood.h"
 #include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/particle_filter.h"
@@ -236,14 +237,23 @@ struct Tracker::Impl {
     // native CPU evaluation of the same likelihood is several times faster.
     const bool use_gl =
         config.backend == "gl" || (config.backend == "auto" && !context->isSoftware());
+    auto cpuLikelihood = [&] {
+      return std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
+                                             config.max_model_edge_points,
+                                             static_cast<float>(config.geometry_edge_weight));
+    };
     if (use_gl) {
       gl::ScopedCurrent current(*context);
-      likelihood =
+      auto gl_likelihood =
           std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges);
+      // The edge alignment lives in the CPU backend only (per-sample model edges).
+      if (config.alignment.iterations > 0)
+        likelihood =
+            std::make_unique<AlignedGlLikelihood>(std::move(gl_likelihood), cpuLikelihood());
+      else
+        likelihood = std::move(gl_likelihood);
     } else {
-      likelihood = std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
-                                                   config.max_model_edge_points,
-                                                   static_cast<float>(config.geometry_edge_weight));
+      likelihood = cpuLikelihood();
     }
   }
 

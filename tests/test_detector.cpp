@@ -610,7 +610,8 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
     auto flapError = [&](bool polish, double& position, double& size) {
       DetectorConfig config = stepBudgetConfig(150000);
       config.polish_on_edges = polish;
-      config.base_from_colour = 0;  // the edge polish alone
+      config.base_from_colour = 0;              // the edge polish alone
+      config.primitives.colour_supplement = 0;  // on the grey edges its views were chosen on
       const DetectionResult r = detectIn(view, config);
       position = INFINITY;
       for (const DetectedShape& d : r.shapes)
@@ -686,10 +687,12 @@ TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
     if (view.index == 35) {
       cv::Mat grey;
       cv::cvtColor(view.image, grey, cv::COLOR_BGR2GRAY);
+      // Grey input has no colour to read: the polish leaves its lifts as they are.
       const std::vector<Match> from_grey = matches(true, grey);
-      ASSERT_EQ(from_grey.size(), lifted.size());
-      for (size_t k = 0; k < lifted.size(); ++k)
-        EXPECT_EQ(from_grey[k].dimensions, lifted[k].dimensions) << what << " object " << k;
+      const std::vector<Match> lifted_grey = matches(false, grey);
+      ASSERT_EQ(from_grey.size(), lifted_grey.size());
+      for (size_t k = 0; k < lifted_grey.size(); ++k)
+        EXPECT_EQ(from_grey[k].dimensions, lifted_grey[k].dimensions) << what << " object " << k;
     }
   });
 }
@@ -791,6 +794,7 @@ TEST(Detector, ShapesWithoutABaseOfTheirOwnColourAreNotReported) {
   // object of the same images stay.
   forEachBenchView({{26, 1}, {30, 2}}, [](const test::BenchView& view) {
     expectDropsOnlyWrongShapes(view, [](DetectorConfig& config, bool on) {
+      config.primitives.colour_supplement = 0;  // the grey edges its views were chosen on
       if (!on) config.min_base_contrast = 0;
     });
   });
@@ -805,8 +809,36 @@ TEST(Detector, ShapesWhoseBaseIsNotOnTheGroundAreNotReported) {
   // object of the same images stay.
   forEachBenchView({{21, 1}, {31, 0}}, [](const test::BenchView& view) {
     expectDropsOnlyWrongShapes(view, [](DetectorConfig& config, bool on) {
+      config.primitives.colour_supplement = 0;  // the grey edges its views were chosen on
       if (!on) config.max_ground_difference = 0;
     });
+  });
+}
+
+TEST(Detector, ASideOfTheGroundsLuminanceKeepsItsOutline) {
+  // Playground scene 26 (blort_detect_bench): a plain 79 mm cube on a green ground whose grey
+  // level equals that of the cube's shaded sides, so grey edges show only its top. With grey
+  // edges supplemented by colour (colour_supplement) it is found and lifted within 1 cm and
+  // 10%; nothing found with grey edges alone is lost.
+  forEachBenchView({{26, 0}, {26, 2}}, [](const test::BenchView& view) {
+    int accurate[2] = {0, 0}, others[2] = {0, 0};
+    bool cube_found[2] = {false, false};
+    for (const int on : {0, 1}) {
+      DetectorConfig config = stepBudgetConfig(150000);
+      if (!on) config.primitives.colour_supplement = 0;
+      const DetectionResult r = detectIn(view, config);
+      countAccurate(r, view.scene, accurate[on], others[on]);
+      const test::PlayObject& cube = view.scene.objects[2];
+      for (const DetectedShape& d : r.shapes)
+        cube_found[on] |=
+            d.type == ShapeType::Cuboid &&
+            (d.world_T_object.translation() - cube.world_T_object.translation()).norm() < 0.01 &&
+            test::relativeSizeError(d.dimensions, cube) < 0.1;
+    }
+    EXPECT_FALSE(cube_found[0]) << view.name();  // the case the supplement is for
+    EXPECT_TRUE(cube_found[1]) << view.name();
+    EXPECT_GE(accurate[1], accurate[0]) << view.name();
+    EXPECT_LE(others[1], others[0]) << view.name();
   });
 }
 
@@ -1028,6 +1060,9 @@ TEST(Detector, ABoxWithAPrintedBandIsNotCutAtTheBand) {
   // 150 000 (the hypotheses multiply late in the search), so the test stays at 100 000.
   DetectorConfig config = firstShapesConfig(3);
   config.max_search_steps = 100000;
+  // Grey edges, on which the band case was found (with the colour supplement the band
+  // hypothesis no longer forms here even without the tests below).
+  config.primitives.colour_supplement = 0;
   int near_box = 0;
   for (double e : height_errors(config, near_box)) EXPECT_LT(e, 0.15) << "a box cut at the band";
   EXPECT_GE(near_box, 1);
@@ -1521,15 +1556,37 @@ TEST(Detector, ColourEdgesSeparateEqualLuminances) {
   ASSERT_LE(std::abs(int(grey.at<uint8_t>(10, 10)) - int(grey.at<uint8_t>(60, 80))), 1);
   PrimitiveOptions options;
   options.colour_edges = false;
+  options.colour_supplement = 0;
   EXPECT_TRUE(extractPrimitives(image, options).lines.empty());
+  // The strongest channel everywhere, and (the default) grey edges supplemented by colour.
+  PrimitiveOptions supplemented;
+  ASSERT_GT(supplemented.colour_supplement, 0);
   options.colour_edges = true;
-  const Primitives colour = extractPrimitives(image, options);
-  EXPECT_GE(colour.lines.size(), 4u);
-  for (const LineSegment& l : colour.lines) {
-    // Every line lies on the square's border.
-    const Eigen::Vector2d m = (l.a + l.b) / 2;
-    const double to_border = std::min({std::fabs(m.x() - 49.5), std::fabs(m.x() - 109.5),
-                                       std::fabs(m.y() - 29.5), std::fabs(m.y() - 89.5)});
-    EXPECT_LT(to_border, 2.0);
+  for (const PrimitiveOptions& o : {options, supplemented}) {
+    const Primitives colour = extractPrimitives(image, o);
+    EXPECT_GE(colour.lines.size(), 4u);
+    for (const LineSegment& l : colour.lines) {
+      // Every line lies on the square's border.
+      const Eigen::Vector2d m = (l.a + l.b) / 2;
+      const double to_border = std::min({std::fabs(m.x() - 49.5), std::fabs(m.x() - 109.5),
+                                         std::fabs(m.y() - 29.5), std::fabs(m.y() - 89.5)});
+      EXPECT_LT(to_border, 2.0);
+    }
   }
+}
+
+TEST(Detector, ColourSupplementAddsNoLinesWhereGreyShowsTheEdge) {
+  // Print whose colours differ in luminance too: the supplement keeps the grey gradients there
+  // and the grey image's thresholds, so it finds the same lines as grey alone (colour_edges,
+  // the strongest channel everywhere, is what tripled the lines on textured boxes).
+  cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 40, 200));
+  image(cv::Rect(50, 30, 60, 60)).setTo(cv::Scalar(200, 220, 60));
+  image(cv::Rect(65, 45, 30, 30)).setTo(cv::Scalar(20, 90, 20));
+  PrimitiveOptions grey;
+  grey.colour_supplement = 0;
+  const PrimitiveOptions supplemented;
+  EXPECT_EQ(extractPrimitives(image, supplemented).lines.size(),
+            extractPrimitives(image, grey).lines.size());
+  const Primitives a = extractPrimitives(image, supplemented), b = extractPrimitives(image, grey);
+  EXPECT_EQ(cv::countNonZero(a.edges != b.edges), 0);
 }

@@ -32,6 +32,8 @@ void DetectorConfig::validate() const {
     bad("min_base_contrast must be >= 0");
   if (!(max_ground_difference >= 0) || !std::isfinite(max_ground_difference))
     bad("max_ground_difference must be >= 0");
+  if (!(primitives.colour_supplement >= 0) || !std::isfinite(primitives.colour_supplement))
+    bad("colour_supplement must be >= 0");
   if (!(min_top_edge_score >= 0 && min_top_edge_score <= 1))
     bad("min_top_edge_score must be in [0, 1]");
   if (!(min_outline_contrast >= 0 && min_outline_contrast <= 255))
@@ -100,6 +102,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("mesh_segments", c.mesh_segments);
   v("blur_sigma", c.primitives.blur_sigma);
   v("colour_edges", c.primitives.colour_edges);
+  v("colour_supplement", c.primitives.colour_supplement);
   v("high_quantile", c.primitives.high_quantile);
   v("low_ratio", c.primitives.low_ratio);
   v("line_tolerance", c.primitives.line_tolerance);

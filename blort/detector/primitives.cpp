@@ -258,10 +258,15 @@ Primitives extractPrimitives(const cv::Mat& image, const PrimitiveOptions& o) {
   if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
     throw Error("detector: image must be 8-bit grey or BGR");
   cv::Mat input = image;
-  if (image.channels() == 3 && !o.colour_edges) cv::cvtColor(image, input, cv::COLOR_BGR2GRAY);
+  const bool supplement = image.channels() == 3 && !o.colour_edges && o.colour_supplement > 0;
+  if (image.channels() == 3 && !o.colour_edges && !supplement)
+    cv::cvtColor(image, input, cv::COLOR_BGR2GRAY);
   Primitives out;
   AdaptiveCanny canny =
-      adaptiveCanny(input, o.blur_sigma, o.high_quantile, o.low_ratio, o.min_high_threshold);
+      supplement
+          ? adaptiveCannyColourSupplemented(input, o.blur_sigma, o.high_quantile, o.low_ratio,
+                                            o.min_high_threshold, o.colour_supplement)
+          : adaptiveCanny(input, o.blur_sigma, o.high_quantile, o.low_ratio, o.min_high_threshold);
   out.edges = std::move(canny.edges);
   out.high_threshold = canny.high_threshold;
   out.low_threshold = canny.low_threshold;

@@ -299,7 +299,67 @@ void strongestChannelGradient(const cv::Mat& smooth, cv::Mat& dx, cv::Mat& dy) {
   }
 }
 
+/// Sobel magnitude histogram (bins of 1, the last one open) of (dx, dy).
+std::vector<int> magnitudeHistogram(const cv::Mat& dx, const cv::Mat& dy) {
+  std::vector<int> hist(2048, 0);
+  for (int y = 0; y < dx.rows; ++y) {
+    const int16_t* px = dx.ptr<int16_t>(y);
+    const int16_t* py = dy.ptr<int16_t>(y);
+    for (int x = 0; x < dx.cols; ++x) {
+      const int m = int(std::sqrt(double(px[x]) * px[x] + double(py[x]) * py[x]));
+      ++hist[std::min(m, 2047)];
+    }
+  }
+  return hist;
+}
+
+/// Canny on (dx, dy) with the high threshold at the high_quantile of `hist` (at least min_high).
+AdaptiveCanny cannyAtQuantile(const cv::Mat& dx, const cv::Mat& dy, const std::vector<int>& hist,
+                              double high_quantile, double low_ratio, double min_high) {
+  const double target = high_quantile * double(dx.total());
+  double acc = 0;
+  int q = 0;
+  while (q < 2047 && acc + hist[size_t(q)] < target) acc += hist[size_t(q++)];
+  AdaptiveCanny out;
+  out.high_threshold = std::max(min_high, double(q));
+  out.low_threshold = low_ratio * out.high_threshold;
+  cv::Canny(dx, dy, out.edges, out.low_threshold, out.high_threshold, true);
+  return out;
+}
+
 }  // namespace
+
+AdaptiveCanny adaptiveCannyColourSupplemented(const cv::Mat& bgr, double blur_sigma,
+                                              double high_quantile, double low_ratio,
+                                              double min_high, double colour_weight) {
+  if (bgr.empty() || bgr.type() != CV_8UC3)
+    throw Error("adaptiveCannyColourSupplemented: image must be 8-bit BGR");
+  if (!(colour_weight > 0)) throw Error("adaptiveCannyColourSupplemented: colour_weight <= 0");
+  cv::Mat grey, smooth_grey, smooth_bgr, dx, dy, cdx, cdy;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::GaussianBlur(grey, smooth_grey, cv::Size(), blur_sigma);
+  cv::GaussianBlur(bgr, smooth_bgr, cv::Size(), blur_sigma);
+  strongestChannelGradient(smooth_grey, dx, dy);
+  // The thresholds come from the grey gradients alone, so they do not move with the print.
+  const std::vector<int> hist = magnitudeHistogram(dx, dy);
+  strongestChannelGradient(smooth_bgr, cdx, cdy);
+  const double w2 = colour_weight * colour_weight;
+  for (int y = 0; y < bgr.rows; ++y) {
+    int16_t* gx = dx.ptr<int16_t>(y);
+    int16_t* gy = dy.ptr<int16_t>(y);
+    const int16_t* cx = cdx.ptr<int16_t>(y);
+    const int16_t* cy = cdy.ptr<int16_t>(y);
+    for (int x = 0; x < bgr.cols; ++x) {
+      const double g = double(gx[x]) * gx[x] + double(gy[x]) * gy[x];
+      const double c = double(cx[x]) * cx[x] + double(cy[x]) * cy[x];
+      if (w2 * c > g) {
+        gx[x] = int16_t(std::lround(colour_weight * cx[x]));
+        gy[x] = int16_t(std::lround(colour_weight * cy[x]));
+      }
+    }
+  }
+  return cannyAtQuantile(dx, dy, hist, high_quantile, low_ratio, min_high);
+}
 
 AdaptiveCanny adaptiveCanny(const cv::Mat& image, double blur_sigma, double high_quantile,
                             double low_ratio, double min_high) {
@@ -310,24 +370,7 @@ AdaptiveCanny adaptiveCanny(const cv::Mat& image, double blur_sigma, double high
   cv::GaussianBlur(image, smooth, cv::Size(), blur_sigma);
   strongestChannelGradient(smooth, dx, dy);
   // The high threshold follows the magnitude histogram, so contrast and texture set it.
-  std::vector<int> hist(2048, 0);
-  for (int y = 0; y < image.rows; ++y) {
-    const int16_t* px = dx.ptr<int16_t>(y);
-    const int16_t* py = dy.ptr<int16_t>(y);
-    for (int x = 0; x < image.cols; ++x) {
-      const int m = int(std::sqrt(double(px[x]) * px[x] + double(py[x]) * py[x]));
-      ++hist[std::min(m, 2047)];
-    }
-  }
-  const double target = high_quantile * double(image.total());
-  double acc = 0;
-  int q = 0;
-  while (q < 2047 && acc + hist[q] < target) acc += hist[q++];
-  AdaptiveCanny out;
-  out.high_threshold = std::max(min_high, double(q));
-  out.low_threshold = low_ratio * out.high_threshold;
-  cv::Canny(dx, dy, out.edges, out.low_threshold, out.high_threshold, true);
-  return out;
+  return cannyAtQuantile(dx, dy, magnitudeHistogram(dx, dy), high_quantile, low_ratio, min_high);
 }
 
 }  // namespace blort

@@ -96,6 +96,16 @@ struct AdaptiveCanny {
 AdaptiveCanny adaptiveCanny(const cv::Mat& image, double blur_sigma, double high_quantile,
                             double low_ratio, double min_high);
 
+/// adaptiveCanny on the grey image, supplemented by colour where the grey gradient is weak:
+/// per pixel, the strongest BGR channel's gradient times colour_weight (> 0) replaces the grey
+/// gradient where it is larger. The thresholds are those of the grey gradients, so an edge
+/// of the same luminance on both sides (a grey side before a green ground) shows, while print
+/// whose edges already have a luminance step adds no lines. Throws blort::Error unless bgr is
+/// CV_8UC3.
+AdaptiveCanny adaptiveCannyColourSupplemented(const cv::Mat& bgr, double blur_sigma,
+                                              double high_quantile, double low_ratio,
+                                              double min_high, double colour_weight);
+
 /// Phi of the paper as 8-bit lookup: 1 - 2*delta/pi with delta the orientation difference
 /// folded into [0, pi/2]; index by (code_a - code_b) & 255.
 const float* edgeCorrelationTable();

@@ -43,7 +43,7 @@ struct PrimitiveOptions {
   /// where the strongest BGR channel's gradient times this weight exceeds the grey gradient, it
   /// is used instead; the thresholds stay those of the grey image, so print with a luminance
   /// step adds no lines (what sank colour_edges) while a side of the ground's luminance but
-  /// not its colour keeps its outline. Playground at 400 ms: 389 / 14 -> 405 / 13 (0.25 /
+  /// not its colour keeps its outline. Playground at 400 ms: 389 / 14 -> 407 / 12 (0.25 /
   /// 0.35 / 0.5 / 0.7: 398 / 11, 401 / 10, 400 / 12, 392 / 16); its scenes 37-73, 380 / 17
   /// -> 387 / 20; one-colour plain objects 355 / 15 -> 398 / 11. 0 = off; ignored with
   /// colour_edges and for grey images.

@@ -38,6 +38,7 @@
 #include "blort/synth/sequence.h"
 #include "blort/tracker/config.h"
 #include "blort/tracker/cpu_likelihood.h"
+#include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/tracker.h"
 
 namespace fs = std::filesystem;
@@ -270,16 +271,24 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
   const bool trace_path = compare && getenv("BLORT_EVAL_PATH");
   std::unique_ptr<gl::Context> compare_context;
   std::unique_ptr<gl::MeshRenderer> compare_renderer;
-  std::unique_ptr<CpuLikelihood> compare_lh;
+  std::unique_ptr<Likelihood> compare_lh;
   int compare_id = 0;
   if (compare) {
     compare_context = gl::Context::create();
     gl::ScopedCurrent current(*compare_context);
     compare_renderer = std::make_unique<gl::MeshRenderer>(*compare_context, model);
-    compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges,
-                                                 config.model_edges, config.max_model_edge_points,
-                                                 static_cast<float>(config.geometry_edge_weight));
+    // Scored under the likelihood the tracker evaluates with: the GL atlas for backend gl
+    // (and for auto on a GPU), else the CPU backend.
+    if (config.backend == "gl" || (config.backend == "auto" && !compare_context->isSoftware()))
+      compare_lh = std::make_unique<GlLikelihood>(*compare_context, truth.camera,
+                                                  config.camera_edges, config.model_edges);
+    else
+      compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges,
+                                                   config.model_edges, config.max_model_edge_points,
+                                                   static_cast<float>(config.geometry_edge_weight));
     compare_id = compare_lh->addObject(*compare_renderer);
+    std::fprintf(stderr, "    compare: scored under the %s likelihood\n",
+                 compare_lh->name().c_str());
   }
   for (size_t i = 0; i < frames.size(); ++i) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -295,6 +304,7 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
       gl::ShadingOptions sh;
       sh.use_texture = model.face_textured;
       compare_lh->setRepresentative(compare_id, e.camera_T_object, sh);
+      compare_lh->setCoarseness(0.0);
       std::vector<EdgeScore> sc;
       compare_lh->evaluate(compare_id, {e.camera_T_object, truth.camera_T_object[i]}, sc);
       // Under the same re-projection: c along the straight se(3) path estimate -> truth.

@@ -326,14 +326,17 @@ struct DetectionSession::State {
   /// shadow's edge 0.01-0.05).
   static constexpr double kMinBaseChroma = 0.05;
 
-  /// Per lifted shape, its pose and size polished on the image edges (polished()), once asked.
-  mutable std::vector<std::optional<LiftedShape>> polished_cache;
-  /// Per lifted shape, once polished: the strongest median colour contrast its base showed
-  /// over the heights its top allows (polishBaseOnColour), -1 where it was not read.
-  mutable std::vector<double> base_contrast;
-  /// Per lifted shape, once polished: groundDifference() of the polished shape, -1 where it
-  /// was not read.
-  mutable std::vector<double> ground_difference;
+  /// A lifted shape as reported (polished()) and the colour readings taken on it.
+  struct Polished {
+    LiftedShape shape;
+    /// The strongest median colour contrast its base showed over the heights its top allows
+    /// (polishBaseOnColour); -1 where it was not read.
+    double base_contrast = -1;
+    /// groundDifference() of the polished shape; -1 where it was not read.
+    double ground_difference = -1;
+  };
+  /// Per lifted shape, once asked for (polished()).
+  mutable std::vector<std::optional<Polished>> polished_cache;
 
   /// How unlike the ground the image just outside a shape's base is: the median, over its base
   /// outline (baseOutlineMedian), of the log-chromaticity distance between the point 4 px
@@ -381,40 +384,38 @@ struct DetectionSession::State {
 
   /// The lifted shape `index` as reported: polished on the image edges
   /// (DetectorConfig::polish_on_edges; cuboids) and its height re-read at the colour edge of
-  /// its base (base_from_colour, which also fills base_contrast) once it has been chosen for
-  /// a result. Only reported shapes are polished, after every decision about them was taken
-  /// on the lift, so the polish changes where a shape is, not whether it is found; only
-  /// min_base_contrast may then still drop it.
-  const LiftedShape& polished(size_t index) const {
-    if (polished_cache.size() < lifted.size()) {
-      polished_cache.resize(lifted.size());
-      base_contrast.resize(lifted.size(), -1);
-      ground_difference.resize(lifted.size(), -1);
-    }
-    std::optional<LiftedShape>& p = polished_cache[index];
-    if (p) return *p;
-    p = lifted[index];
-    if (p->type == ShapeType::Cuboid && detector->config().polish_on_edges) {
+  /// its base (base_from_colour, which also gives base_contrast) once it has been chosen for
+  /// a result, with its ground difference (max_ground_difference). Only reported shapes are
+  /// polished, after every decision about them was taken on the lift, so the polish changes
+  /// where a shape is, not whether it is found; only min_base_contrast and
+  /// max_ground_difference may then still drop it.
+  const Polished& polished(size_t index) const {
+    if (polished_cache.size() < lifted.size()) polished_cache.resize(lifted.size());
+    std::optional<Polished>& cached = polished_cache[index];
+    if (cached) return *cached;
+    Polished p{lifted[index]};
+    if (p.shape.type == ShapeType::Cuboid && detector->config().polish_on_edges) {
       const EdgelLookup lookup = [this](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
                                         double max_px, Eigen::Vector2d& edgel) {
         return nearestEdgelAlong(u, dir, float(max_px), kPolishOrientationDeg, edgel);
       };
-      polishCuboidOnEdges(*p, detector->camera(), world_T_camera, lookup);
+      polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
     }
-    if (detector->config().base_from_colour & (p->type == ShapeType::Cuboid ? 2 : 1)) {
+    if (!colour.empty() &&
+        detector->config().base_from_colour & (p.shape.type == ShapeType::Cuboid ? 2 : 1)) {
       const ContactContrast contrast = [this](const Eigen::Vector2d& u,
                                               const Eigen::Vector2d& outward) {
         return chromaAcross(u, outward);
       };
       // A cylinder's radius first: its base is then searched along the right top's family.
-      if (!colour.empty()) polishRadiusOnColour(*p, detector->camera(), contrast, kMinBaseChroma);
-      if (!colour.empty())
-        base_contrast[index] =
-            polishBaseOnColour(*p, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
+      polishRadiusOnColour(p.shape, detector->camera(), contrast, kMinBaseChroma);
+      p.base_contrast =
+          polishBaseOnColour(p.shape, detector->camera(), world_T_camera, contrast, kMinBaseChroma);
     }
     if (detector->config().max_ground_difference > 0)
-      ground_difference[index] = groundDifference(*p);
-    return *p;
+      p.ground_difference = groundDifference(p.shape);
+    cached = std::move(p);
+    return *cached;
   }
 
   /// A silhouette generator of a lifted cylinder or cone in its object frame: from its foot on
@@ -929,17 +930,17 @@ DetectionResult DetectionSession::result() const {
   r.shapes.clear();
   for (DetectedShape& d : visible) {
     const size_t index = size_t(d.image_shape.user_index);
-    const LiftedShape& p = st.polished(index);
+    const DetectionSession::State::Polished& polished = st.polished(index);
+    const LiftedShape& p = polished.shape;
     // An object stands on the ground with a base of its own colour at some height its top
     // allows; an outline lifted from ground print, or from a sheet's corner and a stray line,
     // has the ground on both sides of every such base.
-    const double base = st.base_contrast[index];
+    const double base = polished.base_contrast;
     if (base >= 0 && base < st.detector->config().min_base_contrast) continue;
     // And just outside its base lies the ground; outside a base that is a printed band (a
     // flap closed at a band, a can's label read as its foot) lies more of the object.
-    if (!(st.ground_difference[index] <= st.detector->config().max_ground_difference) &&
-        st.ground_difference[index] >= 0)
-      continue;
+    const double ground = polished.ground_difference;
+    if (ground >= 0 && ground > st.detector->config().max_ground_difference) continue;
     d.camera_T_object = p.camera_T_object;
     d.world_T_object = p.world_T_object;
     d.dimensions = p.dimensions;

@@ -24,7 +24,7 @@ int AlignedGlLikelihood::addObject(const gl::MeshRenderer& renderer) {
 
 void AlignedGlLikelihood::setFrame(const cv::Mat& grey, cv::Rect roi) {
   evaluator_->setFrame(grey, roi);
-  aligner_->setFrame(grey, roi);
+  aligner_->setFrameForAlignment(grey, roi);
 }
 
 void AlignedGlLikelihood::setRepresentative(int object, const Isometry3d& camera_T_object,

@@ -11,8 +11,8 @@ namespace blort {
 /// pose. The GL atlas has no per-sample model edges to align, and without the alignment the
 /// GL path stops at the particle estimate (quick suite cut to 60 frames, on llvmpipe: 77.2%
 /// of frames within 5 cm / 5 deg without, 84.0% with it; the CPU backend 97.6%). The aligner
-/// sees the same frames and representative poses; it costs one CPU edge extraction of the
-/// frame's ROI and one more representative render per object and frame.
+/// sees the same frames and representative poses; it costs one CPU thin-edge extraction of
+/// the frame's ROI (no spreading) and one more representative render per object and frame.
 class AlignedGlLikelihood : public Likelihood {
  public:
   /// Both backends must be built for the same camera and edge parameters; neither may be null.

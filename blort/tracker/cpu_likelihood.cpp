@@ -136,6 +136,13 @@ void CpuLikelihood::setFrame(const cv::Mat& grey, cv::Rect roi) {
   camera_edges_ = spreadEdges(camera_thin_, camera_params_);
 }
 
+void CpuLikelihood::setFrameForAlignment(const cv::Mat& grey, cv::Rect roi) {
+  if (grey.cols != camera_.width() || grey.rows != camera_.height())
+    throw Error("frame size does not match the camera");
+  camera_thin_ = thinEdges(grey, roi, camera_params_);
+  camera_edges_ = EdgeImage();  // evaluate() scores nothing until the next setFrame()
+}
+
 namespace {
 
 /// Camera-frame step from the surface point X (face normal N, camera frame) to where the ray

@@ -33,6 +33,9 @@ class CpuLikelihood : public Likelihood {
   std::string name() const override { return "cpu"; }
   int addObject(const gl::MeshRenderer& renderer) override;
   void setFrame(const cv::Mat& grey, cv::Rect roi) override;
+  /// setFrame for a backend used only to align (AlignedGlLikelihood): the thin camera edges
+  /// align() needs, without the spreading that evaluate() reads.
+  void setFrameForAlignment(const cv::Mat& grey, cv::Rect roi);
   void setRepresentative(int object, const Isometry3d& camera_T_object,
                          const gl::ShadingOptions& shading) override;
   void setCoarseness(double coarseness) override;

@@ -448,13 +448,10 @@ int main(int argc, char** argv) {
               for (const auto& o : scene.objects) {
                 if (o.shape == test::PlayShape::Cuboid) {
                   // All twelve edges, the hidden ones too: where the top's front edge is.
+                  const std::vector<Eigen::Vector3d> corners = test::outlinePoints(o);
                   auto corner = [&](int k) {
-                    const Eigen::Vector3d p =
-                        camera_T_world * o.world_T_object *
-                        Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * o.dimensions.x(),
-                                        (k & 2 ? 0.5 : -0.5) * o.dimensions.y(),
-                                        (k & 4 ? 0.5 : -0.5) * o.dimensions.z());
-                    const Eigen::Vector2d u = scene.camera.project(p);
+                    const Eigen::Vector2d u =
+                        scene.camera.project(camera_T_world * corners[size_t(k)]);
                     return cv::Point2d(u.x(), u.y());
                   };
                   for (int a = 0; a < 8; ++a)

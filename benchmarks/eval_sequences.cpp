@@ -279,7 +279,7 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
     compare_renderer = std::make_unique<gl::MeshRenderer>(*compare_context, model);
     // Scored under the likelihood the tracker evaluates with: the GL atlas for backend gl
     // (and for auto on a GPU), else the CPU backend.
-    if (config.backend == "gl" || (config.backend == "auto" && !compare_context->isSoftware()))
+    if (usesGlLikelihood(config, *compare_context))
       compare_lh = std::make_unique<GlLikelihood>(*compare_context, truth.camera,
                                                   config.camera_edges, config.model_edges);
     else

@@ -125,6 +125,10 @@ struct TrackedModel {
   std::vector<bool> curved_faces;         // facets of a curved surface (EdgeSourceConfig)
 };
 
+bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context) {
+  return config.backend == "gl" || (config.backend == "auto" && !context.isSoftware());
+}
+
 struct Tracker::Impl {
   Camera camera;
   TrackerConfig config;
@@ -233,10 +237,8 @@ struct Tracker::Impl {
   Impl(const Camera& cam, const TrackerConfig& cfg) : camera(cam), config(cfg), undistorter(cam) {
     config.validate();
     context = gl::Context::create(gl::parseBackend(config.gl_backend));
-    // The GL likelihood is the reference and GPU path; on software rasterisers (llvmpipe) the
-    // native CPU evaluation of the same likelihood is several times faster.
-    const bool use_gl =
-        config.backend == "gl" || (config.backend == "auto" && !context->isSoftware());
+    // The GL likelihood is the reference and GPU path.
+    const bool use_gl = usesGlLikelihood(config, *context);
     auto cpuLikelihood = [&] {
       return std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
                                              config.max_model_edge_points,

@@ -44,6 +44,15 @@ struct StageTimes {
   double total = 0;
 };
 
+namespace gl {
+class Context;
+}
+
+/// Whether a tracker with `config` on `context` evaluates its particles in the GL atlas
+/// (backend gl, or auto on a hardware renderer) rather than with the CPU likelihood, which is
+/// several times faster on software rasterisers such as llvmpipe.
+bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context);
+
 /// Monocular edge-based 6-DoF tracker of known objects (BLORT §IV): owns an off-screen GL
 /// context, one particle filter per object and the chosen likelihood backend.
 class Tracker {

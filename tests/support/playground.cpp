@@ -24,26 +24,6 @@ Isometry3d lookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target
   return T;
 }
 
-/// Points on the object's surface that bound its image: box corners or rim samples.
-std::vector<Eigen::Vector3d> outlinePoints(const PlayObject& o) {
-  std::vector<Eigen::Vector3d> pts;
-  if (o.shape == PlayShape::Cuboid) {
-    for (int k = 0; k < 8; ++k)
-      pts.push_back(o.world_T_object * Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * o.dimensions.x(),
-                                                       (k & 2 ? 0.5 : -0.5) * o.dimensions.y(),
-                                                       (k & 4 ? 0.5 : -0.5) * o.dimensions.z()));
-  } else {
-    for (int k = 0; k < 24; ++k)
-      for (double z : {-0.5, 0.5}) {
-        const double t = 2 * kPi * k / 24;
-        pts.push_back(o.world_T_object * Eigen::Vector3d(o.dimensions.x() * std::cos(t),
-                                                         o.dimensions.x() * std::sin(t),
-                                                         z * o.dimensions.y()));
-      }
-  }
-  return pts;
-}
-
 bool insideAllFrames(const PlaygroundScene& s, const PlayObject& o, double margin) {
   for (const Isometry3d& w_T_c : s.world_T_camera) {
     const Isometry3d c_T_w = w_T_c.inverse();
@@ -143,6 +123,25 @@ PlaygroundScene sceneFrame(const PlaygroundSpec& spec, cv::RNG& rng) {
 }
 
 }  // namespace
+
+std::vector<Eigen::Vector3d> outlinePoints(const PlayObject& o) {
+  std::vector<Eigen::Vector3d> pts;
+  if (o.shape == PlayShape::Cuboid) {
+    for (int k = 0; k < 8; ++k)
+      pts.push_back(o.world_T_object * Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * o.dimensions.x(),
+                                                       (k & 2 ? 0.5 : -0.5) * o.dimensions.y(),
+                                                       (k & 4 ? 0.5 : -0.5) * o.dimensions.z()));
+  } else {
+    for (int k = 0; k < 24; ++k)
+      for (double z : {-0.5, 0.5}) {
+        const double t = 2 * kPi * k / 24;
+        pts.push_back(o.world_T_object * Eigen::Vector3d(o.dimensions.x() * std::cos(t),
+                                                         o.dimensions.x() * std::sin(t),
+                                                         z * o.dimensions.y()));
+      }
+  }
+  return pts;
+}
 
 PlaygroundScene makePlaygroundWith(const PlaygroundSpec& spec, std::vector<PlayObject> objects) {
   cv::RNG rng(uint64_t(spec.seed) * 7919 + 13);

@@ -67,6 +67,10 @@ cv::Mat renderPlayground(gl::Context& context, const PlaygroundScene& scene, int
 /// height, or over a cylinder's radius and height.
 double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& truth);
 
+/// World points on the object's surface that bound its image: a cuboid's 8 corners (corner k
+/// at (+-x, +-y, +-z) / 2 with bit 0, 1, 2 of k choosing +), or a cylinder's rim samples.
+std::vector<Eigen::Vector3d> outlinePoints(const PlayObject& object);
+
 /// Playground scene `index` of blort_detect_bench (seed 1000 + index, the bench's defaults)
 /// and its rendered frame `frame`.
 struct BenchView {

@@ -308,6 +308,49 @@ TEST_F(LearnedBox, RecognisesHeldOutViewsWithinOneCentimetreFiveDegrees) {
   EXPECT_GE(good, 17);
 }
 
+// Keyframes learned zoomed out as well (LearnConfig::zoom_out_views) are what finds the box
+// twice as far away as it was shown: its fine print is then below SIFT's finest scale, and
+// the features seen at 0.95 m are not those a 0.45 m view gave.
+TEST_F(LearnedBox, ZoomedOutKeyframesRecogniseTheBoxTwiceAsFarAway) {
+  LearnConfig plain_config;
+  plain_config.zoom_out_views = 0;
+  ObjectLearner plain_learner(renderSpec(5).camera(), mesh_, plain_config);
+  int index = 0;
+  for (const Isometry3d& pose : turntablePoses(mesh_, 0.45, 8, {25.0, -25.0}, true))
+    plain_learner.addView(renderer_->renderFrame(index, pose), pose, index), ++index;
+  const ObjectModel plain = plain_learner.finish("box", mesh_, "turntable");
+  EXPECT_GT(object_->codebook.sampleCount(), plain.codebook.sampleCount());
+
+  Recognizer zoomed_recognizer(renderSpec(5).camera(), RecognizerConfig{});
+  zoomed_recognizer.addObject(*object_);
+  Recognizer plain_recognizer(renderSpec(5).camera(), RecognizerConfig{});
+  plain_recognizer.addObject(plain);
+  synth::SequenceRenderer other(*context_, mesh_, renderSpec(91));
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> az(0, 360), el(-40, 40), roll(-180, 180), dist(0.9, 1.0),
+      off(-0.1, 0.1);
+  auto correct = [&](Recognizer& recognizer, const cv::Mat& frame, const Isometry3d& truth) {
+    const std::vector<Detection> found = recognizer.recognize(frame);
+    // At 1 m a centimetre is 1% of the depth, the few features' noise: 2 cm / 5 deg.
+    return !found.empty() && translationError(found.front().camera_T_object, truth) < 0.02 &&
+           rotationDistance(found.front().camera_T_object, truth) / kDeg < 5.0;
+  };
+  int zoomed_good = 0, plain_good = 0;
+  const int trials = 30;
+  for (int i = 0; i < trials; ++i) {
+    const Isometry3d truth = viewPose(mesh_, az(rng), el(rng), roll(rng), dist(rng),
+                                      Eigen::Vector2d(off(rng), 0.7 * off(rng)));
+    const cv::Mat frame = other.renderFrame(10 * i, truth);
+    zoomed_good += correct(zoomed_recognizer, frame, truth);
+    plain_good += correct(plain_recognizer, frame, truth);
+  }
+  std::printf("box at 0.9-1.0 m: %d / %d recognised with zoomed-out keyframes, %d without\n",
+              zoomed_good, trials, plain_good);
+  // Measured 14 / 30 against 9 / 30 (at 0.5 m the same box is found in 17-18 of 20 views).
+  EXPECT_GE(zoomed_good, 12);
+  EXPECT_GE(zoomed_good, plain_good + 3);
+}
+
 // Two database objects explaining the same image region: only the stronger detection stays
 // (here two copies of the box, so the tie keeps the first); with max_overlap = 1 both remain.
 TEST_F(LearnedBox, OverlappingDetectionsOfDifferentObjectsKeepTheStronger) {

@@ -1,5 +1,6 @@
 #include "blort/recognizer/codebook.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -29,15 +30,19 @@ cv::Mat squaredDistances(const cv::Mat& a, const cv::Mat& b) {
   CV_Assert(a.type() == CV_32F && b.type() == CV_32F && a.cols == b.cols);
   cv::Mat out(a.rows, b.rows, CV_32F);
   if (a.empty() || b.empty()) return out;
-  cv::Mat na, nb;
-  cv::reduce(a.mul(a), na, 1, cv::REDUCE_SUM);
-  cv::reduce(b.mul(b), nb, 1, cv::REDUCE_SUM);
-  cv::gemm(a, b, -2.0, cv::noArray(), 0.0, out, cv::GEMM_2_T);
-  for (int i = 0; i < out.rows; ++i) {
-    float* row = out.ptr<float>(i);
-    const float ai = na.at<float>(i);
-    for (int j = 0; j < out.cols; ++j) row[j] = std::max(0.f, row[j] + ai + nb.at<float>(j));
-  }
+  // |a|^2 + |b|^2 - 2 a.b with Eigen's blocked product: cv::gemm hands this to the system
+  // BLAS, which on a stock Debian is the unvectorised reference one (82% of learning time).
+  using RowMajor = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const cv::Mat ac = a.isContinuous() ? a : a.clone();
+  const cv::Mat bc = b.isContinuous() ? b : b.clone();
+  const Eigen::Map<const RowMajor> A(ac.ptr<float>(), ac.rows, ac.cols);
+  const Eigen::Map<const RowMajor> B(bc.ptr<float>(), bc.rows, bc.cols);
+  Eigen::Map<RowMajor> D(out.ptr<float>(), out.rows, out.cols);
+  D.noalias() = -2.0f * (A * B.transpose());
+  const Eigen::VectorXf na = A.rowwise().squaredNorm();
+  const Eigen::RowVectorXf nb = B.rowwise().squaredNorm().transpose();
+  D = (D.colwise() + na).rowwise() + nb;
+  D = D.cwiseMax(0.0f);
   return out;
 }
 

@@ -63,6 +63,8 @@ void visitFields(LearnConfig& c, Visitor&& v) {
   v("verify_min_inliers", c.verify_min_inliers);
   v("verify_min_gain", c.verify_min_gain);
   v("adjust_rounds", c.adjust_rounds);
+  v("zoom_out_views", c.zoom_out_views);
+  v("zoom_out_step", c.zoom_out_step);
   v("correct_tracker", c.correct_tracker);
   v("sharpness_ratio", c.sharpness_ratio);
   v("sharpness_window", c.sharpness_window);

@@ -104,6 +104,9 @@ void LearnConfig::validate() const {
   if (!(sharpness_ratio >= 0)) throw Error("learn.sharpness_ratio must be >= 0");
   if (sharpness_window < 1) throw Error("learn.sharpness_window must be >= 1");
   if (adjust_rounds < 0) throw Error("learn.adjust_rounds must be >= 0");
+  if (zoom_out_views < 0 || zoom_out_views > 4) throw Error("learn.zoom_out_views must be in 0..4");
+  if (!(zoom_out_step > 0.1 && zoom_out_step < 1))
+    throw Error("learn.zoom_out_step must be in (0.1, 1)");
   if (!(verify_min_gain >= 1) || !std::isfinite(verify_min_gain))
     throw Error("learn.verify_min_gain must be >= 1");
 }
@@ -156,7 +159,6 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
   if (!verified && trust_pose) verified = camera_T_object;
   if (!verified) return 0;  // the shared features contradict the tracked pose: doubtful view
 
-  const Isometry3d object_T_camera = verified->inverse();
   if (!verified->isApprox(camera_T_object)) {  // the silhouette moved with the corrected pose
     mask = projectSilhouette(mesh_, camera_, *verified);
     if (config_.silhouette_margin_px > 0) {
@@ -164,12 +166,30 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
       cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
     }
   }
+  const int view = static_cast<int>(keyframes_.size());
+  MappedFeatures batch = mapFeatures(f, mask, *verified, view);
+  if (batch.samples.empty()) return 0;
+  codebook_.add(batch.descriptors, batch.samples);
+  // The zoomed-out features join the codebook only in finish(): verifyPose matches each new
+  // keyframe against the codebook so far, and their coarse descriptors there pulled a
+  // ground-truth view 2 cm off (Table I box).
+  MappedFeatures zoomed = mapFeatures(zoomedOutFeatures(image, mask, roi), mask, *verified, view);
+  const int learned = static_cast<int>(batch.samples.size() + zoomed.samples.size());
+  if (!zoomed.samples.empty()) zoomed_.push_back(std::move(zoomed));
+  keyframes_.push_back(Keyframe{frame_index, *verified, learned});
+  return learned;
+}
+
+ObjectLearner::MappedFeatures ObjectLearner::mapFeatures(const ImageFeatures& f,
+                                                         const cv::Mat& mask,
+                                                         const Isometry3d& camera_T_object,
+                                                         int view) const {
+  const Isometry3d object_T_camera = camera_T_object.inverse();
   const Eigen::Vector3f origin = object_T_camera.translation().cast<float>();
   const Eigen::Matrix3d R = object_T_camera.linear();
   const double min_cos = std::cos(config_.max_view_angle_deg * kDeg);
-  cv::Mat descriptors(0, 128, CV_32F);
-  std::vector<CodebookSample> samples;
-  const int view = static_cast<int>(keyframes_.size());
+  MappedFeatures out;
+  out.descriptors.create(0, 128, CV_32F);
   for (size_t i = 0; i < f.size(); ++i) {
     const cv::Point2f p = f.keypoints[i].pt;
     const cv::Point pixel(cvRound(p.x), cvRound(p.y));
@@ -181,14 +201,44 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
     if (!hit) continue;
     // Frontal enough: -ray . outward normal above cos(max angle) (front face, not grazing).
     if (-dir.dot(mesh_.triangleNormal(hit->triangle)) < min_cos) continue;
-    descriptors.push_back(f.descriptors.row(static_cast<int>(i)));
-    samples.push_back(CodebookSample{hit->point, view, Eigen::Vector2f(p.x, p.y)});
+    out.descriptors.push_back(f.descriptors.row(static_cast<int>(i)));
+    out.samples.push_back(CodebookSample{hit->point, view, Eigen::Vector2f(p.x, p.y)});
   }
-  if (samples.empty()) return 0;
-  codebook_.add(descriptors, samples);
-  keyframes_.push_back(
-      Keyframe{frame_index, object_T_camera.inverse(), static_cast<int>(samples.size())});
-  return static_cast<int>(samples.size());
+  return out;
+}
+
+ImageFeatures ObjectLearner::zoomedOutFeatures(const cv::Mat& image, const cv::Mat& mask,
+                                               cv::Rect roi) const {
+  ImageFeatures out;
+  out.descriptors.create(0, 128, CV_32F);
+  double scale = 1;
+  for (int k = 0; k < config_.zoom_out_views; ++k) {
+    scale *= config_.zoom_out_step;
+    const cv::Size size(cvRound(roi.width * scale), cvRound(roi.height * scale));
+    if (size.width < 16 || size.height < 16) break;  // nothing left to describe
+    cv::Mat small_image, small_mask;
+    cv::resize(image(roi), small_image, size, 0, 0, cv::INTER_AREA);
+    cv::resize(mask(roi), small_mask, size, 0, 0, cv::INTER_NEAREST);
+    // The margin again in the small image's pixels: there the descriptor window is as wide.
+    if (config_.silhouette_margin_px > 0) {
+      const int e = 2 * config_.silhouette_margin_px + 1;
+      cv::erode(small_mask, small_mask,
+                cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(e, e)));
+    }
+    ImageFeatures zoomed = detectFeatures(small_image, config_.features, small_mask);
+    if (zoomed.size() == 0) continue;
+    const float sx = static_cast<float>(roi.width) / size.width;
+    const float sy = static_cast<float>(roi.height) / size.height;
+    for (cv::KeyPoint& kp : zoomed.keypoints) {
+      // Pixel centres: small pixel i covers keyframe pixels [i * s, (i + 1) * s).
+      kp.pt = cv::Point2f((kp.pt.x + 0.5f) * sx - 0.5f + static_cast<float>(roi.x),
+                          (kp.pt.y + 0.5f) * sy - 0.5f + static_cast<float>(roi.y));
+      kp.size *= 0.5f * (sx + sy);
+    }
+    out.keypoints.insert(out.keypoints.end(), zoomed.keypoints.begin(), zoomed.keypoints.end());
+    cv::vconcat(out.descriptors, zoomed.descriptors, out.descriptors);
+  }
+  return out;
 }
 
 std::optional<Isometry3d> ObjectLearner::verifyPose(const ImageFeatures& f,
@@ -294,6 +344,14 @@ ObjectModel ObjectLearner::finish(const std::string& name, const Mesh& mesh,
       mesh.triangles.size() != mesh_.triangles.size())
     throw Error("learn: finish() got a mesh with a different geometry");
   ObjectModel object{name, mesh, codebook_, LearningInfo{}};
+  // One batch: each Codebook::add re-measures every mode's support over all descriptors.
+  MappedFeatures zoomed;
+  zoomed.descriptors.create(0, 128, CV_32F);
+  for (const MappedFeatures& batch : zoomed_) {
+    zoomed.descriptors.push_back(batch.descriptors);
+    zoomed.samples.insert(zoomed.samples.end(), batch.samples.begin(), batch.samples.end());
+  }
+  object.codebook.add(zoomed.descriptors, zoomed.samples);
   object.info.keyframes = keyframes_;
   adjustKeyframes(object.codebook, object.info.keyframes);
   object.mesh.name = name;

@@ -59,6 +59,14 @@ struct LearnConfig {
   /// points the other keyframes gave its features (same codebook entry), then all features are
   /// cast onto the mesh again; pulls single keyframes with tracking errors onto the consensus.
   int adjust_rounds = 3;
+  /// Each keyframe is also learned as seen from farther away: its image scaled by
+  /// zoom_out_step, zoom_out_step^2, ... (zoom_out_views scales; INTER_AREA, i.e. the object at
+  /// 1 / step times the distance), SIFT detected there and mapped back to the keyframe's pixels.
+  /// SIFT's scale invariance does not carry the fine print of a 0.45 m view to an object
+  /// 2x farther: its features are then below the finest detected scale, and the features that
+  /// do appear at the coarser scales are not those learned (Table I at 1 m: README).
+  int zoom_out_views = 2;
+  double zoom_out_step = 0.7;
   /// VideoLearner: re-initialise the tracker at a keyframe's corrected pose. Off by default:
   /// the reset drops the tracker's motion model, which on fast turntable motion lost the track.
   bool correct_tracker = false;
@@ -98,9 +106,23 @@ class ObjectLearner {
   ObjectModel finish(const std::string& name, const Mesh& mesh, const std::string& source) const;
 
  private:
+  /// Re-estimates each keyframe's pose from the 3D points the other keyframes gave the same
+  /// codebook entries, then casts all features onto the mesh again (adjust_rounds rounds).
+  void adjustKeyframes(Codebook& book, std::vector<Keyframe>& keyframes) const;
+  /// A keyframe's features mapped onto the mesh: descriptors and their samples (3D points).
+  struct MappedFeatures {
+    cv::Mat descriptors;
+    std::vector<CodebookSample> samples;
+  };
+  /// The features inside the eroded silhouette `mask` on faces seen within
+  /// max_view_angle_deg, each with its 3D point (ray cast with camera_T_object).
+  MappedFeatures mapFeatures(const ImageFeatures& features, const cv::Mat& mask,
+                             const Isometry3d& camera_T_object, int view) const;
+  /// SIFT of the keyframe's ROI scaled down as zoom_out_* asks, keypoints (position and size)
+  /// in the keyframe's own pixels; `mask` is the eroded silhouette (image size).
+  ImageFeatures zoomedOutFeatures(const cv::Mat& image, const cv::Mat& mask, cv::Rect roi) const;
   /// The keyframe pose verified on features shared with earlier keyframes: the recognised pose,
   /// the input pose (nothing recognised), or nothing (recognition contradicts the track).
-  void adjustKeyframes(Codebook& book, std::vector<Keyframe>& keyframes) const;
   std::optional<Isometry3d> verifyPose(const ImageFeatures& features,
                                        const Isometry3d& camera_T_object) const;
 
@@ -110,6 +132,7 @@ class ObjectLearner {
   LearnConfig config_;
   Codebook codebook_;
   std::vector<Keyframe> keyframes_;
+  std::vector<MappedFeatures> zoomed_;  ///< zoomed-out features per keyframe, added in finish()
 };
 
 /// What VideoLearner did with one frame.

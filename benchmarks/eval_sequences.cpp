@@ -281,7 +281,8 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
     // (and for auto on a GPU), else the CPU backend.
     if (usesGlLikelihood(config, *compare_context))
       compare_lh = std::make_unique<GlLikelihood>(*compare_context, truth.camera,
-                                                  config.camera_edges, config.model_edges);
+                                                  config.camera_edges, config.model_edges,
+                                                  glLikelihoodOptions(config, *compare_context));
     else
       compare_lh = std::make_unique<CpuLikelihood>(truth.camera, config.camera_edges,
                                                    config.model_edges, config.max_model_edge_points,

@@ -202,6 +202,19 @@ TEST(TrackerApi, RejectsBadInput) {
   TrackerConfig bad;
   bad.filter.particles = 0;
   EXPECT_THROW(Tracker(Camera(640, 480, K), bad), Error);
+  TrackerConfig tiny_tiles;
+  tiny_tiles.gl_max_tile_px = 4;
+  EXPECT_THROW(Tracker(Camera(640, 480, K), tiny_tiles), Error);
+}
+
+// GL tiles stay small where fragments are the cost (llvmpipe) and near full resolution on a
+// GPU, where scaling a large projection down only costs accuracy; the option overrides both.
+TEST(TrackerApi, GlTilesAreSizedForTheRenderer) {
+  const auto context = gl::Context::create();
+  TrackerConfig config;
+  EXPECT_EQ(glLikelihoodOptions(config, *context).max_tile_px, context->isSoftware() ? 128 : 512);
+  config.gl_max_tile_px = 300;
+  EXPECT_EQ(glLikelihoodOptions(config, *context).max_tile_px, 300);
 }
 
 TEST(TrackerApi, PoseCandidatesAreDecidedByTheLikelihood) {

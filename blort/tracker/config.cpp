@@ -69,6 +69,7 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("geometry_edge_weight", c.geometry_edge_weight);
   v("backend", c.backend);
   v("gl_backend", c.gl_backend);
+  v("gl_max_tile_px", c.gl_max_tile_px);
   v("seed", c.seed);
 }
 
@@ -137,6 +138,8 @@ void TrackerConfig::validate() const {
   check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,
         "coarse_spread_levels 0..59");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
+  check(gl_max_tile_px == 0 || (gl_max_tile_px >= 8 && gl_max_tile_px <= 4096),
+        "gl_max_tile_px must be 0 (automatic) or in 8..4096");
   check(edge_source.texture_max_angle_deg >= 0 && edge_source.texture_max_angle_deg <= 90,
         "edges_texture_max_angle_deg in [0,90]");
   check(edge_source.texture_max_angle_curved_deg >= 0 &&

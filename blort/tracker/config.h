@@ -142,7 +142,13 @@ struct TrackerConfig {
   double geometry_edge_weight = 1.0;
   std::string backend = "auto";     ///< "auto" | "cpu" | "gl": likelihood evaluation backend
   std::string gl_backend = "auto";  ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
-  unsigned seed = 42;               ///< random seed of the particle noise (reproducible runs)
+  /// GL backend: largest particle tile side (pixels) at full resolution; a larger projection
+  /// is evaluated in a camera scaled down to fit (GlLikelihoodOptions::max_tile_px). 0: 128 on
+  /// software rasterisers, whose cost is the fragments, 512 on GPUs. Scaling costs accuracy:
+  /// quick suite at 0.35 m (objects 150-250 px, 60 frames, llvmpipe) 94.2% within 5 cm / 5 deg
+  /// and median 1.44 mm / 1.02 deg at 128, 98.3% and 0.33 mm / 0.24 deg unscaled.
+  int gl_max_tile_px = 0;
+  unsigned seed = 42;  ///< random seed of the particle noise (reproducible runs)
 
   /// Reads a YAML file written by save() (any subset of keys; others keep defaults).
   static TrackerConfig load(const std::string& path);

@@ -129,6 +129,15 @@ bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context) {
   return config.backend == "gl" || (config.backend == "auto" && !context.isSoftware());
 }
 
+GlLikelihoodOptions glLikelihoodOptions(const TrackerConfig& config, const gl::Context& context) {
+  GlLikelihoodOptions options;
+  if (config.gl_max_tile_px > 0)
+    options.max_tile_px = config.gl_max_tile_px;
+  else  // fragments are the cost on a software rasteriser, and nearly free on a GPU
+    options.max_tile_px = context.isSoftware() ? 128 : 512;
+  return options;
+}
+
 struct Tracker::Impl {
   Camera camera;
   TrackerConfig config;
@@ -247,7 +256,8 @@ struct Tracker::Impl {
     if (use_gl) {
       gl::ScopedCurrent current(*context);
       auto gl_likelihood =
-          std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges);
+          std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges,
+                                         glLikelihoodOptions(config, *context));
       // The edge alignment lives in the CPU backend only (per-sample model edges).
       if (config.alignment.iterations > 0)
         likelihood =

@@ -9,6 +9,7 @@
 #include "blort/core/mesh.h"
 #include "blort/core/se3.h"
 #include "blort/tracker/config.h"
+#include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/motion_model.h"
 
 namespace blort {
@@ -52,6 +53,8 @@ class Context;
 /// (backend gl, or auto on a hardware renderer) rather than with the CPU likelihood, which is
 /// several times faster on software rasterisers such as llvmpipe.
 bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context);
+/// The GL likelihood's options for `config` on `context` (gl_max_tile_px resolved).
+GlLikelihoodOptions glLikelihoodOptions(const TrackerConfig& config, const gl::Context& context);
 
 /// Monocular edge-based 6-DoF tracker of known objects (BLORT §IV): owns an off-screen GL
 /// context, one particle filter per object and the chosen likelihood backend.

@@ -365,6 +365,21 @@ TEST_F(cli, BenchReportsTrackingAndRecognitionTimes) {
   EXPECT_GE(std::stoi(cells[5]), 2) << "box recognised in fewer than 2 of 3 frames";
 }
 
+// track --write-config writes every key of the configuration in effect, which --config reads
+// back unchanged; it needs no model, camera or video.
+TEST_F(cli, TrackWritesItsConfigurationAsATemplate) {
+  const std::string first = path("first.yaml"), second = path("second.yaml");
+  runOk({"track", "--write-config", first, "--particles", "3x100", "--backend", "cpu"});
+  const std::string text = readFile(first);
+  for (const char* line : {"filter_iterations: 3", "filter_particles: 100", "backend: cpu",
+                           "camera_edges_spread_levels: 4", "quality_lost_frames: 8"})
+    EXPECT_NE(text.find(line), std::string::npos) << line << " not in\n" << text;
+  runOk({"track", "--config", first, "--write-config", second});
+  EXPECT_EQ(readFile(second), text);
+  expectRejected({"track", "--write-config", path("no_such_dir/cfg.yaml")},
+                 {"no_such_dir/cfg.yaml"});
+}
+
 TEST_F(cli, NoArgumentsPrintsUsageAndExitsTwo) {
   const RunResult r = run({});
   EXPECT_TRUE(r.exited);

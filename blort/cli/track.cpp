@@ -36,6 +36,8 @@ const char* kTrackHelp =
     "  --init-pose P          camera_T_object as tx,ty,tz,qx,qy,qz,qw (metres, quaternion)\n"
     "  --init-visp F          ViSP .pos file (tx ty tz thetaux thetauy thetauz)\n"
     "  --config cfg.yaml      tracker configuration (see README; defaults otherwise)\n"
+    "  --write-config F.yaml  write the configuration in effect (every key, with --config,\n"
+    "                         --particles and --backend applied) as a template, and exit\n"
     "  --particles RxN        R iterations of N particles per frame [4x200]\n"
     "  --capture-texture-at L frames (comma list, e.g. 0 or 0,40) or 'auto' to capture the\n"
     "                         model's colour texture from the video [0 for untextured models]\n"
@@ -59,12 +61,22 @@ int runTrack(int argc, char** argv) {
       std::printf("%s", kTrackHelp);
       return 0;
     }
-  const Args args(
-      argc, argv, 2,
-      {"model", "scale", "camera", "video", "init", "init-pose", "init-visp", "config", "particles",
-       "capture-texture-at", "out", "overlay", "save-model", "max-frames", "gl-backend", "backend"},
-      {"quiet"});
+  const Args args(argc, argv, 2,
+                  {"model", "scale", "camera", "video", "init", "init-pose", "init-visp", "config",
+                   "particles", "capture-texture-at", "out", "overlay", "save-model", "max-frames",
+                   "gl-backend", "backend", "write-config"},
+                  {"quiet"});
   TrackJob job;
+  if (args.has("config")) job.config = TrackerConfig::load(args.get("config"));
+  if (args.has("particles")) parseParticleBudget(args.get("particles"), job.config.filter);
+  if (args.has("gl-backend")) job.config.gl_backend = args.get("gl-backend");
+  if (args.has("backend")) job.config.backend = args.get("backend");
+  job.config.validate();
+  if (args.has("write-config")) {
+    job.config.save(args.get("write-config"));
+    std::printf("wrote %s\n", args.get("write-config").c_str());
+    return 0;
+  }
   job.model_path = args.require("model");
   job.model_scale = args.number("scale", 1.0);
   if (!(job.model_scale > 0) || !std::isfinite(job.model_scale))
@@ -81,12 +93,7 @@ int runTrack(int argc, char** argv) {
   if (args.has("init")) job.initial_pose = readPoseCsv(args.get("init")).front().camera_T_object;
   if (args.has("init-pose")) job.initial_pose = parsePoseString(args.get("init-pose"));
   if (args.has("init-visp")) job.initial_pose = readVispPos(args.get("init-visp"));
-  if (args.has("config")) job.config = TrackerConfig::load(args.get("config"));
-  if (args.has("particles")) parseParticleBudget(args.get("particles"), job.config.filter);
-  if (args.has("gl-backend")) job.config.gl_backend = args.get("gl-backend");
-  if (args.has("backend")) job.config.backend = args.get("backend");
   job.capture_spec = args.get("capture-texture-at", "");
-  job.config.validate();
   const TrackSummary summary = runTrackJob(job);
   if (!job.quiet)
     std::printf(

@@ -11,6 +11,7 @@
 #include "blort/core/pose_metrics.h"
 #include "blort/gl/context.h"
 #include "blort/synth/sequence.h"
+#include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/tracker.h"
 
 using namespace blort;

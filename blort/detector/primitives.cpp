@@ -258,9 +258,9 @@ Primitives extractPrimitives(const cv::Mat& image, const PrimitiveOptions& o) {
   if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
     throw Error("detector: image must be 8-bit grey or BGR");
   cv::Mat input = image;
-  const bool supplement = image.channels() == 3 && !o.colour_edges && o.colour_supplement > 0;
-  if (image.channels() == 3 && !o.colour_edges && !supplement)
-    cv::cvtColor(image, input, cv::COLOR_BGR2GRAY);
+  const bool grey_edges = image.channels() == 3 && !o.colour_edges;  // of a colour image
+  const bool supplement = grey_edges && o.colour_supplement > 0;
+  if (grey_edges && !supplement) cv::cvtColor(image, input, cv::COLOR_BGR2GRAY);
   Primitives out;
   AdaptiveCanny canny =
       supplement

@@ -120,6 +120,7 @@ ObjectLearner::ObjectLearner(const Camera& camera, const Mesh& mesh, const Learn
   config_.validate();
   mesh_.validate();
   if (mesh_.triangles.empty()) throw Error("learn: mesh '" + mesh.name + "' has no triangles");
+  zoomed_.descriptors.create(0, 128, CV_32F);
 }
 
 double ObjectLearner::angleToNearestKeyframe(const Isometry3d& camera_T_object) const {
@@ -175,7 +176,8 @@ int ObjectLearner::addView(const cv::Mat& frame, const Isometry3d& camera_T_obje
   // ground-truth view 2 cm off (Table I box).
   MappedFeatures zoomed = mapFeatures(zoomedOutFeatures(image, mask, roi), mask, *verified, view);
   const int learned = static_cast<int>(batch.samples.size() + zoomed.samples.size());
-  if (!zoomed.samples.empty()) zoomed_.push_back(std::move(zoomed));
+  zoomed_.descriptors.push_back(zoomed.descriptors);
+  zoomed_.samples.insert(zoomed_.samples.end(), zoomed.samples.begin(), zoomed.samples.end());
   keyframes_.push_back(Keyframe{frame_index, *verified, learned});
   return learned;
 }
@@ -345,13 +347,7 @@ ObjectModel ObjectLearner::finish(const std::string& name, const Mesh& mesh,
     throw Error("learn: finish() got a mesh with a different geometry");
   ObjectModel object{name, mesh, codebook_, LearningInfo{}};
   // One batch: each Codebook::add re-measures every mode's support over all descriptors.
-  MappedFeatures zoomed;
-  zoomed.descriptors.create(0, 128, CV_32F);
-  for (const MappedFeatures& batch : zoomed_) {
-    zoomed.descriptors.push_back(batch.descriptors);
-    zoomed.samples.insert(zoomed.samples.end(), batch.samples.begin(), batch.samples.end());
-  }
-  object.codebook.add(zoomed.descriptors, zoomed.samples);
+  object.codebook.add(zoomed_.descriptors, zoomed_.samples);
   object.info.keyframes = keyframes_;
   adjustKeyframes(object.codebook, object.info.keyframes);
   object.mesh.name = name;

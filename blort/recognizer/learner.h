@@ -132,7 +132,7 @@ class ObjectLearner {
   LearnConfig config_;
   Codebook codebook_;
   std::vector<Keyframe> keyframes_;
-  std::vector<MappedFeatures> zoomed_;  ///< zoomed-out features per keyframe, added in finish()
+  MappedFeatures zoomed_;  ///< zoomed-out features of all keyframes, added in finish()
 };
 
 /// What VideoLearner did with one frame.

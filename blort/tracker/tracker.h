@@ -9,7 +9,6 @@
 #include "blort/core/mesh.h"
 #include "blort/core/se3.h"
 #include "blort/tracker/config.h"
-#include "blort/tracker/gl_likelihood.h"
 #include "blort/tracker/motion_model.h"
 
 namespace blort {
@@ -48,6 +47,7 @@ struct StageTimes {
 namespace gl {
 class Context;
 }
+struct GlLikelihoodOptions;
 
 /// Whether a tracker with `config` on `context` evaluates its particles in the GL atlas
 /// (backend gl, or auto on a hardware renderer) rather than with the CPU likelihood, which is

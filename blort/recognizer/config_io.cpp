@@ -36,6 +36,17 @@ void visitFields(RecognizerConfig& c, Visitor&& v) {
   v("ransac_local_optimization", c.ransac.local_optimization);
   v("ransac_keep", c.ransac.keep);
   v("polish_px", c.polish_px);
+  v("outline_alignment", c.outline_alignment);
+  v("outline_min_gain", c.outline_min_gain);
+  v("outline_truncation_px", c.outline.truncation_px);
+  v("outline_min_truncation_px", c.outline.min_truncation_px);
+  v("outline_anchor_truncation_px", c.outline.anchor_truncation_px);
+  v("outline_use_creases", c.outline.use_creases);
+  v("outline_translation_from_anchors", c.outline.translation_from_anchors);
+  v("outline_weight", c.outline.outline_weight);
+  v("outline_sample_spacing_px", c.outline.sample_spacing_px);
+  v("outline_initial_step_px", c.outline.initial_step_px);
+  v("outline_final_step_px", c.outline.final_step_px);
   v("rematch_ratio", c.rematch_ratio);
   v("min_inliers", c.min_inliers);
   v("min_confidence", c.min_confidence);

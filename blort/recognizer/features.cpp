@@ -82,35 +82,45 @@ ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,
   return features;
 }
 
-cv::Mat edgeMap(const cv::Mat& image) {
-  if (image.empty()) throw Error("edgeMap: empty image");
+cv::Mat orientedEdgels(const cv::Mat& image) {
+  if (image.empty()) throw Error("orientedEdgels: empty image");
   cv::Mat grey;
   if (image.channels() == 3)
     cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
   else
     grey = image;
-  if (grey.type() != CV_8U) throw Error("edgeMap: image must be 8-bit grey or BGR");
+  if (grey.type() != CV_8U) throw Error("orientedEdgels: image must be 8-bit grey or BGR");
   const cv::Mat edgels = adaptiveCanny(grey, 1.0, 0.85, 0.4, 8.0).edges;
   // The same smoothing and Sobel as adaptiveCanny, for the edgels' gradient orientations.
   cv::Mat smooth, dx, dy;
   cv::GaussianBlur(grey, smooth, cv::Size(), 1.0);
   cv::Sobel(smooth, dx, CV_32F, 1, 0, 3);
   cv::Sobel(smooth, dy, CV_32F, 0, 1, 3);
-  std::vector<cv::Mat> bins(kEdgeOrientationBins);
-  for (cv::Mat& b : bins) b = cv::Mat::zeros(grey.size(), CV_8U);
+  cv::Mat bits = cv::Mat::zeros(grey.size(), CV_8U);
   for (int y = 0; y < grey.rows; ++y) {
     const uchar* e = edgels.ptr<uchar>(y);
+    uchar* b = bits.ptr<uchar>(y);
     for (int x = 0; x < grey.cols; ++x)
-      if (e[x]) bins[orientationBin(dx.at<float>(y, x), dy.at<float>(y, x))].at<uchar>(y, x) = 1;
+      if (e[x]) b[x] = uchar(1u << orientationBin(dx.at<float>(y, x), dy.at<float>(y, x)));
   }
+  return bits;
+}
+
+cv::Mat spreadEdgels(const cv::Mat& edgels) {
+  if (edgels.type() != CV_8U) throw Error("spreadEdgels: edgels must be CV_8U");
+  // Dilating the bit image spreads every bit at once: dilation of CV_8U takes the maximum,
+  // not the bitwise or, so each bin is dilated on its own.
   const cv::Mat spread = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5));
-  cv::Mat map = cv::Mat::zeros(grey.size(), CV_8U), grown;
+  cv::Mat map = cv::Mat::zeros(edgels.size(), CV_8U), bin, grown;
   for (int b = 0; b < kEdgeOrientationBins; ++b) {
-    cv::dilate(bins[b], grown, spread);
-    map |= grown * (1 << b);
+    cv::bitwise_and(edgels, cv::Scalar(1 << b), bin);
+    cv::dilate(bin, grown, spread);
+    map |= grown;
   }
   return map;
 }
+
+cv::Mat edgeMap(const cv::Mat& image) { return spreadEdgels(orientedEdgels(image)); }
 
 int orientationBin(float gx, float gy) {
   double theta = std::atan2(gy, gx);  // (-pi, pi]; orientation is taken mod pi

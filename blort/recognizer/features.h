@@ -31,6 +31,8 @@ struct ImageFeatures {
   /// Optional CV_8U image-size oriented edge map (edgeMap()); the recogniser uses it to tell
   /// near-tied poses apart by their projected outlines.
   cv::Mat edges;
+  /// Optional CV_8U image-size oriented edgels (orientedEdgels()), for outline alignment.
+  cv::Mat edgels;
   size_t size() const { return keypoints.size(); }
 };
 
@@ -52,6 +54,10 @@ int orientationBin(float gx, float gy);
 /// an edgel of orientation bin b lies within 2 px. A pose's outline is supported where the
 /// image has an edge *running the same way*, not merely any printed edge.
 cv::Mat edgeMap(const cv::Mat& image);
+/// The edgels of edgeMap() before spreading: bit orientationBin() set on each edgel (one bit).
+cv::Mat orientedEdgels(const cv::Mat& image);
+/// edgeMap() from orientedEdgels(): each bit spread over 2 px (5x5).
+cv::Mat spreadEdgels(const cv::Mat& edgels);
 
 /// Variance of the Laplacian of the grey image inside roi: a standard focus/sharpness measure
 /// (blur removes high frequencies and lowers it).

@@ -51,6 +51,7 @@ void RecognizerConfig::validate() const {
   if (min_inliers < 4) throw Error("recognizer.min_inliers must be >= 4");
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
+  outline.validate();
   if (max_instances < 1) throw Error("recognizer.max_instances must be >= 1");
   if (!(max_overlap >= 0 && max_overlap <= 1))
     throw Error("recognizer.max_overlap must be in [0, 1]");
@@ -271,6 +272,28 @@ struct Recognizer::Impl {
     return h;
   }
 
+  /// RecognizerConfig::outline_alignment: h's pose with its contour pulled onto the image's
+  /// edgels, its inliers among `matches` (at inlier_px) held in place; h itself when the
+  /// aligned pose keeps fewer than min_inliers of them.
+  PoseHypothesis alignOutline(const KnownObject& object, const ImageFeatures& features,
+                              const std::vector<CandidateMatch>& matches, PoseHypothesis h) const {
+    if (!config.outline_alignment || !hasEdgeMap(features.edgels)) return h;
+    const PoseHypothesis scored = ransac.score(matches, h.camera_T_object);
+    std::vector<AnchorPoint> anchors;
+    for (size_t i = 0; i < matches.size(); ++i)
+      if (scored.chosen[i] >= 0)
+        anchors.push_back({matches[i].pixel, matches[i].candidates[scored.chosen[i]]});
+    const OutlineAligner aligner(camera, object.mesh, config.outline);
+    PoseHypothesis aligned = ransac.score(
+        matches, aligner.align(features.edgels, h.camera_T_object, anchors).camera_T_object);
+    if (aligned.inliers < config.min_inliers) return h;
+    // Only a clearly better supported outline replaces the keypoints' pose: where the outline
+    // already fits, the alignment only trades keypoint noise for edgel noise.
+    const double before = outlineSupport(object, h.camera_T_object, features.edges);
+    const double after = outlineSupport(object, aligned.camera_T_object, features.edges);
+    return after >= before + config.outline_min_gain ? aligned : h;
+  }
+
   /// A detection with its projected silhouette (CV_8U mask, camera size).
   struct Found {
     Detection detection;
@@ -349,6 +372,7 @@ struct Recognizer::Impl {
       // The polish fits on the ratio-test matches only: among the re-matches, chance inliers
       // within polish_px are dense enough on a small object to pull its depth (Table I at 1 m).
       h = polish(matches, std::move(h));
+      h = alignOutline(object, features, matches, std::move(h));
       if (config.rematch_ratio > 0) h = ransac.score(fit, h.camera_T_object);
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;
@@ -432,7 +456,8 @@ ImageFeatures Recognizer::detect(const cv::Mat& frame) const {
   cv::Mat undistorted;
   impl_->undistorter.apply(frame, undistorted);
   ImageFeatures features = detectFeatures(undistorted, impl_->config.features);
-  features.edges = edgeMap(undistorted);
+  features.edgels = orientedEdgels(undistorted);
+  features.edges = spreadEdgels(features.edgels);
   return features;
 }
 

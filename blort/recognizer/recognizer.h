@@ -10,6 +10,7 @@
 #include "blort/core/se3.h"
 #include "blort/recognizer/features.h"
 #include "blort/recognizer/object_model.h"
+#include "blort/recognizer/outline_alignment.h"
 #include "blort/recognizer/pose_ransac.h"
 
 namespace blort {
@@ -38,6 +39,13 @@ struct RecognizerConfig {
   /// matches that are inliers by a wrong candidate a few pixels off; on small objects that is a
   /// centimetre of depth. Table I at 0.5 m: 82.5 -> 87.5% (normal), 66.2 -> 67.5% (dim).
   double polish_px = 1.5;
+  /// After the polish, align the pose's projected contour with the image's oriented edgels,
+  /// the polished pose's inliers held in place (outline_alignment.h; keys outline_*).
+  bool outline_alignment = true;
+  OutlineAlignmentConfig outline;
+  /// The aligned pose is taken only if its oriented outline support (the share of its outline
+  /// on image edges of the same orientation) exceeds the polished pose's by this much.
+  double outline_min_gain = 0.05;
   /// Pose-guided re-matching: once RANSAC has hypotheses, every free image feature is matched
   /// again without the ratio test, to all of its nearest entries (up to 6, at most
   /// 2 * max_candidates locations) whose distance is within 1 / rematch_ratio of its nearest

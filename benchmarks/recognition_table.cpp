@@ -181,6 +181,11 @@ void tableOne(int images, int count, bool distinct_cylinder_print, bool verbose,
                   subjects[i].name.c_str(), distances[d], lights[l], det.inliers, det.matches,
                   det.detected, det.confidence, det.outline_support, det.iterations, te * 1e3,
                   re / kDeg);
+            if (verbose)
+              for (const Isometry3d& alt : det.alternatives)
+                std::printf("      alternative: err %.1f mm %.1f deg\n",
+                            1e3 * (alt.translation() - truth.translation()).norm(),
+                            rotationDistance(alt, truth) / kDeg);
           }
           if (verbose && !exact)
             std::printf("    %s d=%.1f %s: %s at azimuth %.0f, elevation %.0f deg\n",

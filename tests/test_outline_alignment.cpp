@@ -10,17 +10,13 @@
 #include "blort/core/error.h"
 #include "blort/recognizer/features.h"
 #include "blort/recognizer/outline_alignment.h"
+#include "support/test_util.h"
 
 namespace blort {
 namespace {
 
 constexpr double kDeg = M_PI / 180;
 
-Camera testCamera() {
-  Eigen::Matrix3d K;
-  K << 600, 0, 320, 0, 600, 240, 0, 0, 1;
-  return Camera(640, 480, K);
-}
 
 /// A grey image of the mesh at camera_T_object over blurred random clutter: each front-facing
 /// triangle filled with a shade from its normal (so creases show as well as the outline), plus
@@ -98,7 +94,7 @@ struct Case {
 };
 
 TEST(OutlineAlignment, PullsATiltedAndMisplacedPoseOntoTheOutline) {
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   const Mesh box = makeBox(Eigen::Vector3f(0.12f, 0.08f, 0.05f));
   const std::vector<Case> cases = {
       // Nearly frontal: the front face alone carries the keypoints.
@@ -127,7 +123,7 @@ TEST(OutlineAlignment, PullsATiltedAndMisplacedPoseOntoTheOutline) {
 }
 
 TEST(OutlineAlignment, LeavesACorrectPoseInPlace) {
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   const Mesh box = makeBox(Eigen::Vector3f(0.12f, 0.08f, 0.05f));
   const Isometry3d truth =
       makeTransformThetaU(Eigen::Vector3d(0.01, 0.02, 0.55), Eigen::Vector3d(-0.4, 0.5, 0.1));
@@ -140,7 +136,7 @@ TEST(OutlineAlignment, LeavesACorrectPoseInPlace) {
 }
 
 TEST(OutlineAlignment, RejectsBadInput) {
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   const Mesh box = makeBox(Eigen::Vector3f(0.1f, 0.1f, 0.1f));
   const OutlineAligner aligner(camera, box, OutlineAlignmentConfig{});
   const Isometry3d pose =

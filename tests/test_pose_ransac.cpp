@@ -7,17 +7,13 @@
 
 #include "blort/core/error.h"
 #include "blort/recognizer/pose_ransac.h"
+#include "support/test_util.h"
 
 namespace blort {
 namespace {
 
 constexpr double kDeg = M_PI / 180;
 
-Camera testCamera() {
-  Eigen::Matrix3d K;
-  K << 600, 0, 320, 0, 600, 240, 0, 0, 1;
-  return Camera(640, 480, K);
-}
 
 Isometry3d truePose() {
   return makeTransformThetaU(Eigen::Vector3d(0.03, -0.02, 0.5), Eigen::Vector3d(0.4, -0.6, 0.3));
@@ -39,7 +35,7 @@ Eigen::Vector3d boxPoint(std::mt19937& rng) {
 std::vector<CandidateMatch> makeMatches(int inliers, int outliers, int max_candidates,
                                         unsigned seed) {
   std::mt19937 rng(seed);
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   const Isometry3d camera_T_object = truePose();
   std::normal_distribution<double> noise(0, 0.5);
   std::uniform_int_distribution<int> count(1, max_candidates);
@@ -74,7 +70,7 @@ std::vector<PoseHypothesis> runRansac(const PoseRansac& ransac,
 }  // namespace
 
 TEST(PoseRansac, FindsThePoseAmongOutliersAndAmbiguousMatches) {
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   for (unsigned seed = 1; seed <= 5; ++seed) {
     // 25% of the matches are inliers, and they carry up to 4 candidates each like the rest.
     const std::vector<CandidateMatch> matches = makeMatches(40, 120, 4, seed);
@@ -96,7 +92,7 @@ TEST(PoseRansac, FindsThePoseAmongOutliersAndAmbiguousMatches) {
 TEST(PoseRansac, GuidedSamplingNeedsFewerSamples) {
   // Inliers with 1..6 candidates among outliers with 1..6: the exact draw-inlier probability of
   // the guided sampler is higher, so fewer iterations reach the same confidence.
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   long uniform_iterations = 0, guided_iterations = 0;
   int uniform_found = 0, guided_found = 0;
   for (unsigned seed = 1; seed <= 12; ++seed) {
@@ -127,7 +123,7 @@ TEST(PoseRansac, GuidedSamplingNeedsFewerSamples) {
 TEST(PoseRansac, LocalOptimisationEndsSooner) {
   // LO refines each new best hypothesis: its inlier share, and so the termination estimate, is
   // that of the refined pose, and RANSAC stops earlier.
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   long plain = 0, optimised = 0;
   for (unsigned seed = 1; seed <= 10; ++seed) {
     const std::vector<CandidateMatch> matches = makeMatches(40, 80, 3, 200 + seed);
@@ -152,7 +148,7 @@ TEST(PoseRansac, PolishingOnCloseMatchesRemovesTheBiasOfNearInliers) {
   // 40 correct matches (0.3 px noise) and 20 that land 3 px to the right of their point (wrong
   // candidates or neighbouring features): all are inliers at 4 px and pull the refined pose
   // sideways; polishing on the matches within 1.5 px of it fits the correct ones only.
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   std::mt19937 rng(11);
   std::normal_distribution<double> noise(0, 0.3);
   std::vector<CandidateMatch> matches;
@@ -182,7 +178,7 @@ TEST(PoseRansac, PolishingOnCloseMatchesRemovesTheBiasOfNearInliers) {
 }
 
 TEST(PoseRansac, TerminatesQuicklyOnCleanMatchesAndRejectsBadInput) {
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   const std::vector<CandidateMatch> clean = makeMatches(60, 0, 1, 7);
   const PoseRansac ransac(camera, PoseRansacConfig{});
   std::mt19937 rng(3);
@@ -206,7 +202,7 @@ TEST(PoseRansac, TerminatesQuicklyOnCleanMatchesAndRejectsBadInput) {
 TEST(PoseRansac, LocalSamplingFindsACompactObjectAmongSpreadClutter) {
   // Inliers within a ~100 px blob, outliers all over the image: with local draws on every other
   // iteration the pose is still found, and the termination rule (global draws) still holds.
-  const Camera camera = testCamera();
+  const Camera camera = test::vgaCamera();
   for (unsigned seed = 1; seed <= 4; ++seed) {
     const std::vector<CandidateMatch> matches = makeMatches(25, 150, 2, 300 + seed);
     PoseRansacConfig config;

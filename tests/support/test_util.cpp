@@ -24,4 +24,10 @@ std::filesystem::path sourceDir() {
   return env ? std::filesystem::path(env) : std::filesystem::current_path();
 }
 
+Camera vgaCamera() {
+  Eigen::Matrix3d K;
+  K << 600, 0, 320, 0, 600, 240, 0, 0, 1;
+  return Camera(640, 480, K);
+}
+
 }  // namespace blort::test

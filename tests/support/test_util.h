@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <string>
 
+#include "blort/core/camera.h"
+
 namespace blort::test {
 
 /// A new empty directory under the system temp dir, unique per process and name.
@@ -11,5 +13,8 @@ std::filesystem::path freshTempDir(const std::string& name);
 std::filesystem::path vispImagesDir();
 /// The blort source tree (for bundled models).
 std::filesystem::path sourceDir();
+/// A 640x480 pinhole camera without distortion: focal length 600 px, principal point at
+/// (320, 240).
+Camera vgaCamera();
 
 }  // namespace blort::test

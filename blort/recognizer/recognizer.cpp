@@ -294,6 +294,30 @@ struct Recognizer::Impl {
     return after >= before + config.outline_min_gain ? aligned : h;
   }
 
+  /// h, or a tied hypothesis that, polished and aligned as h was, has an outline clearly better
+  /// supported (by kSupportMargin of chooseAmongTies). Before alignment a tilt error hides in
+  /// the keypoint noise of both; after it, the true one's outline lies on the image's edges
+  /// (Table I, dim light: the two remaining poses 13-19 deg off each had the truth as a tie).
+  PoseHypothesis bestAlignedTie(const KnownObject& object, const ImageFeatures& features,
+                                const std::vector<CandidateMatch>& matches,
+                                const std::vector<Isometry3d>& ties, PoseHypothesis h) const {
+    constexpr double kSupportMargin = 0.15;
+    if (!config.outline_alignment || ties.empty() || !hasEdgeMap(features.edges)) return h;
+    double best_support = outlineSupport(object, h.camera_T_object, features.edges);
+    for (const Isometry3d& tie : ties) {
+      if (samePose(tie, h.camera_T_object, 2 * M_PI / 180, 0.01)) continue;
+      PoseHypothesis t = polish(matches, ransac.score(matches, tie));
+      if (t.inliers < config.min_inliers) continue;
+      t = alignOutline(object, features, matches, std::move(t));
+      const double support = outlineSupport(object, t.camera_T_object, features.edges);
+      if (support > best_support + kSupportMargin) {
+        best_support = support;
+        h = std::move(t);
+      }
+    }
+    return h;
+  }
+
   /// A detection with its projected silhouette (CV_8U mask, camera size).
   struct Found {
     Detection detection;
@@ -373,6 +397,7 @@ struct Recognizer::Impl {
       // within polish_px are dense enough on a small object to pull its depth (Table I at 1 m).
       h = polish(matches, std::move(h));
       h = alignOutline(object, features, matches, std::move(h));
+      h = bestAlignedTie(object, features, matches, ties, std::move(h));
       if (config.rematch_ratio > 0) h = ransac.score(fit, h.camera_T_object);
       if (h.inliers < config.min_inliers) break;
       if (h.camera_T_object.translation().z() <= 0) break;

@@ -52,6 +52,8 @@ void RecognizerConfig::validate() const {
   if (!(min_confidence >= 0 && min_confidence <= 1))
     throw Error("recognizer.min_confidence must be in [0, 1]");
   outline.validate();
+  if (!(outline_min_gain >= 0 && outline_min_gain <= 1))
+    throw Error("recognizer.outline_min_gain must be in [0, 1]");
   if (max_instances < 1) throw Error("recognizer.max_instances must be >= 1");
   if (!(max_overlap >= 0 && max_overlap <= 1))
     throw Error("recognizer.max_overlap must be in [0, 1]");

@@ -17,7 +17,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180;
 
-
 /// A grey image of the mesh at camera_T_object over blurred random clutter: each front-facing
 /// triangle filled with a shade from its normal (so creases show as well as the outline), plus
 /// sensor noise of sigma 3 grey levels.

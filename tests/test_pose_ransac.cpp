@@ -14,7 +14,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180;
 
-
 Isometry3d truePose() {
   return makeTransformThetaU(Eigen::Vector3d(0.03, -0.02, 0.5), Eigen::Vector3d(0.4, -0.6, 0.3));
 }

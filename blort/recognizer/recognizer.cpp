@@ -19,6 +19,11 @@ double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// Outline support (share of the outline on same-orientation edges) by which one tied pose must
+/// beat another to be preferred: printed texture lies on the edge map too, so supports within
+/// a few percent say nothing.
+constexpr double kSupportMargin = 0.15;
+
 /// RootSIFT of unit-L2 SIFT rows (RecognizerConfig::root_sift); the result is unit-L2 again.
 cv::Mat rootSift(const cv::Mat& descriptors) {
   cv::Mat out(descriptors.size(), CV_32F);
@@ -226,7 +231,7 @@ struct Recognizer::Impl {
   /// few percent say nothing. `ties` receives the other distinct tied hypotheses' poses.
   PoseHypothesis chooseAmongTies(std::vector<PoseHypothesis> refined, const KnownObject& object,
                                  const cv::Mat& edges, std::vector<Isometry3d>& ties) const {
-    constexpr double kTieCost = 1.15, kSupportMargin = 0.15;
+    constexpr double kTieCost = 1.15;
     std::sort(refined.begin(), refined.end(),
               [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.cost < b.cost; });
     const bool with_edges = hasEdgeMap(edges);
@@ -297,13 +302,12 @@ struct Recognizer::Impl {
   }
 
   /// h, or a tied hypothesis that, polished and aligned as h was, has an outline clearly better
-  /// supported (by kSupportMargin of chooseAmongTies). Before alignment a tilt error hides in
+  /// supported (by kSupportMargin, as in chooseAmongTies). Before alignment a tilt error hides in
   /// the keypoint noise of both; after it, the true one's outline lies on the image's edges
   /// (Table I, dim light: the two remaining poses 13-19 deg off each had the truth as a tie).
   PoseHypothesis bestAlignedTie(const KnownObject& object, const ImageFeatures& features,
                                 const std::vector<CandidateMatch>& matches,
                                 const std::vector<Isometry3d>& ties, PoseHypothesis h) const {
-    constexpr double kSupportMargin = 0.15;
     if (!config.outline_alignment || ties.empty() || !hasEdgeMap(features.edges)) return h;
     double best_support = outlineSupport(object, h.camera_T_object, features.edges);
     for (const Isometry3d& tie : ties) {

@@ -30,7 +30,7 @@ if(BLORT_SANITIZE)
 endif()
 
 include(GNUInstallDirs)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d video)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(assimp REQUIRED)

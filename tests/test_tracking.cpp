@@ -125,6 +125,31 @@ TEST(Tracking, FastMotionRegressionGuard) {
   EXPECT_GE(meanSuccess(runs), 0.85);  // 93% measured with the defaults
 }
 
+// The optical-flow prediction (TrackerConfig::flow, opt-in) measures each frame's motion from
+// the object's print, where the constant-velocity model extrapolates the last one. With it the
+// tracker still tracks moderate motion with millimetre accuracy, and fast motion at a small
+// budget (up to 3.75 deg and 9 mm per frame, 2x50 particles) at least as well as without it
+// (measured over seeds 31-34: 88.8% against 80.9%; single sequences go either way).
+TEST(Tracking, FlowPredictionTracksModerateAndFastMotion) {
+  TrackerConfig with_flow;
+  with_flow.flow.enabled = true;
+  std::vector<RunResult> moderate;
+  for (unsigned seed : {11u, 12u})
+    moderate.push_back(
+        trackSequence(texturedBox(seed), specFor(synth::Variant::Regular, seed, 0.6), with_flow));
+  EXPECT_GE(meanSuccess(moderate), 0.95);
+  for (const RunResult& r : moderate) EXPECT_LT(r.accuracy.median_translation_m, 0.005);
+
+  parseParticleBudget("2x50", with_flow.filter);
+  std::vector<RunResult> fast;
+  for (unsigned seed : {31u, 32u}) {
+    synth::SequenceSpec spec = specFor(synth::Variant::Regular, seed, 1.5);
+    spec.frames = 80;
+    fast.push_back(trackSequence(texturedBox(seed), spec, with_flow));
+  }
+  EXPECT_GE(meanSuccess(fast), 0.9);  // 100% each measured (without the flow: 100 / 41%)
+}
+
 // The GL render-and-compare path (tile atlas, shader edge chain) drives the same tracker: the
 // reference/GPU backend must track too, not only agree with the reference on single frames.
 TEST(Tracking, GlBackendTracksAModerateSequence) {

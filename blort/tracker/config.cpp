@@ -36,6 +36,22 @@ void visitFields(TrackerConfig& c, Visitor&& v) {
   v("align_search_px", c.alignment.search_px);
   v("align_final_search_px", c.alignment.final_search_px);
   v("align_max_angle_deg", c.alignment.max_angle_deg);
+  v("flow_enabled", c.flow.enabled);
+  v("flow_max_points", c.flow.max_points);
+  v("flow_min_distance_px", c.flow.min_distance_px);
+  v("flow_corner_quality", c.flow.corner_quality);
+  v("flow_border_px", c.flow.border_px);
+  v("flow_window_px", c.flow.window_px);
+  v("flow_pyramid_levels", c.flow.pyramid_levels);
+  v("flow_max_fb_error_px", c.flow.max_fb_error_px);
+  v("flow_pixel_sigma_px", c.flow.pixel_sigma_px);
+  v("flow_prior_rotation_deg", c.flow.prior_rotation_deg);
+  v("flow_prior_translation_rel", c.flow.prior_translation_rel);
+  v("flow_inlier_px", c.flow.inlier_px);
+  v("flow_min_inliers", c.flow.min_inliers);
+  v("flow_min_inlier_ratio", c.flow.min_inlier_ratio);
+  v("flow_min_information", c.flow.min_information);
+  v("flow_check_edges", c.flow.check_edges);
   v("schedule_frame_budget_ms", c.schedule.frame_budget_ms);
   v("schedule_min_particles", c.schedule.min_particles);
   v("schedule_max_particles", c.schedule.max_particles);
@@ -121,6 +137,19 @@ void TrackerConfig::validate() const {
         "align_search_px / align_final_search_px: need 0.5 <= final <= search <= 100");
   check(alignment.max_angle_deg > 0 && alignment.max_angle_deg <= 90,
         "align_max_angle_deg in (0,90]");
+  check(flow.max_points >= 6 && flow.max_points <= 5000, "flow_max_points 6..5000");
+  check(flow.min_distance_px >= 1 && flow.min_distance_px <= 100, "flow_min_distance_px 1..100");
+  check(flow.corner_quality > 0 && flow.corner_quality < 1, "flow_corner_quality in (0,1)");
+  check(flow.border_px >= 0 && flow.border_px <= 50, "flow_border_px 0..50");
+  check(flow.window_px >= 5 && flow.window_px <= 101, "flow_window_px 5..101");
+  check(flow.pyramid_levels >= 0 && flow.pyramid_levels <= 8, "flow_pyramid_levels 0..8");
+  check(flow.max_fb_error_px > 0 && flow.inlier_px > 0 && flow.pixel_sigma_px > 0,
+        "flow_max_fb_error_px, flow_inlier_px and flow_pixel_sigma_px must be > 0");
+  check(flow.prior_rotation_deg > 0 && flow.prior_translation_rel > 0,
+        "flow_prior_rotation_deg and flow_prior_translation_rel must be > 0");
+  check(flow.min_inliers >= 6, "flow_min_inliers must be >= 6");
+  check(flow.min_inlier_ratio >= 0 && flow.min_inlier_ratio <= 1, "flow_min_inlier_ratio in [0,1]");
+  check(flow.min_information >= 0, "flow_min_information must be >= 0");
   check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5,
         "schedule_frame_budget_ms must be >= 0");
   check(schedule.min_particles >= 2 && schedule.min_particles <= schedule.max_particles &&

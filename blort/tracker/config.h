@@ -3,6 +3,7 @@
 #include <string>
 
 #include "blort/imgproc/edges.h"
+#include "blort/tracker/flow_motion.h"
 #include "blort/tracker/likelihood.h"
 
 namespace blort {
@@ -124,6 +125,10 @@ struct TrackerConfig {
   ParticleFilterConfig filter;
   AlignmentParams alignment;  ///< edge alignment after the particle iterations
                               ///< (iterations 0 disables)
+  /// Optical-flow measurement of each object's inter-frame motion, the prediction of the
+  /// particles in place of the motion model's extrapolation where it succeeds (not in the
+  /// paper; FlowMotion). An external motion model (Tracker::setMotionModel) is never replaced.
+  FlowConfig flow;
   ScheduleConfig schedule;
   QualityConfig quality;
   EdgeSourceConfig edge_source;

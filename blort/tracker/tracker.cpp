@@ -123,6 +123,8 @@ struct TrackedModel {
   int search_cooldown = 0;                // frames until the next wide re-search may run
   std::optional<SymmetryAxis> spin_axis;  // rotational symmetry of the mesh (spin search)
   std::vector<bool> curved_faces;         // facets of a curved surface (EdgeSourceConfig)
+  std::unique_ptr<FlowMotion> flow;       // optical-flow motion measurement (TrackerConfig::flow)
+  bool external_motion = false;           // motion set by setMotionModel: flow never replaces it
 };
 
 bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context) {
@@ -147,9 +149,10 @@ struct Tracker::Impl {
   std::vector<std::unique_ptr<TrackedModel>> models;
   cv::Mat last_frame;  // undistorted BGR of the last track() call
   StageTimes times;
-  long frame_index = 0;  // frames tracked so far
-  double fixed_ms = 0;   // measured per-frame cost outside the filters (scheduling)
-  struct SpinScratch {   // searchSpin's buffers, reused every frame
+  FlowFrame flow_previous, flow_current;  // the last and this frame as the flow sees them
+  long frame_index = 0;                   // frames tracked so far
+  double fixed_ms = 0;  // measured per-frame cost outside the filters (scheduling)
+  struct SpinScratch {  // searchSpin's buffers, reused every frame
     std::vector<double> angles;
     std::vector<Isometry3d> poses;
     std::vector<EdgeScore> scores, batch;
@@ -325,6 +328,46 @@ struct Tracker::Impl {
     return delta;
   }
 
+  /// The motion over this frame measured by optical flow (TrackerConfig::flow), when the last
+  /// estimate is on the object in the previous frame and the flow determines the pose.
+  std::optional<Isometry3d> measuredMotion(TrackedModel& m, const Isometry3d& predicted) const {
+    if (!m.flow || m.external_motion || m.fresh_pose || m.estimate.state == TrackState::Lost ||
+        flow_previous.pyramid.empty() || flow_current.pyramid.empty())
+      return std::nullopt;
+    const Isometry3d& last = m.estimate.camera_T_object;
+    const auto measured = m.flow->measure(flow_previous, flow_current, last, predicted * last);
+    if (!measured) return std::nullopt;
+    return orthonormalized(*measured * last.inverse());
+  }
+
+  /// The frame's prediction: the flow's where it measures one (TrackerConfig::flow), else the
+  /// motion model's. With FlowConfig::check_edges the flow's is taken only where it matches the
+  /// new frame's edges at least as well as the model's: tracks of an occluder or of clutter
+  /// inside the silhouette can outnumber the object's own, and the edges decide then (both
+  /// scored view-corrected, without the representative view's pull towards either). Leaves the
+  /// representative view set at the returned prediction.
+  Isometry3d choosePrediction(TrackedModel& m, const gl::ShadingOptions& shading) {
+    const Isometry3d model_delta = predictMotion(m);
+    const Isometry3d& last = m.estimate.camera_T_object;
+    const auto flow_delta = measuredMotion(m, model_delta);
+    if (!flow_delta) {
+      likelihood->setRepresentative(m.likelihood_id, model_delta * last, shading);
+      return model_delta;
+    }
+    likelihood->setRepresentative(m.likelihood_id, *flow_delta * last, shading);
+    if (!config.flow.check_edges) return *flow_delta;
+    std::vector<Isometry3d>& poses = spin_scratch.poses;
+    std::vector<EdgeScore>& scores = spin_scratch.batch;
+    poses.assign({*flow_delta * last, model_delta * last});
+    likelihood->setCoarseness(0.0);
+    if (!likelihood->evaluateViewCorrected(m.likelihood_id, poses, scores))
+      likelihood->evaluate(m.likelihood_id, poses, scores);
+    const double n_max = commonNmax(scores, 0.0);
+    if (edgeConfidence(scores[0], n_max) >= edgeConfidence(scores[1], n_max)) return *flow_delta;
+    likelihood->setRepresentative(m.likelihood_id, model_delta * last, shading);
+    return model_delta;
+  }
+
   void updateState(TrackedModel& m, const FilterStep& step) {
     const QualityConfig& q = config.quality;
     ObjectEstimate& e = m.estimate;
@@ -394,6 +437,10 @@ int Tracker::addModel(const Mesh& mesh) {
   m->motion =
       makeMotionModel(impl_->config.filter.motion_model, impl_->config.filter.velocity_damping);
   m->spin_axis = rotationalSymmetryAxis(m->mesh);
+  if (impl_->config.flow.enabled)
+    m->flow = std::make_unique<FlowMotion>(  // frames are undistorted before the flow sees them
+        m->mesh, Camera(impl_->camera.width(), impl_->camera.height(), impl_->camera.K()),
+        impl_->config.flow);
   m->renderer = std::make_unique<gl::MeshRenderer>(*impl_->context, m->mesh);
   m->likelihood_id = impl_->likelihood->addObject(*m->renderer);
   m->estimate.id = static_cast<int>(impl_->models.size());
@@ -453,6 +500,12 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
   const cv::Mat grey = toGreyFloat(d.last_frame);
   d.likelihood->setFrame(grey, d.cameraRoi());
   d.times.camera_edges = msSince(t);
+  if (d.config.flow.enabled) {
+    t = Clock::now();
+    std::swap(d.flow_previous, d.flow_current);
+    d.flow_current = makeFlowFrame(d.last_frame, d.config.flow);
+    d.times.camera_edges += msSince(t);
+  }
 
   std::vector<ObjectEstimate> out;
   for (auto& mp : d.models) {
@@ -462,10 +515,9 @@ std::vector<ObjectEstimate> Tracker::track(const cv::Mat& frame) {
       continue;
     }
     t = Clock::now();
-    // The representative pose: the weighted mean of the previous step, moved by the motion model.
-    const Isometry3d prediction = d.predictMotion(m);
-    d.likelihood->setRepresentative(m.likelihood_id, prediction * m.estimate.camera_T_object,
-                                    d.shadingFor(m));
+    // The representative pose: the weighted mean of the previous step, moved by the motion model
+    // (or by the optical flow's measurement).
+    const Isometry3d prediction = d.choosePrediction(m, d.shadingFor(m));
     d.times.model_edges += msSince(t);
     t = Clock::now();
     const int id = m.likelihood_id;
@@ -510,6 +562,7 @@ void Tracker::setMotionModel(int id, std::shared_ptr<MotionModel> motion_model) 
   if (!motion_model)
     throw Error("object " + std::to_string(id) + ": motion model must not be null");
   impl_->model(id).motion = std::move(motion_model);
+  impl_->model(id).external_motion = true;
 }
 
 int Tracker::captureTexture(int id) {

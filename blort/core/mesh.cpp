@@ -150,4 +150,29 @@ void Mesh::validate() const {
     throw Error(who + "has textured faces but no 8-bit BGR texture");
 }
 
+std::optional<RayHit> intersectRay(const Mesh& mesh, const Eigen::Vector3f& origin,
+                                   const Eigen::Vector3f& direction) {
+  std::optional<RayHit> best;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    // Moller-Trumbore.
+    const Eigen::Vector3f& v0 = mesh.vertices[mesh.triangles[t][0]];
+    const Eigen::Vector3f e1 = mesh.vertices[mesh.triangles[t][1]] - v0;
+    const Eigen::Vector3f e2 = mesh.vertices[mesh.triangles[t][2]] - v0;
+    const Eigen::Vector3f p = direction.cross(e2);
+    const float det = e1.dot(p);
+    if (std::abs(det) < 1e-12f) continue;
+    const float inv = 1.f / det;
+    const Eigen::Vector3f s = origin - v0;
+    const float u = s.dot(p) * inv;
+    if (u < 0 || u > 1) continue;
+    const Eigen::Vector3f q = s.cross(e1);
+    const float v = direction.dot(q) * inv;
+    if (v < 0 || u + v > 1) continue;
+    const float dist = e2.dot(q) * inv;
+    if (dist <= 1e-6f || (best && dist >= best->distance)) continue;
+    best = RayHit{dist, t, origin + dist * direction};
+  }
+  return best;
+}
+
 }  // namespace blort

@@ -46,6 +46,17 @@ struct GeometryEdge {
   float width_left = 0, width_right = 0;
 };
 
+/// First intersection of a ray with the mesh (object frame).
+struct RayHit {
+  float distance = 0;   ///< along the unit ray direction (metres)
+  size_t triangle = 0;  ///< index into mesh.triangles
+  Eigen::Vector3f point = Eigen::Vector3f::Zero();
+};
+
+/// Nearest hit (distance > 0) of origin + t * direction (unit) with any triangle, either side.
+std::optional<RayHit> intersectRay(const Mesh& mesh, const Eigen::Vector3f& origin,
+                                   const Eigen::Vector3f& direction);
+
 /// Options for loading models.
 struct MeshLoadOptions {
   double scale = 1.0;  ///< multiplies vertex coordinates (e.g. 0.001 for models in mm)

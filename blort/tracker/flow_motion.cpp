@@ -2,7 +2,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
-#include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -20,26 +19,6 @@ Isometry3d applyTwist(const Isometry3d& camera_T_object, const Eigen::Vector3d& 
   moved.linear() = R * camera_T_object.linear();
   moved.translation() = R * (camera_T_object.translation() - centre) + centre + twist.tail<3>();
   return moved;
-}
-
-/// Distance along the ray o + s d to triangle (a, b, c), or nothing (Moller-Trumbore).
-std::optional<double> rayTriangle(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                                  const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                  const Eigen::Vector3d& c) {
-  const Eigen::Vector3d e1 = b - a, e2 = c - a;
-  const Eigen::Vector3d p = d.cross(e2);
-  const double det = e1.dot(p);
-  if (std::abs(det) < 1e-15) return std::nullopt;
-  const double inv = 1.0 / det;
-  const Eigen::Vector3d s = o - a;
-  const double u = s.dot(p) * inv;
-  if (u < 0 || u > 1) return std::nullopt;
-  const Eigen::Vector3d q = s.cross(e1);
-  const double v = d.dot(q) * inv;
-  if (v < 0 || u + v > 1) return std::nullopt;
-  const double dist = e2.dot(q) * inv;
-  if (dist <= 0) return std::nullopt;
-  return dist;
 }
 
 }  // namespace
@@ -123,17 +102,10 @@ std::optional<Eigen::Vector3d> FlowMotion::backProject(const Isometry3d& camera_
   const Isometry3d object_T_camera = camera_T_object.inverse();
   const Eigen::Vector3d ray_camera((pixel.x - camera_.cx()) / camera_.fx(),
                                    (pixel.y - camera_.cy()) / camera_.fy(), 1.0);
-  const Eigen::Vector3d origin = object_T_camera.translation();
-  const Eigen::Vector3d direction = object_T_camera.linear() * ray_camera.normalized();
-  double nearest = std::numeric_limits<double>::infinity();
-  for (const auto& tri : mesh_.triangles) {
-    const auto hit =
-        rayTriangle(origin, direction, mesh_.vertices[tri[0]].cast<double>(),
-                    mesh_.vertices[tri[1]].cast<double>(), mesh_.vertices[tri[2]].cast<double>());
-    if (hit && *hit < nearest) nearest = *hit;
-  }
-  if (!std::isfinite(nearest)) return std::nullopt;
-  return origin + nearest * direction;
+  const auto hit = intersectRay(mesh_, object_T_camera.translation().cast<float>(),
+                                (object_T_camera.linear() * ray_camera.normalized()).cast<float>());
+  if (!hit) return std::nullopt;
+  return hit->point.cast<double>();
 }
 
 std::vector<size_t> FlowMotion::rigidConsensus(const std::vector<Eigen::Vector3d>& object_points,

@@ -21,6 +21,18 @@ Isometry3d applyTwist(const Isometry3d& camera_T_object, const Eigen::Vector3d& 
   return moved;
 }
 
+/// d(pixel)/d(twist) of camera-frame point X under a twist about `centre` (FlowMotion::fitPose).
+Eigen::Matrix<double, 2, 6> reprojectionJacobian(const Camera& camera, const Eigen::Vector3d& X,
+                                                 const Eigen::Vector3d& centre) {
+  const double iz = 1.0 / X.z();
+  Eigen::Matrix<double, 2, 3> J_projection;
+  J_projection << camera.fx() * iz, 0, -camera.fx() * X.x() * iz * iz, 0, camera.fy() * iz,
+      -camera.fy() * X.y() * iz * iz;
+  Eigen::Matrix<double, 3, 6> J_point;
+  J_point << -skew(Eigen::Vector3d(X - centre)), Eigen::Matrix3d::Identity();
+  return J_projection * J_point;
+}
+
 }  // namespace
 
 FlowFrame makeFlowFrame(const cv::Mat& image, const FlowConfig& config) {
@@ -169,14 +181,8 @@ Isometry3d FlowMotion::fitPose(const std::vector<Eigen::Vector3d>& object_points
       else
         w = e <= k ? 1.0 : k / e;
       if (w <= 0) continue;
-      Eigen::Matrix<double, 2, 3> J_projection;
-      const double iz = 1.0 / X.z();
-      J_projection << camera_.fx() * iz, 0, -camera_.fx() * X.x() * iz * iz, 0, camera_.fy() * iz,
-          -camera_.fy() * X.y() * iz * iz;
-      Eigen::Matrix<double, 3, 6> J_point;
-      J_point << -skew(Eigen::Vector3d(X - (centre + twist.tail<3>()))),
-          Eigen::Matrix3d::Identity();
-      const Eigen::Matrix<double, 2, 6> J = J_projection * J_point;
+      const Eigen::Matrix<double, 2, 6> J =
+          reprojectionJacobian(camera_, X, centre + twist.tail<3>());
       H.noalias() += (w * pixel_information) * J.transpose() * J;
       g.noalias() += (w * pixel_information) * J.transpose() * r;
     }
@@ -196,17 +202,55 @@ Isometry3d FlowMotion::fitPose(const std::vector<Eigen::Vector3d>& object_points
     const Eigen::Vector3d X = pose * object_points[i];
     if (X.z() <= 1e-6 || (camera_.project(X) - pixels[i]).norm() >= config_.inlier_px) continue;
     ++inliers;
-    Eigen::Matrix<double, 2, 3> J_projection;
-    const double iz = 1.0 / X.z();
-    J_projection << camera_.fx() * iz, 0, -camera_.fx() * X.x() * iz * iz, 0, camera_.fy() * iz,
-        -camera_.fy() * X.y() * iz * iz;
-    Eigen::Matrix<double, 3, 6> J_point;
-    J_point << -skew(Eigen::Vector3d(X - (centre + twist.tail<3>()))), Eigen::Matrix3d::Identity();
-    const Eigen::Matrix<double, 2, 6> J = J_projection * J_point * prior_sigma.asDiagonal();
+    const Eigen::Matrix<double, 2, 6> J =
+        reprojectionJacobian(camera_, X, centre + twist.tail<3>()) * prior_sigma.asDiagonal();
     H.noalias() += pixel_information * J.transpose() * J;
   }
   information = Eigen::SelfAdjointEigenSolver<Matrix6d>(H, Eigen::EigenvaluesOnly).eigenvalues()(0);
   return orthonormalized(pose);
+}
+
+void FlowMotion::followCorners(const FlowFrame& previous, const FlowFrame& current,
+                               const cv::Rect& roi, const cv::Mat& mask,
+                               const Isometry3d& previous_camera_T_object,
+                               const Isometry3d& predicted_camera_T_object,
+                               std::vector<Eigen::Vector3d>& object_points,
+                               std::vector<Eigen::Vector2d>& pixels) const {
+  // Corners of the object's texture in the previous frame.
+  std::vector<cv::Point2f> corners;
+  cv::goodFeaturesToTrack(previous.grey(roi), corners, config_.max_points, config_.corner_quality,
+                          config_.min_distance_px, mask);
+  std::vector<Eigen::Vector3d> corner_points;
+  std::vector<cv::Point2f> from, to;
+  for (cv::Point2f c : corners) {
+    c += cv::Point2f(float(roi.x), float(roi.y));
+    const auto point = backProject(previous_camera_T_object, c);
+    if (!point) continue;
+    corner_points.push_back(*point);
+    from.push_back(c);
+    const Eigen::Vector2d guess = camera_.project(predicted_camera_T_object * *point);
+    to.emplace_back(float(guess.x()), float(guess.y()));
+  }
+  if (int(from.size()) < config_.min_inliers) return;
+
+  // Forward from the predicted positions, then back: a track must return to its corner.
+  const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
+  std::vector<uchar> found, found_back;
+  std::vector<float> error;
+  const cv::Size window(config_.window_px, config_.window_px);
+  cv::calcOpticalFlowPyrLK(previous.pyramid, current.pyramid, from, to, found, error, window,
+                           config_.pyramid_levels, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<cv::Point2f> back = from;
+  cv::calcOpticalFlowPyrLK(current.pyramid, previous.pyramid, to, back, found_back, error, window,
+                           config_.pyramid_levels, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  const cv::Rect2f frame_rect(0, 0, float(current.grey.cols), float(current.grey.rows));
+  for (size_t i = 0; i < from.size(); ++i) {
+    if (!found[i] || !found_back[i] || !frame_rect.contains(to[i])) continue;
+    const cv::Point2f d = back[i] - from[i];
+    if (d.dot(d) > config_.max_fb_error_px * config_.max_fb_error_px) continue;
+    object_points.push_back(corner_points[i]);
+    pixels.emplace_back(to[i].x, to[i].y);
+  }
 }
 
 std::optional<Isometry3d> FlowMotion::measure(const FlowFrame& previous, const FlowFrame& current,
@@ -220,53 +264,20 @@ std::optional<Isometry3d> FlowMotion::measure(const FlowFrame& previous, const F
   const cv::Mat mask = silhouetteMask(previous_camera_T_object, roi);
   if (mask.empty() || cv::countNonZero(mask) < 64) return std::nullopt;
 
-  // Corners of the object's texture in the previous frame.
-  std::vector<cv::Point2f> corners;
-  cv::goodFeaturesToTrack(previous.grey(roi), corners, config_.max_points, config_.corner_quality,
-                          config_.min_distance_px, mask);
-  std::vector<cv::Point3f> object_points;
-  std::vector<cv::Point2f> from, to;
-  for (cv::Point2f c : corners) {
-    c += cv::Point2f(float(roi.x), float(roi.y));
-    const auto point = backProject(previous_camera_T_object, c);
-    if (!point) continue;
-    object_points.emplace_back(float(point->x()), float(point->y()), float(point->z()));
-    from.push_back(c);
-    const Eigen::Vector2d guess = camera_.project(predicted_camera_T_object * *point);
-    to.emplace_back(float(guess.x()), float(guess.y()));
-  }
-  if (int(from.size()) < config_.min_inliers) return std::nullopt;
-
-  // Forward from the predicted positions, then back: a track must return to its corner.
-  const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
-  std::vector<uchar> found, found_back;
-  std::vector<float> error;
-  const cv::Size window(config_.window_px, config_.window_px);
-  cv::calcOpticalFlowPyrLK(previous.pyramid, current.pyramid, from, to, found, error, window,
-                           config_.pyramid_levels, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
-  std::vector<cv::Point2f> back = from;
-  cv::calcOpticalFlowPyrLK(current.pyramid, previous.pyramid, to, back, found_back, error, window,
-                           config_.pyramid_levels, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
-  const cv::Rect2f frame_rect(0, 0, float(current.grey.cols), float(current.grey.rows));
-  std::vector<Eigen::Vector3d> pnp_object;
-  std::vector<Eigen::Vector2d> pnp_image;
-  for (size_t i = 0; i < from.size(); ++i) {
-    if (!found[i] || !found_back[i] || !frame_rect.contains(to[i])) continue;
-    const cv::Point2f d = back[i] - from[i];
-    if (d.dot(d) > config_.max_fb_error_px * config_.max_fb_error_px) continue;
-    pnp_object.emplace_back(object_points[i].x, object_points[i].y, object_points[i].z);
-    pnp_image.emplace_back(to[i].x, to[i].y);
-  }
-  if (int(pnp_image.size()) < config_.min_inliers) return std::nullopt;
+  std::vector<Eigen::Vector3d> object_points;
+  std::vector<Eigen::Vector2d> pixels;
+  followCorners(previous, current, roi, mask, previous_camera_T_object, predicted_camera_T_object,
+                object_points, pixels);
+  if (int(pixels.size()) < config_.min_inliers) return std::nullopt;
 
   // The tracks that agree on one rigid motion (RANSAC, unbiased by the prediction: tracks of an
   // occluder that stands still agree with a static prediction), then the MAP fit on them.
-  const std::vector<size_t> consensus = rigidConsensus(pnp_object, pnp_image);
+  const std::vector<size_t> consensus = rigidConsensus(object_points, pixels);
   std::vector<Eigen::Vector3d> fit_object;
   std::vector<Eigen::Vector2d> fit_image;
   for (size_t i : consensus) {
-    fit_object.push_back(pnp_object[i]);
-    fit_image.push_back(pnp_image[i]);
+    fit_object.push_back(object_points[i]);
+    fit_image.push_back(pixels[i]);
   }
   int inliers = 0;
   double information = 0;
@@ -274,7 +285,7 @@ std::optional<Isometry3d> FlowMotion::measure(const FlowFrame& previous, const F
       fitPose(fit_object, fit_image, predicted_camera_T_object, inliers, information);
   if (information < config_.min_information) return std::nullopt;
   if (inliers < config_.min_inliers ||
-      double(inliers) < config_.min_inlier_ratio * double(pnp_image.size()))
+      double(inliers) < config_.min_inlier_ratio * double(pixels.size()))
     return std::nullopt;
   if (!isValidTransform(measured) || measured.translation().z() <= 0) return std::nullopt;
   last_inliers_ = inliers;

@@ -89,6 +89,13 @@ class FlowMotion {
   cv::Mat silhouetteMask(const Isometry3d& camera_T_object, cv::Rect& roi) const;
   /// Bounding box of the mesh's projection at camera_T_object (unclipped; empty if behind).
   cv::Rect projectedBox(const Isometry3d& camera_T_object) const;
+  /// Corners of the previous frame inside `mask` (in `roi`), back-projected onto the mesh and
+  /// followed into the current frame: their object points and new pixels, consistent tracks only.
+  void followCorners(const FlowFrame& previous, const FlowFrame& current, const cv::Rect& roi,
+                     const cv::Mat& mask, const Isometry3d& previous_camera_T_object,
+                     const Isometry3d& predicted_camera_T_object,
+                     std::vector<Eigen::Vector3d>& object_points,
+                     std::vector<Eigen::Vector2d>& pixels) const;
   /// Indices of the tracks that agree on one rigid motion (RANSAC; all when it finds none).
   std::vector<size_t> rigidConsensus(const std::vector<Eigen::Vector3d>& object_points,
                                      const std::vector<Eigen::Vector2d>& pixels) const;

@@ -277,9 +277,9 @@ SeqResult trackSequence(const std::string& label, const TrackerConfig& config, c
     compare_context = gl::Context::create();
     gl::ScopedCurrent current(*compare_context);
     compare_renderer = std::make_unique<gl::MeshRenderer>(*compare_context, model);
-    // Scored under the likelihood the tracker evaluates with: the GL atlas for backend gl
-    // (and for auto on a GPU), else the CPU backend.
-    if (usesGlLikelihood(config, *compare_context))
+    // Scored under the likelihood the tracker evaluates with: the GL atlas for backend gl,
+    // else the CPU backend's function (gl-samples evaluates that one on the GPU).
+    if (chooseLikelihoodBackend(config, *compare_context) == LikelihoodBackend::GlAtlas)
       compare_lh = std::make_unique<GlLikelihood>(*compare_context, truth.camera,
                                                   config.camera_edges, config.model_edges,
                                                   glLikelihoodOptions(config, *compare_context));

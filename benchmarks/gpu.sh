@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The GPU run, in one go, on an NVIDIA machine (e.g. one lent through the `device` tool):
 # builds blort (Release, tests on), checks that EGL gives the NVIDIA device platform, runs the
-# GPU-relevant tests (GL contexts, renderer, GL likelihood against the reference, GL-backend
-# tracking) and `blort bench` through the GL path with the compute-shader reduction, and writes
+# GPU-relevant tests (GL contexts, renderer, GL likelihoods against the reference and the CPU
+# backend, GL-backend tracking) and `blort bench` through both GL paths (the compute-shader
+# sample evaluation, the default on a GPU, and the tile atlas), and writes
 # everything to OUT_DIR (default gpu-out/): gpu.md (the tables for the README), bench.csv,
 # fig10.png, tests.log.
 #
@@ -37,15 +38,20 @@ export BLORT_GL=egl-device
   echo
   echo "GPU: $(cat "$out/gpu.txt")"
   echo
-  (cd "$build" && ctest -R 'GlContext|Renderer|Likelihood|GlBackend' --output-on-failure) \
+  (cd "$build" && ctest -R 'GlContext|Renderer|Likelihood|GlBackend|GlSample' --output-on-failure) \
     > "$out/tests.log" 2>&1 && echo "GPU tests: passed (tests.log)" || echo "GPU tests: FAILED (see tests.log)"
   echo
-  echo "## blort bench --backend gl --gl-backend egl-device"
+  echo "## blort bench --gl-backend egl-device (default backend: gl-samples on a GPU)"
   echo
-  "$blort" bench --backend gl --gl-backend egl-device --frames 150 --csv "$out/bench.csv" \
+  "$blort" bench --gl-backend egl-device --frames 150 --csv "$out/bench.csv" \
     --plot "$out/fig10.png" --plot-particles 50,100,200,400,800,1600 --memory-frames 10000 --schedule 10
   echo
-  # The GL path finishes with the CPU backend's edge alignment by default (a CPU edge
+  echo "## blort bench --backend gl (the tile atlas, with the CPU edge alignment)"
+  echo
+  "$blort" bench --backend gl --gl-backend egl-device --frames 150 --objects box,scene \
+    --recognition-frames 0
+  echo
+  # The atlas path finishes with the CPU backend's edge alignment by default (a CPU edge
   # extraction and one more representative render per frame); without it, the pure GPU path.
   printf '%%YAML:1.0\n---\nalign_iterations: 0\n' > "$out/no-align.yaml"
   echo "## blort bench --backend gl, align_iterations 0 (GPU only, no CPU alignment)"
@@ -57,8 +63,5 @@ export BLORT_GL=egl-device
   echo
   "$blort" bench --backend cpu --objects box,scene --frames 150 --recognition-frames 0
   echo
-  echo "## blort bench (default backend choice on this machine)"
-  echo
-  "$blort" bench --objects box --frames 150
 } 2>"$out/progress.log" | tee "$out/gpu.md"
 echo "gpu.sh: results in $out" >&2

@@ -154,6 +154,21 @@ TEST(Tracking, GlBackendTracksAModerateSequence) {
   EXPECT_LT(r.accuracy.median_translation_m, 0.008);
 }
 
+// The compute-shader backend evaluates the CPU likelihood on the GPU (llvmpipe here): it tracks
+// as the CPU backend does, not only agrees with it on single frames.
+TEST(Tracking, GlSampleBackendTracksAModerateSequence) {
+  TrackerConfig config;
+  config.backend = "gl-samples";
+  parseParticleBudget("3x100", config.filter);
+  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 13, 0.6);
+  spec.frames = 50;
+  const RunResult r = trackSequence(texturedBox(13), spec, config);
+  EXPECT_GE(r.accuracy.success_rate, 0.95);
+  EXPECT_LT(r.accuracy.median_translation_m, 0.004);
+  const Tracker tracker(spec.camera(), config);
+  EXPECT_NE(tracker.rendererName().find("gl-samples"), std::string::npos) << tracker.rendererName();
+}
+
 // The GL backend has no per-sample model edges of its own; the CPU backend's Gauss-Newton edge
 // alignment finishes its estimate (AlignedGlLikelihood). Started off the truth of a still
 // frame, the aligned GL track ends nearer the truth than the particle estimate alone.

@@ -35,7 +35,7 @@ constexpr const char* kUsage =
     "usage: blort bench [--objects LIST] [--budgets LIST] [--frames N] [--csv out.csv]\n"
     "                   [--plot fig10.png] [--plot-particles LIST] [--memory-frames N]\n"
     "                   [--schedule BUDGET_MS] [--recognition-frames N]\n"
-    "                   [--config cfg.yaml] [--backend auto|cpu|gl] [--gl-backend B]\n\n"
+    "                   [--config cfg.yaml] [--backend auto|cpu|gl|gl-samples] [--gl-backend B]\n\n"
     "Reproduces the paper's Table II on this machine: each object is tracked through a generated\n"
     "640x480 sequence (textured, cluttered background, ground truth; every object at the box's\n"
     "apparent size, about 110 px; the block grid at 0.6 m) at each particle budget\n"
@@ -64,7 +64,8 @@ constexpr const char* kUsage =
     "                        0 = off]\n"
     "  --config cfg.yaml     tracker configuration (as for track) every cell starts from; the\n"
     "                        budgets override its particles [built-in defaults]\n"
-    "  --backend B           likelihood backend auto|cpu|gl [auto; overrides the config]\n"
+    "  --backend B           likelihood backend auto|cpu|gl|gl-samples [auto; overrides\n"
+    "                        the config]\n"
     "  --gl-backend B        auto|egl-device|egl-surfaceless|osmesa [auto]\n";
 
 std::string cpuModel() {

@@ -46,7 +46,7 @@ const char* kTrackHelp =
     "  --save-model M.obj     save the model with its captured texture at the end\n"
     "  --max-frames N         stop after N frames\n"
     "  --gl-backend B         auto|egl-device|egl-surfaceless|osmesa (or env BLORT_GL)\n"
-    "  --backend B            likelihood backend auto|cpu|gl\n"
+    "  --backend B            likelihood backend auto|cpu|gl|gl-samples\n"
     "  --quiet                no progress output\n";
 
 }  // namespace

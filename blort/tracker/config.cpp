@@ -176,7 +176,8 @@ void TrackerConfig::validate() const {
         "edges_texture_max_angle_curved_deg in [0,90]");
   check(edge_source.capture_atlas_size >= 64 && edge_source.capture_atlas_size <= 8192,
         "capture_atlas_size 64..8192");
-  check(backend == "auto" || backend == "cpu" || backend == "gl", "backend is auto|cpu|gl");
+  check(backend == "auto" || backend == "cpu" || backend == "gl" || backend == "gl-samples",
+        "backend is auto|cpu|gl|gl-samples");
 }
 
 void parseParticleBudget(const std::string& text, ParticleFilterConfig& filter) {

@@ -145,7 +145,9 @@ struct TrackerConfig {
   /// Weight of one explicit geometry-edge sample (silhouette / crease, one per projected pixel)
   /// relative to a texture-edge sample; 0 takes geometry edges from the rendered view only.
   double geometry_edge_weight = 1.0;
-  std::string backend = "auto";     ///< "auto" | "cpu" | "gl": likelihood evaluation backend
+  /// Likelihood evaluation backend: "auto" | "cpu" | "gl" (tile atlas) | "gl-samples" (compute
+  /// shader); see chooseLikelihoodBackend.
+  std::string backend = "auto";
   std::string gl_backend = "auto";  ///< "auto" | "egl-device" | "egl-surfaceless" | "osmesa"
   /// GL backend: largest particle tile side (pixels) at full resolution; a larger projection
   /// is evaluated in a camera scaled down to fit (GlLikelihoodOptions::max_tile_px). 0: 128 on

@@ -464,6 +464,26 @@ void CpuLikelihood::evaluateSamples(int object, const std::vector<Isometry3d>& c
   }
 }
 
+void CpuLikelihood::packObject(int object, PackedObject& out) const {
+  const Object& obj = *objects_.at(object);
+  out.samples.resize(obj.x.size());
+  for (size_t k = 0; k < obj.x.size(); ++k)
+    out.samples[k] = {obj.x[k], obj.y[k], obj.z[k], static_cast<float>(obj.orientation[k])};
+  out.candidates.clear();
+  out.candidates.reserve(obj.candidates.size() * kCandidateVec4s);
+  for (const GeometryCandidate& c : obj.candidates) {
+    const ModelEdge& e = obj.geometry[c.edge];
+    out.candidates.emplace_back(e.a.x(), e.a.y(), e.a.z(), c.t0);
+    out.candidates.emplace_back(e.b.x(), e.b.y(), e.b.z(), c.t1);
+    out.candidates.emplace_back(c.normal_left.x(), c.normal_left.y(), c.normal_left.z(),
+                                c.offset_left);
+    out.candidates.emplace_back(c.normal_right.x(), c.normal_right.y(), c.normal_right.z(),
+                                c.offset_right);
+    out.candidates.emplace_back(c.mid.x(), c.mid.y(), c.mid.z(), c.samples_per_px);
+    out.candidates.emplace_back(e.width_left, e.width_right, c.sharp ? 1.0f : 0.0f, 0.0f);
+  }
+}
+
 float CpuLikelihood::edgeVisibility(const Object& obj, const GeometryCandidate& c,
                                     const Eigen::Vector3f& eye) const {
   // left/right: n . (eye - midpoint) = view cosine times the distance to the eye.

@@ -52,6 +52,24 @@ class CpuLikelihood : public Likelihood {
   int align(int object, Isometry3d& camera_T_object, const Eigen::Vector3d& object_centre,
             const AlignmentParams& params) override;
 
+  /// What evaluate() reads for one object, packed for an evaluator on another processor
+  /// (GlSampleLikelihood) in std430 layout: per texture-edge sample (x, y, z, orientation
+  /// code); per geometry candidate kCandidateVec4s vec4s: (a, t0), (b, t1), (left normal, its
+  /// offset), (right normal, its offset), (midpoint, samples per px), (left width, right width,
+  /// sharp, 0). Valid until the next setRepresentative of that object.
+  struct PackedObject {
+    std::vector<Eigen::Vector4f> samples;
+    std::vector<Eigen::Vector4f> candidates;
+  };
+  static constexpr int kCandidateVec4s = 6;
+  void packObject(int object, PackedObject& out) const;
+  /// Strength of each camera-edge distance code at the current coarseness (256 entries).
+  const float* strengthOfDistance() const { return strength_of_distance_; }
+  float geometryEdgeWeight() const { return geometry_edge_weight_; }
+  const Camera& camera() const { return camera_; }
+  /// Projected width (px) from which a sharp edge counts fully (see edgeVisibility).
+  static constexpr float fullWidthPx() { return kFullWidthPx; }
+
   /// Number of edge-texture samples of the object for the current frame (for diagnostics).
   size_t modelEdgeCount(int object) const;
   /// Camera edge image of the current frame (spread), for diagnostics and overlays.

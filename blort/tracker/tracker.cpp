@@ -13,6 +13,7 @@
 #include "blort/tracker/aligned_gl_likelihood.h"
 #include "blort/tracker/cpu_likelihood.h"
 #include "blort/tracker/gl_likelihood.h"
+#include "blort/tracker/gl_sample_likelihood.h"
 #include "blort/tracker/particle_filter.h"
 #include "blort/tracker/texture_capture.h"
 
@@ -127,8 +128,11 @@ struct TrackedModel {
   bool external_motion = false;           // motion set by setMotionModel: flow never replaces it
 };
 
-bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context) {
-  return config.backend == "gl" || (config.backend == "auto" && !context.isSoftware());
+LikelihoodBackend chooseLikelihoodBackend(const TrackerConfig& config, const gl::Context& context) {
+  if (config.backend == "cpu") return LikelihoodBackend::Cpu;
+  if (config.backend == "gl") return LikelihoodBackend::GlAtlas;
+  if (config.backend == "gl-samples") return LikelihoodBackend::GlSamples;
+  return context.isSoftware() ? LikelihoodBackend::Cpu : LikelihoodBackend::GlSamples;
 }
 
 GlLikelihoodOptions glLikelihoodOptions(const TrackerConfig& config, const gl::Context& context) {
@@ -249,15 +253,22 @@ struct Tracker::Impl {
   Impl(const Camera& cam, const TrackerConfig& cfg) : camera(cam), config(cfg), undistorter(cam) {
     config.validate();
     context = gl::Context::create(gl::parseBackend(config.gl_backend));
-    // The GL likelihood is the reference and GPU path.
-    const bool use_gl = usesGlLikelihood(config, *context);
     auto cpuLikelihood = [&] {
       return std::make_unique<CpuLikelihood>(camera, config.camera_edges, config.model_edges,
                                              config.max_model_edge_points,
                                              static_cast<float>(config.geometry_edge_weight));
     };
-    if (use_gl) {
-      gl::ScopedCurrent current(*context);
+    LikelihoodBackend backend = chooseLikelihoodBackend(config, *context);
+    gl::ScopedCurrent current(*context);
+    if (backend == LikelihoodBackend::GlSamples) {
+      try {
+        likelihood = std::make_unique<GlSampleLikelihood>(*context, cpuLikelihood());
+      } catch (const Error&) {
+        if (config.backend != "auto") throw;
+        backend = LikelihoodBackend::GlAtlas;  // no compute shaders: the atlas needs GL 3.3 only
+      }
+    }
+    if (backend == LikelihoodBackend::GlAtlas) {
       auto gl_likelihood =
           std::make_unique<GlLikelihood>(*context, camera, config.camera_edges, config.model_edges,
                                          glLikelihoodOptions(config, *context));
@@ -267,9 +278,8 @@ struct Tracker::Impl {
             std::make_unique<AlignedGlLikelihood>(std::move(gl_likelihood), cpuLikelihood());
       else
         likelihood = std::move(gl_likelihood);
-    } else {
-      likelihood = cpuLikelihood();
     }
+    if (backend == LikelihoodBackend::Cpu) likelihood = cpuLikelihood();
   }
 
   TrackedModel& model(int id) {

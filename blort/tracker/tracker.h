@@ -49,10 +49,16 @@ class Context;
 }
 struct GlLikelihoodOptions;
 
-/// Whether a tracker with `config` on `context` evaluates its particles in the GL atlas
-/// (backend gl, or auto on a hardware renderer) rather than with the CPU likelihood, which is
-/// several times faster on software rasterisers such as llvmpipe.
-bool usesGlLikelihood(const TrackerConfig& config, const gl::Context& context);
+/// Where a tracker evaluates its particles' likelihood (TrackerConfig::backend).
+enum class LikelihoodBackend {
+  Cpu,        ///< CpuLikelihood: the default on software rasterisers such as llvmpipe
+  GlAtlas,    ///< GlLikelihood: instanced draw into a tile atlas (the reference GL path)
+  GlSamples,  ///< GlSampleLikelihood: the CPU likelihood's evaluation in a compute shader
+};
+/// The backend a tracker with `config` on `context` uses: cpu, gl and gl-samples as named;
+/// auto is cpu on a software renderer and gl-samples on a hardware one (the tracker falls
+/// back to the atlas when the context has no compute shaders).
+LikelihoodBackend chooseLikelihoodBackend(const TrackerConfig& config, const gl::Context& context);
 /// The GL likelihood's options for `config` on `context` (gl_max_tile_px resolved).
 GlLikelihoodOptions glLikelihoodOptions(const TrackerConfig& config, const gl::Context& context);
 

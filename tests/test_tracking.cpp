@@ -141,32 +141,33 @@ TEST(Tracking, FlowPredictionTracksModerateMotion) {
   for (const RunResult& r : runs) EXPECT_LT(r.accuracy.median_translation_m, 0.005);
 }
 
-// The GL render-and-compare path (tile atlas, shader edge chain) drives the same tracker: the
-// reference/GPU backend must track too, not only agree with the reference on single frames.
-TEST(Tracking, GlBackendTracksAModerateSequence) {
+/// 50 frames of a moderate regular sequence at 3x100 through likelihood backend `backend`.
+RunResult trackModerateSequence(const std::string& backend) {
   TrackerConfig config;
-  config.backend = "gl";
+  config.backend = backend;
   parseParticleBudget("3x100", config.filter);
   synth::SequenceSpec spec = specFor(synth::Variant::Regular, 13, 0.6);
   spec.frames = 50;
-  const RunResult r = trackSequence(texturedBox(13), spec, config);
+  const Tracker tracker(spec.camera(), config);
+  EXPECT_NE(tracker.rendererName().find("likelihood " + backend), std::string::npos)
+      << tracker.rendererName();
+  return trackSequence(texturedBox(13), spec, config);
+}
+
+// The GL render-and-compare path (tile atlas, shader edge chain) drives the same tracker: the
+// reference/GPU backend must track too, not only agree with the reference on single frames.
+TEST(Tracking, GlBackendTracksAModerateSequence) {
+  const RunResult r = trackModerateSequence("gl");
   EXPECT_GE(r.accuracy.success_rate, 0.9);
   EXPECT_LT(r.accuracy.median_translation_m, 0.008);
 }
 
 // The compute-shader backend evaluates the CPU likelihood on the GPU (llvmpipe here): it tracks
-// as the CPU backend does, not only agrees with it on single frames.
+// as the CPU backend does (100%, 1.25 mm measured), not only agrees with it on single frames.
 TEST(Tracking, GlSampleBackendTracksAModerateSequence) {
-  TrackerConfig config;
-  config.backend = "gl-samples";
-  parseParticleBudget("3x100", config.filter);
-  synth::SequenceSpec spec = specFor(synth::Variant::Regular, 13, 0.6);
-  spec.frames = 50;
-  const RunResult r = trackSequence(texturedBox(13), spec, config);
+  const RunResult r = trackModerateSequence("gl-samples");
   EXPECT_GE(r.accuracy.success_rate, 0.95);
   EXPECT_LT(r.accuracy.median_translation_m, 0.004);
-  const Tracker tracker(spec.camera(), config);
-  EXPECT_NE(tracker.rendererName().find("gl-samples"), std::string::npos) << tracker.rendererName();
 }
 
 // The GL backend has no per-sample model edges of its own; the CPU backend's Gauss-Newton edge

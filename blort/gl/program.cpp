@@ -1,5 +1,7 @@
 #include "blort/gl/program.h"
 
+#include <algorithm>
+
 #include "blort/core/error.h"
 #include "blort/gl/shaders.h"
 
@@ -174,6 +176,25 @@ GLenum shaderStageFromName(std::string_view file_name) {
   if (ends_with(".comp.glsl")) return GL_COMPUTE_SHADER;
   throw Error("cannot tell the shader stage of '" + std::string(file_name) +
               "' (expected .vert/.frag/.geom/.comp.glsl)");
+}
+
+void ensureStorageBuffer(const Api& api, Buffer& buffer, size_t& capacity, size_t bytes) {
+  if (buffer && bytes <= capacity) return;
+  capacity = std::max(bytes, 2 * capacity);
+  buffer = Buffer(api);
+  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, buffer.id());
+  api.BufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(capacity), nullptr,
+                 GL_DYNAMIC_DRAW);
+  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
+}
+
+void uploadStorageBuffer(const Api& api, Buffer& buffer, size_t& capacity, const void* data,
+                         size_t bytes) {
+  ensureStorageBuffer(api, buffer, capacity, bytes);
+  if (bytes == 0) return;
+  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, buffer.id());
+  api.BufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(bytes), data);
+  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
 }
 
 void checkGlError(const Api& api, const char* what) {

@@ -110,6 +110,13 @@ class Program {
 /// Shader stage for an embedded shader file name from its suffix; throws blort::Error.
 GLenum shaderStageFromName(std::string_view file_name);
 
+/// Grows a shader storage buffer to at least `bytes` (never shrinks; doubles, so repeated growth
+/// costs amortised O(1)). The contents are undefined after a growth: every user rewrites them.
+void ensureStorageBuffer(const Api& api, Buffer& buffer, size_t& capacity, size_t bytes);
+/// ensureStorageBuffer, then `bytes` of `data` written at offset 0.
+void uploadStorageBuffer(const Api& api, Buffer& buffer, size_t& capacity, const void* data,
+                         size_t bytes);
+
 /// Throws blort::Error naming `what` and the GL error code(s) when glGetError reports any.
 void checkGlError(const Api& api, const char* what);
 

@@ -3,10 +3,12 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "blort/core/error.h"
+#include "blort/gl/renderer.h"
 
 namespace blort {
 namespace {
@@ -67,27 +69,14 @@ FlowMotion::FlowMotion(const Mesh& mesh, const Camera& camera, const FlowConfig&
     throw Error("flow: invalid configuration (see FlowConfig)");
 }
 
-cv::Rect FlowMotion::projectedBox(const Isometry3d& camera_T_object) const {
-  float x0 = 1e9f, y0 = 1e9f, x1 = -1e9f, y1 = -1e9f;
-  for (const Eigen::Vector3f& v : mesh_.vertices) {
-    const Eigen::Vector3d p = camera_T_object * v.cast<double>();
-    if (p.z() <= 1e-4) return cv::Rect();
-    const Eigen::Vector2d uv = camera_.project(p);
-    x0 = std::min(x0, float(uv.x()));
-    y0 = std::min(y0, float(uv.y()));
-    x1 = std::max(x1, float(uv.x()));
-    y1 = std::max(y1, float(uv.y()));
-  }
-  return cv::Rect(cv::Point(int(std::floor(x0)), int(std::floor(y0))),
-                  cv::Point(int(std::ceil(x1)) + 1, int(std::ceil(y1)) + 1));
-}
-
 cv::Mat FlowMotion::silhouetteMask(const Isometry3d& camera_T_object, cv::Rect& roi) const {
-  roi = projectedBox(camera_T_object) & cv::Rect(0, 0, camera_.width(), camera_.height());
+  roi = gl::MeshRenderer::projectedBounds(mesh_, camera_, camera_T_object);
   if (roi.width < 8 || roi.height < 8) return cv::Mat();
   std::vector<cv::Point2f> projected(mesh_.vertices.size());
   for (size_t i = 0; i < mesh_.vertices.size(); ++i) {
-    const Eigen::Vector2d uv = camera_.project(camera_T_object * mesh_.vertices[i].cast<double>());
+    const Eigen::Vector3d p = camera_T_object * mesh_.vertices[i].cast<double>();
+    if (p.z() <= 1e-4) return cv::Mat();  // straddles the camera plane: no silhouette to trust
+    const Eigen::Vector2d uv = camera_.project(p);
     projected[i] = cv::Point2f(float(uv.x()), float(uv.y()));
   }
   cv::Mat mask = cv::Mat::zeros(roi.size(), CV_8U);
@@ -131,9 +120,8 @@ std::vector<size_t> FlowMotion::rigidConsensus(const std::vector<Eigen::Vector3d
                            float(object_points[i].z()));
     image_cv.emplace_back(float(pixels[i].x()), float(pixels[i].y()));
   }
-  cv::Mat K(3, 3, CV_64F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) K.at<double>(r, c) = camera_.K()(r, c);
+  cv::Mat K;
+  cv::eigen2cv(camera_.K(), K);
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
   // EPnP hypotheses; a degenerate configuration (few, nearly coplanar tracks of a distant

@@ -87,8 +87,6 @@ class FlowMotion {
  private:
   /// Pixel mask of the mesh's front faces at camera_T_object, shrunk by border_px, in `roi`.
   cv::Mat silhouetteMask(const Isometry3d& camera_T_object, cv::Rect& roi) const;
-  /// Bounding box of the mesh's projection at camera_T_object (unclipped; empty if behind).
-  cv::Rect projectedBox(const Isometry3d& camera_T_object) const;
   /// Corners of the previous frame inside `mask` (in `roi`), back-projected onto the mesh and
   /// followed into the current frame: their object points and new pixels, consistent tracks only.
   void followCorners(const FlowFrame& previous, const FlowFrame& current, const cv::Rect& roi,

@@ -133,17 +133,6 @@ void bindTexture(const Api& api, int unit, GLuint texture) {
   api.BindTexture(GL_TEXTURE_2D, texture);
 }
 
-/// Grows a buffer object to at least `bytes` (contents are rewritten by every user).
-void ensureBuffer(const Api& api, gl::Buffer& buffer, size_t& capacity, size_t bytes) {
-  if (buffer && bytes <= capacity) return;
-  capacity = std::max(bytes, 2 * capacity);
-  buffer = gl::Buffer(api);
-  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, buffer.id());
-  api.BufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(capacity), nullptr,
-                 GL_DYNAMIC_DRAW);
-  api.BindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
-}
-
 /// Tile grid of one draw: `count` tiles of `tile` pixels in `columns` x `rows`.
 struct AtlasLayout {
   int first = 0, count = 0, columns = 1, rows = 1;
@@ -839,15 +828,12 @@ void GlLikelihood::evaluate(int object, const std::vector<Isometry3d>& camera_T_
   const cv::Rect region = d.collectDrawn(obj, camera_T_object, depth);
   if (d.drawn.empty()) return;
 
-  ensureBuffer(d.gl, d.pose_buffer, d.pose_capacity, d.pose_data.size() * sizeof(float));
-  d.gl.BindBuffer(GL_SHADER_STORAGE_BUFFER, d.pose_buffer.id());
-  d.gl.BufferSubData(GL_SHADER_STORAGE_BUFFER, 0,
-                     static_cast<GLsizeiptr>(d.pose_data.size() * sizeof(float)),
-                     d.pose_data.data());
-  d.gl.BindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
+  gl::uploadStorageBuffer(d.gl, d.pose_buffer, d.pose_capacity, d.pose_data.data(),
+                          d.pose_data.size() * sizeof(float));
   const bool compute = d.reduction == AtlasReduction::Compute;
   if (compute)
-    ensureBuffer(d.gl, d.score_buffer, d.score_capacity, d.drawn.size() * 2 * sizeof(float));
+    gl::ensureStorageBuffer(d.gl, d.score_buffer, d.score_capacity,
+                            d.drawn.size() * 2 * sizeof(float));
 
   d.updateCameraStrength();
   d.planBatches(region.size());

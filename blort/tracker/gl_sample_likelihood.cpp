@@ -1,5 +1,6 @@
 #include "blort/tracker/gl_sample_likelihood.h"
 
+#include <algorithm>
 #include <optional>
 #include <string>
 
@@ -27,6 +28,13 @@ GlSampleLikelihood::GlSampleLikelihood(gl::Context& context, std::unique_ptr<Cpu
   std::optional<gl::ScopedCurrent> current;
   if (!context.isCurrent()) current.emplace(context);
   program_ = buildProgram(context);
+  // Uniforms fixed for the likelihood's lifetime; the ROI follows each frame, the counts each
+  // object.
+  const Camera& camera = cpu_->camera();
+  program_.set("u_image", Eigen::Vector2f(camera.width(), camera.height()));
+  program_.set("u_fx", static_cast<float>(camera.fx()));
+  program_.set("u_geometry_weight", cpu_->geometryEdgeWeight());
+  program_.set("u_full_width_px", CpuLikelihood::fullWidthPx());
 }
 
 GlSampleLikelihood::~GlSampleLikelihood() {
@@ -42,18 +50,9 @@ GlSampleLikelihood::~GlSampleLikelihood() {
 }
 
 void GlSampleLikelihood::upload(GrowingBuffer& target, const void* data, size_t bytes) {
-  if (!target.buffer || bytes > target.capacity) {
-    target.capacity = std::max<size_t>({bytes, 2 * target.capacity, 64});
-    target.buffer = gl::Buffer(gl_);
-    gl_.BindBuffer(GL_SHADER_STORAGE_BUFFER, target.buffer.id());
-    gl_.BufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(target.capacity), nullptr,
-                   GL_DYNAMIC_DRAW);
-  } else {
-    gl_.BindBuffer(GL_SHADER_STORAGE_BUFFER, target.buffer.id());
-  }
-  if (bytes > 0 && data)
-    gl_.BufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(bytes), data);
-  gl_.BindBuffer(GL_SHADER_STORAGE_BUFFER, 0);
+  // Never a zero-sized store: an object without samples still binds a valid buffer.
+  gl::ensureStorageBuffer(gl_, target.buffer, target.capacity, std::max<size_t>(bytes, 64));
+  gl::uploadStorageBuffer(gl_, target.buffer, target.capacity, data, bytes);
 }
 
 int GlSampleLikelihood::addObject(const gl::MeshRenderer& renderer) {
@@ -66,8 +65,9 @@ void GlSampleLikelihood::setFrame(const cv::Mat& grey, cv::Rect roi) {
   cpu_->setFrame(grey, roi);
   const EdgeImage& edges = cpu_->cameraEdges();
   has_camera_edges_ = !edges.strength.empty() && edges.roi.area() > 0;
-  camera_roi_ = edges.roi;
   if (!has_camera_edges_) return;
+  program_.set("u_roi",
+               Eigen::Vector4f(edges.roi.x, edges.roi.y, edges.roi.width, edges.roi.height));
   // Distance and orientation codes of a pixel in one word: the four bilinear taps are four
   // loads.
   camera_codes_.resize(static_cast<size_t>(edges.roi.area()));
@@ -130,16 +130,10 @@ void GlSampleLikelihood::evaluate(int object, const std::vector<Isometry3d>& cam
   }
   upload(poses_, pose_rows_.data(), pose_rows_.size() * sizeof(Eigen::Vector4f));
   const size_t score_bytes = 2 * sizeof(float) * camera_T_object.size();
-  if (!scores_.buffer || score_bytes > scores_.capacity) upload(scores_, nullptr, score_bytes);
+  gl::ensureStorageBuffer(gl_, scores_.buffer, scores_.capacity, score_bytes);
 
   program_.set("u_samples", buffers.sample_count);
   program_.set("u_candidates", candidates);
-  program_.set("u_roi", Eigen::Vector4f(camera_roi_.x, camera_roi_.y, camera_roi_.width,
-                                        camera_roi_.height));
-  program_.set("u_image", Eigen::Vector2f(camera.width(), camera.height()));
-  program_.set("u_fx", static_cast<float>(camera.fx()));
-  program_.set("u_geometry_weight", cpu_->geometryEdgeWeight());
-  program_.set("u_full_width_px", CpuLikelihood::fullWidthPx());
   program_.use();
   const GLuint bound[] = {buffers.samples.buffer.id(), buffers.candidates.buffer.id(),
                           camera_.buffer.id(),         tables_.buffer.id(),

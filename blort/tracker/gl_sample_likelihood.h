@@ -47,7 +47,8 @@ class GlSampleLikelihood : public Likelihood {
   }
 
  private:
-  /// A shader storage buffer that grows (never shrinks) to the largest upload.
+  /// A shader storage buffer that grows (never shrinks) to the largest upload
+  /// (gl::uploadStorageBuffer).
   struct GrowingBuffer {
     gl::Buffer buffer;
     size_t capacity = 0;
@@ -65,7 +66,6 @@ class GlSampleLikelihood : public Likelihood {
   gl::Program program_;
   std::vector<ObjectBuffers> objects_;
   GrowingBuffer camera_, tables_, poses_, scores_;
-  cv::Rect camera_roi_;
   bool has_camera_edges_ = false;
   bool tables_dirty_ = true;
   // Scratch reused every call (no per-frame allocation once warmed up).

@@ -52,7 +52,7 @@ void ParticleFilter::reset(const std::vector<Isometry3d>& candidates) {
       throw Error("pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
   particles_.resize(config_.particles);
   for (size_t i = 0; i < particles_.size(); ++i)
-    particles_[i] = Particle{candidates[i % candidates.size()], 0.0, 1.0};
+    particles_[i] = Particle{candidates[i % candidates.size()], 0.0, 1.0, {}};
   estimate_ = candidates.front();
 }
 
@@ -86,11 +86,11 @@ Isometry3d ParticleFilter::perturb(const Isometry3d& camera_T_object, double sig
   return applyTwist(camera_T_object, omega * sigma_rotation, delta_t * sigma_translation);
 }
 
-Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& start, double n_max) {
-  Isometry3d current = start;
-  hypotheses_.assign(1, current);
-  evaluate(hypotheses_, scores_, 0.0);
-  double current_c = edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n));
+ParticleFilter::Scored ParticleFilter::refine(const Evaluate& evaluate, const Scored& start,
+                                              double n_max) {
+  Isometry3d current = start.camera_T_object;
+  EdgeScore current_score = start.score;
+  double current_c = edgeConfidence(current_score, std::max<double>(n_max, current_score.n));
   double step_r = config_.refine_rotation_deg * M_PI / 180.0;
   double step_t = config_.refine_translation_rel * object_radius_;
   for (int round = 0; round < config_.refine_rounds; ++round) {
@@ -118,13 +118,14 @@ Isometry3d ParticleFilter::refine(const Evaluate& evaluate, const Isometry3d& st
     }
     if (best_c > current_c) {
       current = hypotheses_[best];
+      current_score = scores_[best];
       current_c = best_c;
     } else {
       step_r *= 0.5;
       step_t *= 0.5;
     }
   }
-  return current;
+  return {current, current_score};
 }
 
 double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite_start,
@@ -159,6 +160,7 @@ double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite
     for (const EdgeScore& s : scores_) n_max = std::max<double>(n_max, s.n);
     size_t best_index = 0;
     for (size_t i = 0; i < particles_.size(); ++i) {
+      particles_[i].score = scores_[i];
       particles_[i].confidence = edgeConfidence(scores_[i], n_max);
       particles_[i].weight = std::pow(particles_[i].confidence, config_.weight_power);
       if (particles_[i].weight > particles_[best_index].weight) best_index = i;
@@ -168,7 +170,8 @@ double ParticleFilter::iterate(const Evaluate& evaluate, const Isometry3d& elite
   return n_max;
 }
 
-Isometry3d ParticleFilter::conclude(const Evaluate& evaluate, const Particle& best, double n_max) {
+ParticleFilter::Scored ParticleFilter::conclude(const Evaluate& evaluate, const Particle& best,
+                                                double n_max) {
   std::vector<Isometry3d>& poses = mean_poses_;
   std::vector<double>& weights = mean_weights_;
   poses.resize(particles_.size());
@@ -182,12 +185,12 @@ Isometry3d ParticleFilter::conclude(const Evaluate& evaluate, const Particle& be
   // The paper reports the weighted mean; it is smooth but can sit below the best particle when
   // the weights are spread along a weakly observable direction. Start from whichever of the
   // two matches better (same n_max, finest spreading), then refine locally.
-  Isometry3d start = best.camera_T_object;
+  Scored start{best.camera_T_object, best.score};
   if (weight_sum > 0) {
     hypotheses_.assign(1, meanTransform(poses, weights));
     evaluate(hypotheses_, scores_, 0.0);
     if (edgeConfidence(scores_[0], std::max<double>(n_max, scores_[0].n)) >= best.confidence)
-      start = hypotheses_[0];
+      start = {hypotheses_[0], scores_[0]};
   }
   return config_.refine_rounds > 0 ? refine(evaluate, start, n_max) : start;
 }
@@ -198,19 +201,20 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   const Isometry3d predicted_estimate = orthonormalized(prediction * estimate_);
   Particle best;
   double n_max = iterate(evaluate, predicted_estimate, config_.iterations, 1.0, best);
-  Isometry3d result = conclude(evaluate, best, n_max);
+  const Scored concluded = conclude(evaluate, best, n_max);
+  Isometry3d result = concluded.camera_T_object;
+  EdgeScore result_score = concluded.score;
+  n_max = std::max<double>(n_max, result_score.n);
   Isometry3d aligned = result;
-  const bool has_aligned = align && align(aligned);
-  hypotheses_.assign(1, result);
-  if (has_aligned) hypotheses_.push_back(aligned);
-  evaluate(hypotheses_, scores_, 0.0);
-  n_max = std::max<double>(n_max, scores_[0].n);
-  if (has_aligned) n_max = std::max<double>(n_max, scores_[1].n);
-  if (has_aligned && edgeConfidence(scores_[1], n_max) > edgeConfidence(scores_[0], n_max)) {
-    result = aligned;
-    scores_[0] = scores_[1];
+  if (align && align(aligned)) {
+    hypotheses_.assign(1, aligned);
+    evaluate(hypotheses_, scores_, 0.0);
+    n_max = std::max<double>(n_max, scores_[0].n);
+    if (edgeConfidence(scores_[0], n_max) > edgeConfidence(result_score, n_max)) {
+      result = aligned;
+      result_score = scores_[0];
+    }
   }
-  EdgeScore result_score = scores_[0];
   FilterStep out;
   out.searched = false;
   if (config_.search_iterations > 0 && edgeConfidence(result_score, n_max) < search_below) {
@@ -219,21 +223,22 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
     // result with a much wider spread; keep the new pose only if it matches clearly better
     // under a common n_max.
     const std::vector<Particle> kept = particles_;
-    for (Particle& p : particles_) p = Particle{result, 0.0, 1.0};
+    for (Particle& p : particles_) p = Particle{result, 0.0, 1.0, {}};
     Particle wide_best;
     const double wide_n_max =
         iterate(evaluate, result, config_.search_iterations, config_.search_scale, wide_best);
-    Isometry3d candidate = conclude(evaluate, wide_best, std::max(n_max, wide_n_max));
+    Isometry3d candidate =
+        conclude(evaluate, wide_best, std::max(n_max, wide_n_max)).camera_T_object;
     if (align) align(candidate);  // as the regular result was
-    hypotheses_.assign({result, candidate});
+    hypotheses_.assign(1, candidate);
     evaluate(hypotheses_, scores_, 0.0);
-    const double common = std::max(
-        {n_max, wide_n_max, static_cast<double>(scores_[0].n), static_cast<double>(scores_[1].n)});
+    const double common = std::max({n_max, wide_n_max, static_cast<double>(result_score.n),
+                                    static_cast<double>(scores_[0].n)});
     out.searched = true;
-    if (edgeConfidence(scores_[1], common) >
-        edgeConfidence(scores_[0], common) + config_.search_margin) {
+    if (edgeConfidence(scores_[0], common) >
+        edgeConfidence(result_score, common) + config_.search_margin) {
       result = candidate;
-      result_score = scores_[1];
+      result_score = scores_[0];
       n_max = common;
     } else {
       particles_ = kept;
@@ -245,8 +250,8 @@ FilterStep ParticleFilter::step(const Evaluate& evaluate, const Isometry3d& pred
   out.n_max = n_max;
   out.mean_confidence = edgeConfidence(result_score, out.n_max);
   // The reported pose joins the set as its heaviest member, so the next frame starts from it.
-  particles_.front() =
-      Particle{out.camera_T_object, out.mean_confidence, std::max(max_weight, 1e-300)};
+  particles_.front() = Particle{out.camera_T_object, out.mean_confidence,
+                                std::max(max_weight, 1e-300), result_score};
   estimate_ = out.camera_T_object;
   return out;
 }
@@ -256,7 +261,7 @@ void ParticleFilter::adopt(const Isometry3d& camera_T_object, double confidence)
     throw Error("adopt: pose is not a valid rigid transform (NaN or non-orthonormal rotation)");
   double max_weight = 0;
   for (const Particle& p : particles_) max_weight = std::max(max_weight, p.weight);
-  particles_.front() = Particle{camera_T_object, confidence, std::max(max_weight, 1e-300)};
+  particles_.front() = Particle{camera_T_object, confidence, std::max(max_weight, 1e-300), {}};
   estimate_ = camera_T_object;
 }
 

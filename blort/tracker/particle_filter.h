@@ -15,6 +15,7 @@ struct Particle {
   Isometry3d camera_T_object = Isometry3d::Identity();
   double confidence = 0;
   double weight = 1;
+  EdgeScore score;  ///< m and n of its last evaluation (the finest spreading after a step)
 };
 
 /// Result of one filter step.
@@ -72,10 +73,18 @@ class ParticleFilter {
   /// with `elite_start` unperturbed in the first; returns n_max of the last round.
   double iterate(const Evaluate& evaluate, const Isometry3d& elite_start, int iterations,
                  double sigma_scale, Particle& best);
-  /// The better of the weighted mean and the best particle, refined locally.
-  Isometry3d conclude(const Evaluate& evaluate, const Particle& best, double n_max);
-  /// Local +-step search on the likelihood around `start` (see ParticleFilterConfig).
-  Isometry3d refine(const Evaluate& evaluate, const Isometry3d& start, double n_max);
+  /// A pose with its score at the finest spreading.
+  struct Scored {
+    Isometry3d camera_T_object;
+    EdgeScore score;
+  };
+  /// The better of the weighted mean and the best particle (scored in the last iteration, at
+  /// the finest spreading), refined locally.
+  Scored conclude(const Evaluate& evaluate, const Particle& best, double n_max);
+  /// Local +-step search on the likelihood around `start` (see ParticleFilterConfig). The
+  /// scores travel with the poses, so no pose is evaluated twice: on a GPU backend every
+  /// evaluation is a dispatch, and the refinement's are small.
+  Scored refine(const Evaluate& evaluate, const Scored& start, double n_max);
   /// Applies a twist [omega; t] to camera_T_object: rotation about the object's centre, then a
   /// translation, both in the camera frame.
   Isometry3d applyTwist(const Isometry3d& camera_T_object, const Eigen::Vector3d& omega,

@@ -14,17 +14,20 @@ layout(local_size_x = GROUP) in;
 layout(std430, binding = 0) readonly buffer Samples { vec4 samples[]; };
 // Geometry-edge candidates, 6 vec4 each (CpuLikelihood::PackedObject).
 layout(std430, binding = 1) readonly buffer Candidates { vec4 candidates[]; };
-// Spread camera edges over the ROI, row-major: distance code | orientation code << 8.
-layout(std430, binding = 2) readonly buffer CameraEdges { uint camera_codes[]; };
-// Strength of each distance code at the current coarseness, then Phi of each orientation
-// difference code.
-layout(std430, binding = 3) readonly buffer Tables { float strength_of_distance[256]; float phi[256]; };
+// Spread camera edges over the ROI, row-major, per pixel: x = its strength and its right
+// neighbour's at the current coarseness, 16-bit fixed point, low half first
+// (gls_strength.comp.glsl); y = the orientation codes of the pixel, its right, lower and
+// lower-right neighbours, a byte each, low to high. Side by side, so that a sample's top taps
+// and their orientations share a cache line.
+layout(std430, binding = 2) readonly buffer CameraTaps { uvec2 camera_taps[]; };
 // Per particle: the three rows of K [R | t], then the eye position in the object frame.
-layout(std430, binding = 4) readonly buffer Poses { vec4 poses[]; };
-layout(std430, binding = 5) writeonly buffer Scores { vec2 scores[]; };
+layout(std430, binding = 3) readonly buffer Poses { vec4 poses[]; };
+layout(std430, binding = 4) writeonly buffer Scores { vec2 scores[]; };
+// Geometry work items (GlSampleLikelihood's pieceWorkItems): candidate, piece | pieces << 16.
+layout(std430, binding = 5) readonly buffer WorkItems { ivec2 work_items[]; };
 
 uniform int u_samples;
-uniform int u_candidates;
+uniform int u_work_items;
 uniform vec4 u_roi;            // x, y, width, height of the camera-edge ROI (whole pixels)
 uniform vec2 u_image;          // image width, height (pixels)
 uniform float u_fx;            // focal length (pixels), for the projected face widths
@@ -33,23 +36,30 @@ uniform float u_full_width_px;  // CpuLikelihood::fullWidthPx
 
 shared vec2 partial[GROUP];
 
+// blort::edgeCorrelationTable computed, not looked up (one load fewer per sample; the same
+// float operations, so the same values): Phi falls linearly from 1 at equal orientations to 0
+// at perpendicular ones, the difference d in 256ths of pi folded to 0..128.
+float phi(uint d) {
+  return 1.0 - float(min(d, 256u - d)) / 128.0;
+}
+
 // Bilinear strength at (fu, fv) times Phi against the nearest pixel's orientation
-// (CpuLikelihood's cameraMatch).
+// (CpuLikelihood's cameraMatch); three loads for the four taps.
 float cameraMatch(float fu, float fv, uint code) {
   float ru = fu - u_roi.x, rv = fv - u_roi.y;
   if (!(ru >= 0.0 && rv >= 0.0 && ru < u_roi.z - 1.0 && rv < u_roi.w - 1.0)) return 0.0;
   int iu = int(ru), iv = int(rv), width = int(u_roi.z);
   float au = ru - float(iu), av = rv - float(iv);
   int i0 = iv * width + iu;
-  uint c00 = camera_codes[i0], c01 = camera_codes[i0 + 1];
-  uint c10 = camera_codes[i0 + width], c11 = camera_codes[i0 + width + 1];
-  float s = (1.0 - av) * ((1.0 - au) * strength_of_distance[c00 & 255u] +
-                          au * strength_of_distance[c01 & 255u]) +
-            av * ((1.0 - au) * strength_of_distance[c10 & 255u] +
-                  au * strength_of_distance[c11 & 255u]);
+  uvec2 top = camera_taps[i0];
+  uint bottom = camera_taps[i0 + width].x;
+  const float kUnit = 1.0 / 65535.0;
+  float s = kUnit * ((1.0 - av) * ((1.0 - au) * float(top.x & 65535u) + au * float(top.x >> 16)) +
+                     av * ((1.0 - au) * float(bottom & 65535u) + au * float(bottom >> 16)));
   if (s <= 0.0) return 0.0;
-  uint nearest = av >= 0.5 ? (au >= 0.5 ? c11 : c10) : (au >= 0.5 ? c01 : c00);
-  return s * phi[(code - (nearest >> 8)) & 255u];
+  uint tap = (av >= 0.5 ? 2u : 0u) + (au >= 0.5 ? 1u : 0u);
+  uint nearest = top.y >> (8u * tap);
+  return s * phi((code - nearest) & 255u);
 }
 
 // blort::orientationCode: gradient orientation mod pi in 256 steps, same polynomial arctangent.
@@ -104,8 +114,10 @@ void main() {
     m += cameraMatch(fu, fv, uint(samples[k].w));
   }
 
+  // Geometry edges: each work item is a piece of one candidate's samples in this view.
   float gm = 0.0, gn = 0.0;
-  for (int c = lane; c < u_candidates; c += GROUP) {
+  for (int item = lane; item < u_work_items; item += GROUP) {
+    int c = work_items[item].x, piece = work_items[item].y & 0xFFFF, pieces = work_items[item].y >> 16;
     float weight = edgeVisibility(c, eye);
     if (!(weight > 0.0)) continue;
     vec4 A = vec4(candidates[6 * c].xyz, 1.0), B = vec4(candidates[6 * c + 1].xyz, 1.0);
@@ -118,7 +130,9 @@ void main() {
     uint code = orientationCode(-dv, du);
     float t0 = candidates[6 * c].w, span = candidates[6 * c + 1].w - t0;
     int count = int(len * span * candidates[6 * c + 4].w);
-    for (int k = 0; k < count; ++k) {
+    // This piece's share of the view's samples: the pieces of a candidate cover 0..count once.
+    int first = piece * count / pieces, last = (piece + 1) * count / pieces;
+    for (int k = first; k < last; ++k) {
       float t = t0 + span * (float(k) + 0.5) / float(count);
       float fu = ua + t * du, fv = va + t * dv;
       if (!insideImage(fu, fv)) continue;

@@ -440,50 +440,58 @@ TEST_F(LikelihoodTest, CpuAgreesWithReference) {
 
 TEST_F(LikelihoodTest, GlSamplesAgreeWithCpu) {
   // The compute-shader evaluation is the CPU backend's function on the GPU: the same m and n up
-  // to float summation order, for every particle, at the finest and the coarsest spreading, and
-  // zero for poses that show nothing (behind the camera, outside the image, NaN).
-  GlSampleLikelihood gpu(*context, std::make_unique<CpuLikelihood>(*camera, config.camera_edges,
-                                                                   config.model_edges, 1 << 20));
-  CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
-  Isometry3d behind = representative, outside = representative, nan_pose = representative;
-  behind.translation().z() = -0.5;
-  outside.translation().x() = 3.0;
-  nan_pose.translation().y() = std::nan("");
-  std::vector<Isometry3d> poses = particles;
-  poses.insert(poses.end(), {behind, outside, nan_pose});
-  const int id = gpu.addObject(*renderer);
-  ASSERT_EQ(cpu.addObject(*renderer), id);
-  for (Likelihood* l : std::initializer_list<Likelihood*>{&gpu, &cpu}) {
-    l->setFrame(grey, roi);
-    l->setRepresentative(id, representative, shading);
-  }
-  for (double coarseness : {0.0, 1.0}) {
-    std::vector<EdgeScore> on_gpu, on_cpu;
-    gpu.setCoarseness(coarseness);
-    cpu.setCoarseness(coarseness);
-    gpu.evaluate(id, poses, on_gpu);
-    cpu.evaluate(id, poses, on_cpu);
-    ASSERT_EQ(on_gpu.size(), poses.size());
-    double largest = 0;
-    for (size_t i = 0; i < particles.size(); ++i) {
-      ASSERT_GT(on_cpu[i].n, 200) << i;
-      EXPECT_NEAR(on_gpu[i].n, on_cpu[i].n, 1e-4 * on_cpu[i].n + 0.01) << i;
-      EXPECT_NEAR(on_gpu[i].m, on_cpu[i].m, 1e-3 * on_cpu[i].n) << i;
-      largest = std::max<double>(largest, std::abs(on_gpu[i].m - on_cpu[i].m) / on_cpu[i].n);
+  // to float summation order and the 16-bit strengths, for every particle, at the finest and the
+  // coarsest spreading and back (the strengths follow the coarseness), with the strengths
+  // computed by the GPU pass and by the CPU, and zero for poses that show nothing (behind the
+  // camera, outside the image, NaN).
+  using PairsOn = GlSampleLikelihood::StrengthPairsOn;
+  for (PairsOn pairs_on : {PairsOn::Gpu, PairsOn::Cpu}) {
+    SCOPED_TRACE(pairs_on == PairsOn::Gpu ? "strength pairs on the GPU" : "on the CPU");
+    GlSampleLikelihood gpu(
+        *context,
+        std::make_unique<CpuLikelihood>(*camera, config.camera_edges, config.model_edges, 1 << 20),
+        pairs_on);
+    CpuLikelihood cpu(*camera, config.camera_edges, config.model_edges, 1 << 20);
+    Isometry3d behind = representative, outside = representative, nan_pose = representative;
+    behind.translation().z() = -0.5;
+    outside.translation().x() = 3.0;
+    nan_pose.translation().y() = std::nan("");
+    std::vector<Isometry3d> poses = particles;
+    poses.insert(poses.end(), {behind, outside, nan_pose});
+    const int id = gpu.addObject(*renderer);
+    ASSERT_EQ(cpu.addObject(*renderer), id);
+    for (Likelihood* l : std::initializer_list<Likelihood*>{&gpu, &cpu}) {
+      l->setFrame(grey, roi);
+      l->setRepresentative(id, representative, shading);
     }
-    std::printf("gl-samples vs cpu at coarseness %.0f: max |dm|/n = %.2e\n", coarseness, largest);
-    for (size_t i = particles.size(); i < poses.size(); ++i) {
-      EXPECT_EQ(on_gpu[i].n, 0) << i;
-      EXPECT_EQ(on_gpu[i].m, 0) << i;
+    for (double coarseness : {0.0, 1.0, 0.0}) {
+      std::vector<EdgeScore> on_gpu, on_cpu;
+      gpu.setCoarseness(coarseness);
+      cpu.setCoarseness(coarseness);
+      gpu.evaluate(id, poses, on_gpu);
+      cpu.evaluate(id, poses, on_cpu);
+      ASSERT_EQ(on_gpu.size(), poses.size());
+      double largest = 0;
+      for (size_t i = 0; i < particles.size(); ++i) {
+        ASSERT_GT(on_cpu[i].n, 200) << i;
+        EXPECT_NEAR(on_gpu[i].n, on_cpu[i].n, 1e-4 * on_cpu[i].n + 0.01) << i;
+        EXPECT_NEAR(on_gpu[i].m, on_cpu[i].m, 1e-4 * on_cpu[i].n) << i;
+        largest = std::max<double>(largest, std::abs(on_gpu[i].m - on_cpu[i].m) / on_cpu[i].n);
+      }
+      std::printf("gl-samples vs cpu at coarseness %.0f: max |dm|/n = %.2e\n", coarseness, largest);
+      for (size_t i = particles.size(); i < poses.size(); ++i) {
+        EXPECT_EQ(on_gpu[i].n, 0) << i;
+        EXPECT_EQ(on_gpu[i].m, 0) << i;
+      }
     }
+    // The frame's ROI, the view-corrected scores and the alignment are the CPU backend's.
+    std::vector<EdgeScore> corrected_gpu, corrected_cpu;
+    ASSERT_TRUE(gpu.evaluateViewCorrected(id, particles, corrected_gpu));
+    ASSERT_TRUE(cpu.evaluateViewCorrected(id, particles, corrected_cpu));
+    EXPECT_EQ(corrected_gpu[0].m, corrected_cpu[0].m);
+    std::vector<EdgeScore> none;
+    EXPECT_THROW(gpu.evaluate(7, particles, none), std::exception);
   }
-  // The frame's ROI, the view-corrected scores and the alignment are the CPU backend's.
-  std::vector<EdgeScore> corrected_gpu, corrected_cpu;
-  ASSERT_TRUE(gpu.evaluateViewCorrected(id, particles, corrected_gpu));
-  ASSERT_TRUE(cpu.evaluateViewCorrected(id, particles, corrected_cpu));
-  EXPECT_EQ(corrected_gpu[0].m, corrected_cpu[0].m);
-  std::vector<EdgeScore> none;
-  EXPECT_THROW(gpu.evaluate(7, particles, none), std::exception);
 }
 
 TEST_F(LikelihoodTest, ViewCorrectedScoresMatchNearTheRepresentativeView) {

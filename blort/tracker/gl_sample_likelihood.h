@@ -24,9 +24,16 @@ namespace blort {
 /// current on the calling thread for every call after construction.
 class GlSampleLikelihood : public Likelihood {
  public:
+  /// Where the camera edges' strengths are looked up once per frame and coarseness (the
+  /// evaluation reads them as 16-bit pairs): a compute pass (gls_strength.comp.glsl) on a GPU,
+  /// the CPU on a software renderer, where the pass costs about 3x the loop plus its upload
+  /// (llvmpipe, a 68k-pixel ROI: 0.33 against ~0.1 ms, twice or more per frame). Auto picks by
+  /// gl::Context::isSoftware; the tests run both.
+  enum class StrengthPairsOn { Auto, Gpu, Cpu };
   /// `cpu` must not be null; it is built for the same camera. Throws blort::Error when the
   /// context has no compute shaders.
-  GlSampleLikelihood(gl::Context& context, std::unique_ptr<CpuLikelihood> cpu);
+  GlSampleLikelihood(gl::Context& context, std::unique_ptr<CpuLikelihood> cpu,
+                     StrengthPairsOn pairs_on = StrengthPairsOn::Auto);
   ~GlSampleLikelihood() override;
 
   std::string name() const override { return "gl-samples"; }
@@ -54,24 +61,35 @@ class GlSampleLikelihood : public Likelihood {
     size_t capacity = 0;
   };
   struct ObjectBuffers {
-    GrowingBuffer samples, candidates;
-    int sample_count = 0, candidate_count = 0;
+    GrowingBuffer samples, candidates, work_items;
+    int sample_count = 0, work_item_count = 0;
   };
   void upload(GrowingBuffer& target, const void* data, size_t bytes);
-  void uploadTables();
+  void uploadStrengths();
+  /// Runs gls_strength.comp.glsl: the camera edges' strengths at the current coarseness.
+  void computeStrengthPairs();
 
   gl::Context& context_;
   const gl::Api& gl_;
   std::unique_ptr<CpuLikelihood> cpu_;
-  gl::Program program_;
+  const bool pairs_on_cpu_;
+  gl::Program program_, strength_program_;
   std::vector<ObjectBuffers> objects_;
-  GrowingBuffer camera_, tables_, poses_, scores_;
+  // Per frame: the camera edges' distance codes (bytes, for the strength pass) and taps
+  // (strength pairs, filled in per coarseness, and orientation quads); the shaders' comments
+  // give the layouts.
+  GrowingBuffer distance_, camera_taps_, strengths_, poses_, scores_;
+  int camera_pixels_ = 0;  // of the camera-edge ROI
   bool has_camera_edges_ = false;
-  bool tables_dirty_ = true;
+  bool strengths_dirty_ = true;  // strengths_ not uploaded for the current coarseness
+  bool pairs_stale_ = true;      // strength pairs not computed for this frame and coarseness
+  double coarseness_ = -1;       // of the last setCoarseness; none yet
   // Scratch reused every call (no per-frame allocation once warmed up).
   CpuLikelihood::PackedObject packed_;
-  std::vector<uint32_t> camera_codes_;
+  std::vector<uint8_t> distance_bytes_;
+  std::vector<uint32_t> taps_;
   std::vector<Eigen::Vector4f> pose_rows_;
+  std::vector<Eigen::Vector2i> work_items_;
   std::vector<float> score_data_;
 };
 

@@ -58,6 +58,7 @@ EdgeImage thinEdges(const cv::Mat& grey, cv::Rect roi, const EdgeParams& params,
 
   const cv::Point offset = roi.tl() - padded.tl();
   const float t = params.min_gradient;
+#pragma omp parallel for schedule(static)
   for (int y = 0; y < roi.height; ++y) {
     const int py = y + offset.y;
     if (py < 1 || py >= padded.height - 1) continue;
@@ -127,57 +128,70 @@ void nearestSeeds(const cv::Mat& seeds, float max_distance, cv::Mat& nearest, cv
   // "Far": larger than any squared distance within reach, small enough that far + reach^2
   // and the sweeps' sentinels do not overflow.
   constexpr int kFar = std::numeric_limits<int>::max() / 4;
+  constexpr int kColumnBlock = 64;  // columns per pass-1 work item (a few cache lines per row)
   // Pass 1: per column, the nearest seed row above and below, by one sweep down and one up over
-  // whole rows. Every loop here and in pass 2 is branch-free over contiguous memory, so it
-  // vectorises; the bounded reach makes the brute-force row pass cheaper than an exact
-  // lower-envelope one.
+  // the rows (a block of columns at a time). Every loop here and in pass 2 is branch-free over
+  // contiguous memory, so it vectorises; the bounded reach makes the brute-force row pass cheaper
+  // than an exact lower-envelope one.
   cv::Mat seed_row(seeds.size(), CV_32S), column_squared(seeds.size(), CV_32S);
-  std::vector<int> last(cols, -kFar);
-  for (int y = 0; y < rows; ++y) {
-    const uint8_t* in = seeds.ptr<uint8_t>(y);
-    int* row_of = seed_row.ptr<int>(y);
-    for (int x = 0; x < cols; ++x) {
-      last[x] = in[x] ? y : last[x];
-      row_of[x] = last[x];
-    }
-  }
-  std::fill(last.begin(), last.end(), 2 * kFar);
-  for (int y = rows - 1; y >= 0; --y) {
-    const uint8_t* in = seeds.ptr<uint8_t>(y);
-    int* row_of = seed_row.ptr<int>(y);
-    int* dy2 = column_squared.ptr<int>(y);
-    for (int x = 0; x < cols; ++x) {
-      last[x] = in[x] ? y : last[x];
-      const int up = y - row_of[x], down = last[x] - y;
-      const int dy = std::min(up, down);
-      row_of[x] = down < up ? last[x] : row_of[x];
-      dy2[x] = dy <= reach ? dy * dy : kFar;
-    }
-  }
-  // Pass 2: per row, the best of the columns within reach: (x - q)^2 + dy2(q).
-  std::vector<int> padded(static_cast<size_t>(cols + 2 * reach), kFar);
-  std::vector<int> best(cols), best_q(cols);
-  for (int y = 0; y < rows; ++y) {
-    const int* dy2 = column_squared.ptr<int>(y);
-    std::copy(dy2, dy2 + cols, padded.begin() + reach);
-    std::fill(best.begin(), best.end(), kFar);
-    for (int dx = -reach; dx <= reach; ++dx) {
-      const int* shifted = padded.data() + reach + dx;
-      const int dx2 = dx * dx;
-      for (int x = 0; x < cols; ++x) {
-        const int candidate = shifted[x] + dx2;
-        const bool better = candidate < best[x];
-        best[x] = better ? candidate : best[x];
-        best_q[x] = better ? x + dx : best_q[x];
+  // Both passes split over the cores (pass 1 by column blocks, pass 2 by rows) in one parallel
+  // region: on 2 cores this halves the spreading, the largest stage of frame processing.
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (int block = 0; block < cols; block += kColumnBlock) {
+      const int end = std::min(cols, block + kColumnBlock);
+      int last[kColumnBlock];
+      std::fill(last, last + (end - block), -kFar);
+      for (int y = 0; y < rows; ++y) {
+        const uint8_t* in = seeds.ptr<uint8_t>(y);
+        int* row_of = seed_row.ptr<int>(y);
+        for (int x = block; x < end; ++x) {
+          last[x - block] = in[x] ? y : last[x - block];
+          row_of[x] = last[x - block];
+        }
+      }
+      std::fill(last, last + (end - block), 2 * kFar);
+      for (int y = rows - 1; y >= 0; --y) {
+        const uint8_t* in = seeds.ptr<uint8_t>(y);
+        int* row_of = seed_row.ptr<int>(y);
+        int* dy2 = column_squared.ptr<int>(y);
+        for (int x = block; x < end; ++x) {
+          int& below = last[x - block];
+          below = in[x] ? y : below;
+          const int up = y - row_of[x], down = below - y;
+          const int dy = std::min(up, down);
+          row_of[x] = down < up ? below : row_of[x];
+          dy2[x] = dy <= reach ? dy * dy : kFar;
+        }
       }
     }
-    const int* row_of = seed_row.ptr<int>(y);
-    cv::Vec2i* out_seed = nearest.ptr<cv::Vec2i>(y);
-    int* out_squared = squared.ptr<int>(y);
-    for (int x = 0; x < cols; ++x) {
-      if (best[x] > max_squared) continue;
-      out_seed[x] = cv::Vec2i(best_q[x], row_of[best_q[x]]);
-      out_squared[x] = best[x];
+    // Pass 2: per row, the best of the columns within reach: (x - q)^2 + dy2(q).
+    std::vector<int> padded(static_cast<size_t>(cols + 2 * reach), kFar);
+    std::vector<int> best(cols), best_q(cols);
+#pragma omp for schedule(static)
+    for (int y = 0; y < rows; ++y) {
+      const int* dy2 = column_squared.ptr<int>(y);
+      std::copy(dy2, dy2 + cols, padded.begin() + reach);
+      std::fill(best.begin(), best.end(), kFar);
+      for (int dx = -reach; dx <= reach; ++dx) {
+        const int* shifted = padded.data() + reach + dx;
+        const int dx2 = dx * dx;
+        for (int x = 0; x < cols; ++x) {
+          const int candidate = shifted[x] + dx2;
+          const bool better = candidate < best[x];
+          best[x] = better ? candidate : best[x];
+          best_q[x] = better ? x + dx : best_q[x];
+        }
+      }
+      const int* row_of = seed_row.ptr<int>(y);
+      cv::Vec2i* out_seed = nearest.ptr<cv::Vec2i>(y);
+      int* out_squared = squared.ptr<int>(y);
+      for (int x = 0; x < cols; ++x) {
+        if (best[x] > max_squared) continue;
+        out_seed[x] = cv::Vec2i(best_q[x], row_of[best_q[x]]);
+        out_squared[x] = best[x];
+      }
     }
   }
 }
@@ -229,6 +243,7 @@ EdgeImage spreadEdges(const EdgeImage& thin, const EdgeParams& params) {
   for (size_t i = 0; i < strength_lut.size(); ++i)
     strength_lut[i] = static_cast<uint8_t>(std::lround(
         255.0 * std::pow(static_cast<double>(params.spread_decay), i / kStrengthSteps)));
+#pragma omp parallel for schedule(static)
   for (int y = 0; y < nearest.rows; ++y) {
     const cv::Vec2i* seed = nearest.ptr<cv::Vec2i>(y);
     const int* sq = squared.ptr<int>(y);

@@ -135,7 +135,8 @@ void nearestSeeds(const cv::Mat& seeds, float max_distance, cv::Mat& nearest, cv
   // than an exact lower-envelope one.
   cv::Mat seed_row(seeds.size(), CV_32S), column_squared(seeds.size(), CV_32S);
   // Both passes split over the cores (pass 1 by column blocks, pass 2 by rows) in one parallel
-  // region: on 2 cores this halves the spreading, the largest stage of frame processing.
+  // region, as the spreading is the largest stage of frame processing (with the final spread
+  // loop, 1.0 -> 0.8 ms for the bench box's 282x245 ROI on 2 cores).
 #pragma omp parallel
   {
 #pragma omp for schedule(static)

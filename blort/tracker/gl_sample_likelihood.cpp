@@ -1,6 +1,7 @@
 #include "blort/tracker/gl_sample_likelihood.h"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -37,6 +38,7 @@ void pieceWorkItems(const CpuLikelihood::PackedObject& packed, const Camera& cam
           (camera.project(a.cast<double>()) - camera.project(b.cast<double>())).norm();
       expected = length * (v[1].w() - v[0].w()) * v[4].w();
     }
+    if (!std::isfinite(expected)) expected = 0;  // never a NaN into the int conversion below
     const int pieces =
         static_cast<int>(std::clamp(std::ceil(1.25 * expected / kSamplesPerPiece), 1.0, 1024.0));
     for (int piece = 0; piece < pieces; ++piece) items.emplace_back(c, piece | (pieces << 16));

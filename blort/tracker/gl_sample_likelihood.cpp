@@ -186,6 +186,9 @@ void GlSampleLikelihood::computeStrengthPairs() {
       const uint32_t right = i + 1 < pixels ? strength16(strength[distance_bytes_[i + 1]]) : 0;
       taps_[2 * i] = strength16(strength[distance_bytes_[i]]) | (right << 16);
     }
+    // The whole interleaved buffer goes up, the frame's orientation quads with it (two or
+    // three times per frame, ~0.5 MB for the bench box's ROI): the price of keeping a sample's
+    // top taps and their orientations in one read, which measured faster than separate buffers.
     upload(camera_taps_, taps_.data(), taps_.size() * sizeof(uint32_t));
   } else {
     if (strengths_dirty_) uploadStrengths();

@@ -470,6 +470,8 @@ int main(int argc, char** argv) {
               }
               cv::imwrite(overlays + cv::format("/scene%03d_%d.png", sc, f), overlay);
             }
+            if (!overlays.empty() && std::getenv("BLORT_DETECT_RAW"))
+              cv::imwrite(overlays + cv::format("/scene%03d_%d_raw.png", sc, f), image);
             if (!overlays.empty() && std::getenv("BLORT_DETECT_EDGES"))
               cv::imwrite(overlays + cv::format("/scene%03d_%d_edges.png", sc, f),
                           session.primitives().edges);

@@ -635,6 +635,112 @@ TEST(Detector, PolishedFlapsAreWithin1cmAnd10PercentOfTheTruth) {
   });
 }
 
+TEST(Detector, TheFoldFamilyKeepsTheFrontsBaseAndTheTopsFarEdge) {
+  // Every box of the family has the same front bottom edge (on the ground) and its top's far
+  // edge on the same image line; only the fold between top and front moves.
+  const SyntheticBox box;
+  const Camera& cam = box.cam;
+  const Isometry3d& w_T_c = box.world_T_camera;
+  LiftedShape l;
+  l.type = ShapeType::Cuboid;
+  l.dimensions = box.extents;
+  l.world_T_object = box.world_T_object;
+  l.camera_T_object = w_T_c.inverse() * l.world_T_object;
+  const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
+  const Eigen::Vector3d half = box.extents / 2;
+  int faces = 0;
+  for (int axis = 0; axis < 2; ++axis)
+    for (const double sign : {-1.0, 1.0}) {
+      if (!(sign * eye[axis] > half[axis])) continue;
+      ++faces;
+      // Ends of the front's bottom edge and of the top's far edge, in the object frame of `c`.
+      auto ends = [&](const LiftedShape& c, bool far_top) {
+        const Eigen::Vector3d h = c.dimensions / 2;
+        Eigen::Vector3d a(0, 0, far_top ? h.z() : -h.z());
+        a[axis] = (far_top ? -sign : sign) * h[axis];
+        Eigen::Vector3d b = a;
+        a[1 - axis] = -h[1 - axis];
+        b[1 - axis] = h[1 - axis];
+        return std::pair{c.world_T_object * a, c.world_T_object * b};
+      };
+      for (const double f : {0.6, 1.0, 1.7}) {
+        LiftedShape c;
+        ASSERT_TRUE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, f * box.extents.z(), c));
+        EXPECT_NEAR(c.dimensions.z(), f * box.extents.z(), 1e-12);
+        EXPECT_NEAR(c.dimensions[1 - axis], box.extents[1 - axis], 1e-12);
+        EXPECT_NEAR(c.world_T_object.translation().z(), c.dimensions.z() / 2, 1e-12);
+        EXPECT_LT(
+            (c.camera_T_object.matrix() - (w_T_c.inverse() * c.world_T_object).matrix()).norm(),
+            1e-9);
+        const auto [b0, b1] = ends(l, false);
+        const auto [c0, c1] = ends(c, false);
+        EXPECT_LT((c0 - b0).norm() + (c1 - b1).norm(), 1e-9) << f;  // the same bottom edge
+        const auto [t0, t1] = ends(l, true);
+        const auto [u0, u1] = ends(c, true);
+        // The far top edge on the image line where it was (a box of this yaw and width cannot
+        // keep its ends too: they slide along it).
+        const Eigen::Vector2d p0 = projectWorld(cam, w_T_c, t0), p1 = projectWorld(cam, w_T_c, t1);
+        const Eigen::Vector2d n = Eigen::Vector2d(p0.y() - p1.y(), p1.x() - p0.x()).normalized();
+        for (const Eigen::Vector3d& u : {u0, u1})
+          EXPECT_LT(std::fabs(n.dot(projectWorld(cam, w_T_c, u) - p0)), 1e-6) << f;
+        if (f == 1.0) {
+          EXPECT_LT((c.dimensions - l.dimensions).norm(), 1e-9);
+        }
+      }
+      // Far above the camera's reach the far edge's view ray never gets that high.
+      LiftedShape c;
+      EXPECT_FALSE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, 5.0, c));
+    }
+  EXPECT_EQ(faces, 2);  // the generic view sees two sides
+}
+
+TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
+  // Playground scenes 8 and 13 (blort_detect_bench): textured boxes seen nearly face-on as
+  // top + front, whose top closed at the lower edge of the front's print band. Every fold
+  // height gives the same outline there, so the lift came out too deep and too low (a 66 mm
+  // cube as 66 x 107 x 40 mm). Across the band the colour changes; across the true fold only
+  // the shading does, and the fold is re-read there: within 1 cm and 10%. Shapes lifted right
+  // stay right, and a grey image (no colour to read) keeps the lift.
+  forEachBenchView({{8, 0}, {13, 1}}, [](const test::BenchView& view) {
+    const test::PlaygroundScene& scene = view.scene;
+    const std::string what = view.name();
+    // Per object of the scene, the nearest reported cuboid: position (m), relative size error.
+    auto matches = [&](bool fold, const cv::Mat& image) {
+      DetectorConfig config = stepBudgetConfig(150000);
+      config.fold_from_colour = fold;
+      const DetectionResult r = detectIn(view, config, image);
+      std::vector<std::pair<double, double>> out;
+      for (const test::PlayObject& o : scene.objects) {
+        std::pair<double, double> m{INFINITY, 0};
+        for (const DetectedShape& d : r.shapes) {
+          const double e = (d.world_T_object.translation() - o.world_T_object.translation()).norm();
+          if (d.type == ShapeType::Cuboid && o.shape == test::PlayShape::Cuboid && e < m.first)
+            m = {e, test::relativeSizeError(d.dimensions, o)};
+        }
+        out.push_back(m);
+      }
+      return out;
+    };
+    const auto lifted = matches(false, view.image), reread = matches(true, view.image);
+    int band_cases = 0;
+    for (size_t k = 0; k < lifted.size(); ++k) {
+      if (!std::isfinite(lifted[k].first)) continue;
+      const bool accurate = lifted[k].first < 0.01 && lifted[k].second < 0.1;
+      const bool band = lifted[k].second > 0.2;
+      band_cases += band;
+      if (!accurate && !band) continue;
+      EXPECT_LT(reread[k].first, 0.01) << what << " object " << k;
+      EXPECT_LT(reread[k].second, 0.1) << what << " object " << k;
+    }
+    EXPECT_GE(band_cases, 1) << what;  // the lift the re-read is for
+    cv::Mat grey;
+    cv::cvtColor(view.image, grey, cv::COLOR_BGR2GRAY);
+    const auto grey_lifted = matches(false, grey), grey_reread = matches(true, grey);
+    for (size_t k = 0; k < grey_lifted.size(); ++k)
+      EXPECT_EQ(grey_reread[k].second, grey_lifted[k].second) << what << " object " << k;
+  });
+}
+
 TEST(Detector, HeightsAreReadAtTheColourEdgeOfTheBase) {
   // Playground scenes 35, 23 and 7 (blort_detect_bench): two textured cylinders lifted from
   // their top rims alone, a plain one from a rim and its sides, and a plain cube seen as top +

@@ -28,6 +28,7 @@ void DetectorConfig::validate() const {
   if (!(min_cuboid_score >= 0 && min_cuboid_score <= 1)) bad("min_cuboid_score must be in [0, 1]");
   if (!(min_round_score >= 0 && min_round_score <= 1)) bad("min_round_score must be in [0, 1]");
   if (base_from_colour < 0 || base_from_colour > 3) bad("base_from_colour must be 0, 1, 2 or 3");
+  if (fold_from_colour != 0 && fold_from_colour != 1) bad("fold_from_colour must be 0 or 1");
   if (!(min_base_contrast >= 0) || !std::isfinite(min_base_contrast))
     bad("min_base_contrast must be >= 0");
   if (!(max_ground_difference >= 0) || !std::isfinite(max_ground_difference))
@@ -94,6 +95,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("rim_only_min_support", c.rim_only_min_support);
   v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
   v("polish_on_edges", c.polish_on_edges);
+  v("fold_from_colour", c.fold_from_colour);
   v("base_from_colour", c.base_from_colour);
   v("min_base_contrast", c.min_base_contrast);
   v("max_ground_difference", c.max_ground_difference);
@@ -394,12 +396,23 @@ struct DetectionSession::State {
     std::optional<Polished>& cached = polished_cache[index];
     if (cached) return *cached;
     Polished p{lifted[index]};
-    if (p.shape.type == ShapeType::Cuboid && detector->config().polish_on_edges) {
-      const EdgelLookup lookup = [this](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
-                                        double max_px, Eigen::Vector2d& edgel) {
-        return nearestEdgelAlong(u, dir, float(max_px), kPolishOrientationDeg, edgel);
+    const EdgelLookup lookup = [this](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
+                                      double max_px, Eigen::Vector2d& edgel) {
+      return nearestEdgelAlong(u, dir, float(max_px), kPolishOrientationDeg, edgel);
+    };
+    const bool polish = p.shape.type == ShapeType::Cuboid && detector->config().polish_on_edges;
+    if (polish) polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
+    // The fold is read on the polished box: the lift's fold line can lie pixels off its edge.
+    if (p.shape.type == ShapeType::Cuboid && !colour.empty() &&
+        detector->config().fold_from_colour) {
+      const ContactContrast contrast = [this](const Eigen::Vector2d& u,
+                                              const Eigen::Vector2d& normal) {
+        return chromaAcross(u, normal);
       };
-      polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
+      if (polishFoldOnColour(p.shape, detector->camera(), world_T_camera, lookup, contrast,
+                             detector->config().min_size_m) &&
+          polish)
+        polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
     }
     if (!colour.empty() &&
         detector->config().base_from_colour & (p.shape.type == ShapeType::Cuboid ? 2 : 1)) {

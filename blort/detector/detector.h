@@ -141,6 +141,11 @@ struct DetectorConfig {
   /// corners, so a flap's unseen depth or a height taken at a shadow's edge stays off by
   /// 10-30%.
   int polish_on_edges = 1;
+  /// fold_from_colour: before that polish, a cuboid whose fold between top and a seen side is
+  /// a strong colour edge (a printed band across a box seen face-on, where every fold height
+  /// gives the same outline) has its fold re-read where the family of equally consistent
+  /// boxes has a fold line of pure shading (polishFoldOnColour). 0: off. Colour input only.
+  int fold_from_colour = 1;
   /// base_from_colour: a reported shape's height is re-read where its base shows the
   /// strongest colour contrast to the ground (polishBaseOnColour), not a change of brightness
   /// alone: a contact shadow continues the silhouette below the base and a printed band draws

@@ -799,6 +799,107 @@ bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, 
   return true;
 }
 
+bool cuboidWithFoldAt(const LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
+                      int axis, double sign, double height, LiftedShape& out) {
+  if (shape.type != ShapeType::Cuboid || (axis != 0 && axis != 1) || !(height > 0)) return false;
+  const Eigen::Vector3d half = shape.dimensions / 2;
+  Eigen::Vector3d far_top = Eigen::Vector3d(0, 0, half.z());
+  far_top[axis] = -sign * half[axis];
+  const Eigen::Vector3d far_camera = shape.camera_T_object * far_top;
+  if (far_camera.z() < 1e-3) return false;
+  Eigen::Vector3d far_world;
+  if (!intersectGround(cam, world_T_camera, cam.project(far_camera), height, far_world))
+    return false;
+  const Eigen::Vector3d far_object = shape.world_T_object.inverse() * far_world;
+  const double front = sign * half[axis];
+  const double depth = sign * (front - far_object[axis]);
+  if (!(depth > 1e-4)) return false;
+  Eigen::Vector3d centre_object = Eigen::Vector3d::Zero();
+  centre_object[axis] = front - sign * depth / 2;
+  out = shape;
+  out.dimensions[axis] = depth;
+  out.dimensions.z() = height;
+  Eigen::Vector3d centre_world = shape.world_T_object * centre_object;
+  centre_world.z() = height / 2;
+  out.world_T_object.translation() = centre_world;
+  out.camera_T_object = world_T_camera.inverse() * out.world_T_object;
+  return true;
+}
+
+namespace {
+
+/// The fold between the top and the vertical face (axis, sign) of the cuboid `c` as it
+/// projects: the share of 25 samples (their ends left out) that `lookup` pairs with an edgel
+/// within 1.5 px, and the median `contrast` across it; false when it projects shorter than
+/// 10 px or behind the camera.
+bool foldReading(const LiftedShape& c, const Camera& cam, const EdgelLookup& lookup,
+                 const ContactContrast& contrast, int axis, double sign, double& support,
+                 double& median_contrast) {
+  const Eigen::Vector3d half = c.dimensions / 2;
+  Eigen::Vector3d a(0, 0, half.z());
+  a[axis] = sign * half[axis];
+  Eigen::Vector3d b = a;
+  a[1 - axis] = -half[1 - axis];
+  b[1 - axis] = half[1 - axis];
+  const Eigen::Vector3d ca = c.camera_T_object * a, cb = c.camera_T_object * b;
+  if (ca.z() < 1e-3 || cb.z() < 1e-3) return false;
+  const Eigen::Vector2d u0 = cam.project(ca), u1 = cam.project(cb);
+  const double len = (u1 - u0).norm();
+  if (len < 10) return false;
+  const Eigen::Vector2d dir = (u1 - u0) / len, normal(-dir.y(), dir.x());
+  std::vector<double> values;
+  int hits = 0;
+  for (int k = 0; k < 25; ++k) {
+    const Eigen::Vector2d u = u0 + (0.1 + 0.8 * k / 24.0) * (u1 - u0);
+    Eigen::Vector2d edgel;
+    hits += lookup(u, dir, 1.5, edgel);
+    values.push_back(contrast(u, normal));
+  }
+  std::nth_element(values.begin(), values.begin() + 12, values.end());
+  support = hits / 25.0;
+  median_contrast = values[12];
+  return true;
+}
+
+}  // namespace
+
+bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
+                        const EdgelLookup& lookup, const ContactContrast& contrast,
+                        double min_extent_m) {
+  if (shape.type != ShapeType::Cuboid) return false;
+  // Lifted folds on a box's print band read 1.15-1.4 here, true folds 0.03-0.7 (their margins
+  // share the face colour, or differ in saturation); the true fold of a band-closed flap
+  // reads 0.05-0.1.
+  constexpr double kMinLiftedContrast = 0.9, kMaxFoldContrast = 0.25, kMinSupport = 0.9;
+  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
+  double best = kMaxFoldContrast;
+  LiftedShape best_shape;
+  for (int axis = 0; axis < 2; ++axis)
+    for (const double sign : {-1.0, 1.0}) {
+      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
+      double support = 0, lifted = 0;
+      if (!foldReading(shape, cam, lookup, contrast, axis, sign, support, lifted) ||
+          !(lifted >= kMinLiftedContrast))
+        continue;  // no fold seen, or not a strong colour edge: as lifted
+      for (int step = 0; step <= 100; ++step) {
+        const double f = 0.5 + 0.02 * step;
+        LiftedShape c;
+        double value = 0;
+        if (step == 25 ||  // the lifted fold
+            !cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign, f * shape.dimensions.z(),
+                              c) ||
+            !(c.dimensions.minCoeff() >= min_extent_m) ||
+            !foldReading(c, cam, lookup, contrast, axis, sign, support, value))
+          continue;
+        if (support >= kMinSupport && value < best) best = value, best_shape = c;
+      }
+    }
+  if (!(best < kMaxFoldContrast)) return false;
+  best_shape.reprojection_rms_px = shape.reprojection_rms_px;
+  shape = best_shape;
+  return true;
+}
+
 namespace {
 
 /// The median (upper middle) of a non-empty sample; reorders it.

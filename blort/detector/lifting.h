@@ -95,6 +95,16 @@ bool silhouetteGenerators(const LiftedShape& shape, double& phi, double& half_an
 bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, double height,
                     LiftedShape& out);
 
+/// The cuboid, `height` (metres) tall, that keeps the bottom edge of `shape`'s vertical face on
+/// `axis` (0: x, 1: y) at `sign` (+1 / -1, object frame), its yaw and width, and its top's
+/// far edge (opposite that face) on the image line where it projects (the view ray of that
+/// edge's middle meets the plane z = height there): where the fold between the top and that
+/// face lies is what a box seen face-on leaves open. False when that ray does not reach the
+/// height in front of the face.
+bool cuboidWithFoldAt(const LiftedShape& shape, const Camera& camera,
+                      const Isometry3d& world_T_camera, int axis, double sign, double height,
+                      LiftedShape& out);
+
 /// Contrast across a ground-contact outline point `point` (pixels), between the image a few
 /// pixels inside and outside along the unit image direction `outward`, in a measure that a
 /// shadow (a darkening of the ground) does not produce; 0 where it cannot be measured.
@@ -122,6 +132,23 @@ double baseOutlineMedian(const LiftedShape& shape, const Camera& camera,
 double polishBaseOnColour(LiftedShape& shape, const Camera& camera,
                           const Isometry3d& world_T_camera, const ContactContrast& contrast,
                           double min_contrast);
+
+/// Re-reads where a lifted cuboid's top meets a seen vertical face when the lifted fold is a
+/// strong colour edge. A box seen nearly face-on shows nearly the same outline for every fold
+/// height along its front (cuboidWithFoldAt: the front's bottom edge and the top's far edge
+/// stay on their image lines), so a flap whose top closed at a printed band across its front
+/// lifts too deep and too low, and the edges cannot tell (their fit differs by a fraction of
+/// a pixel; polished at each fold height, the band's box often fits better). Colour can: where
+/// the same material bends over a fold, only the shading changes, so log chromaticity is the
+/// same either side (`contrast`, as for a contact shadow), while a band is printed in another
+/// colour. When the lifted fold's median `contrast` is at least 0.9, the fold heights 0.5 to
+/// 2.5 x the lifted one (2% steps) whose fold line has edgels (`lookup`, within 1.5 px) at 90%
+/// of its samples are read, and the one of least contrast, if under 0.25, becomes the shape
+/// (every extent at least min_extent_m). Returns true when the shape moved. A box whose top
+/// and front differ in colour at the fold itself is left as lifted.
+bool polishFoldOnColour(LiftedShape& shape, const Camera& camera, const Isometry3d& world_T_camera,
+                        const EdgelLookup& lookup, const ContactContrast& contrast,
+                        double min_extent_m);
 
 /// Re-reads a lifted cylinder's radius (centre and height kept) at the colour edge of its
 /// silhouette: a printed ring on the cap, concentric with the rim, can be grouped as the top

@@ -63,6 +63,7 @@ test::PlayObject makeObject(test::PlayShape shape, const Eigen::Vector3d& dims, 
   o.world_T_object.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   o.world_T_object.translation() = Eigen::Vector3d(x, y, zc);
   o.mesh = shape == test::PlayShape::Cuboid ? makeBox(dims.cast<float>())
+           : shape == test::PlayShape::Cone ? makeCone(float(dims.x()), float(dims.y()), 48)
                                             : makeCylinder(float(dims.x()), float(dims.y()), 48);
   return o;
 }
@@ -1071,6 +1072,40 @@ TEST(Detector, RenderedCylindersOnTheGroundAreDetectedAndLifted) {
       // The lid's printed rings can stand in for the rim (a smaller cylinder, 2-4 cm off).
       EXPECT_GE(found, 3);
     }
+  }
+}
+
+TEST(Detector, RenderedConesOnTheGroundAreDetectedAndLifted) {
+  // One-colour cones, a tall one (r 40, h 100 mm) and a squat one (r 45, h 70 mm), on six
+  // playground grounds: the base rim's visible part is one arc of 180-230 deg, the two
+  // silhouette generators meet at the apex. They touch the base ellipse tangentially, not at
+  // its major axis' ends where a cylinder's sides meet their rims, so the squat cone was found
+  // only once its apex junction looked for the ellipse its sides are tangent to (0 of 6
+  // before). A cone of facets each in its own grey is not found: every facet border branches
+  // the rim's edgel chain, and its pieces form no arc.
+  auto context = gl::Context::create();
+  const DetectorConfig config = stepBudgetConfig(150000);
+  for (const Eigen::Vector3d& dims :
+       {Eigen::Vector3d(0.04, 0.10, 0), Eigen::Vector3d(0.045, 0.07, 0)}) {
+    int found = 0;
+    for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
+      test::PlayObject cone = makeObject(test::PlayShape::Cone, dims, 0.0, 0.0, 0, false);
+      cone.mesh.texture = cv::Mat(64, 64, CV_8UC3, cv::Scalar(60, 120, 220));  // orange
+      cone.mesh.face_textured.assign(cone.mesh.face_textured.size(), true);
+      const GroundDetection g = detectOnGround(*context, {cone}, seed, config);
+      const test::PlayObject& truth = g.scene.objects[0];
+      for (const DetectedShape& d : g.result.shapes) {
+        const double e =
+            (d.world_T_object.translation() - truth.world_T_object.translation()).norm();
+        if (d.type != ShapeType::Cone || e > 0.02) continue;
+        EXPECT_LT(e, 0.01) << "ground " << seed << " height " << dims.y();
+        EXPECT_LT(test::relativeSizeError(d.dimensions, truth), 0.1)
+            << "ground " << seed << " height " << dims.y();
+        EXPECT_NO_THROW(d.mesh.validate());
+        ++found;
+      }
+    }
+    EXPECT_GE(found, 5) << "height " << dims.y();
   }
 }
 

@@ -303,6 +303,10 @@ void Grouper::addLineJunction(JunctionType type, int a, int ea, int b, int eb,
   const int j = int(junctions_.size()) - 1;
   line_junctions_[2 * a + ea].push_back(j);
   line_junctions_[2 * b + eb].push_back(j);
+  if (type == JunctionType::L) {
+    l_junctions_.push_back(j);
+    for (int e = 0; e < int(ellipses_.size()); ++e) tryConeAtApex(e, j);
+  }
   onLineJunction(j);
 }
 
@@ -786,6 +790,7 @@ void Grouper::tryEllipse(std::vector<int> arcs) {
   ellipses_.push_back(e);
   const int id = int(ellipses_.size()) - 1;
   ellipse_junctions_.resize(2 * ellipses_.size());
+  for (const int j : l_junctions_) tryConeAtApex(id, j);
   const Eigen::Vector2d minor_dir(-e.major_dir.y(), e.major_dir.x());
   for (int v = 0; v < 2; ++v) {
     addSearchLine(SlKind::EllipseAxis, id, v, e.vertices[v], minor_dir, 2 * e.major);
@@ -953,6 +958,45 @@ void Grouper::tryCylindersAndCones(int e) {
         addShape(std::move(s));
       }
     }
+}
+
+void Grouper::tryConeAtApex(int e, int jid) {
+  // A cone's silhouette generators touch its base ellipse tangentially, between the major
+  // axis' ends and the near side, not at those ends (where tryCylindersAndCones joins a
+  // cylinder's sides), so for a squat cone its sides and its rim's vertices never meet.
+  const Ellipse& E = ellipses_[e];
+  const Junction& J = junctions_[jid];
+  const Eigen::Vector2d minor_dir(-E.major_dir.y(), E.major_dir.x());
+  const Eigen::Vector2d rel = J.point - E.centre;
+  if (std::fabs(rel.dot(E.major_dir)) > 0.3 * E.major) return;  // apex over the axis
+  if (std::fabs(rel.dot(minor_dir)) < E.minor + 4) return;      // outside the ellipse
+  const double tolerance = std::max(2.5, 0.08 * E.major);
+  double side_sign = 0, coverage = 0;
+  for (const auto& [line, apex_end] : {std::pair{J.a, J.ea}, std::pair{J.b, J.eb}}) {
+    const LineSegment& L = prim_.lines[line];
+    const Eigen::Vector2d foot = L.end(1 - apex_end), dir = L.direction();
+    const Eigen::Vector2d n(-dir.y(), dir.x());
+    // Tangent: the line's distance from the centre equals the ellipse's extent along n.
+    const double extent = std::hypot(E.major * n.dot(E.major_dir), E.minor * n.dot(minor_dir));
+    if (std::fabs(std::fabs(n.dot(L.a - E.centre)) - extent) > tolerance) return;
+    // The side runs from the apex down to the rim and ends near it.
+    const Eigen::Vector2d q = foot - E.centre;
+    const double rho = std::hypot(q.dot(E.major_dir) / E.major, q.dot(minor_dir) / E.minor);
+    if (std::fabs(rho - 1) > 0.25 || (foot - J.point).dot(E.centre - J.point) <= 0) return;
+    // The two sides pass the ellipse on either side of the axis through the apex.
+    const double side = cross(E.centre - J.point, foot - J.point);
+    if (side_sign * side > 0 || side == 0) return;
+    side_sign = side;
+    coverage += 0.5 * std::min(1.0, L.length() / std::max(1.0, (foot - J.point).norm()));
+  }
+  Shape2D s;
+  s.type = ShapeType::Cone;
+  s.ellipses = {e, -1};
+  s.apex = J.point;
+  s.lines = {J.a, J.b};
+  s.arcs = E.arcs;
+  s.significance = E.significance * coverage;
+  addShape(std::move(s));
 }
 
 // ---- shapes, ranking, masking, anytime loop -------------------------------------------------

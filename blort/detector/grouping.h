@@ -242,6 +242,9 @@ class Grouper {
   void addFoldedOutline(const std::vector<Eigen::Vector2d>& corners, const std::vector<int>& lines,
                         double closeness);
   void tryCylindersAndCones(int ellipse);
+  /// A cone from an L junction (its apex, `junction`) whose two lines run down tangent to the
+  /// ellipse `ellipse` (its base) and end near it.
+  void tryConeAtApex(int ellipse, int junction);
   /// True when run() is past its deadline (never outside run()).
   bool pastDeadline() const { return std::chrono::steady_clock::now() >= deadline_; }
   /// A new hypothesis (once per set of features): judged by the acceptor now, or queued for
@@ -262,6 +265,7 @@ class Grouper {
   std::vector<Junction> junctions_;
   std::vector<std::vector<int>> line_junctions_;     // per (line*2+end): junction ids (L/collinear)
   std::vector<std::vector<int>> ellipse_junctions_;  // per (ellipse*2+vertex): junction ids
+  std::vector<int> l_junctions_;                     // ids of the L junctions (cone apices)
   std::vector<std::vector<int>> arc_links_;          // per arc: arcs met
   std::unordered_set<long long> pair_seen_;          // element pairs that already met
   std::chrono::steady_clock::time_point deadline_ = std::chrono::steady_clock::time_point::max();

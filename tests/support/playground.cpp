@@ -131,6 +131,14 @@ std::vector<Eigen::Vector3d> outlinePoints(const PlayObject& o) {
       pts.push_back(o.world_T_object * Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * o.dimensions.x(),
                                                        (k & 2 ? 0.5 : -0.5) * o.dimensions.y(),
                                                        (k & 4 ? 0.5 : -0.5) * o.dimensions.z()));
+  } else if (o.shape == PlayShape::Cone) {
+    for (int k = 0; k < 24; ++k) {
+      const double t = 2 * kPi * k / 24;
+      pts.push_back(o.world_T_object * Eigen::Vector3d(o.dimensions.x() * std::cos(t),
+                                                       o.dimensions.x() * std::sin(t),
+                                                       -0.5 * o.dimensions.y()));
+    }
+    pts.push_back(o.world_T_object * Eigen::Vector3d(0, 0, 0.5 * o.dimensions.y()));
   } else {
     for (int k = 0; k < 24; ++k)
       for (double z : {-0.5, 0.5}) {

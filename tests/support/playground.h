@@ -14,12 +14,12 @@
 namespace blort::test {
 
 /// Kind of a playground object (same meaning as blort::detector::ShapeType).
-enum class PlayShape { Cuboid, Cylinder };
+enum class PlayShape { Cuboid, Cylinder, Cone };
 
 /// One object standing on the ground (world z = 0, z up), origin at its centre.
 struct PlayObject {
   PlayShape shape = PlayShape::Cuboid;
-  Eigen::Vector3d dimensions;  ///< cuboid: x, y, z extents; cylinder: radius, height, 0
+  Eigen::Vector3d dimensions;  ///< cuboid: x, y, z extents; cylinder, cone: radius, height, 0
   Isometry3d world_T_object = Isometry3d::Identity();
   bool textured = false;
   Mesh mesh;
@@ -68,7 +68,8 @@ cv::Mat renderPlayground(gl::Context& context, const PlaygroundScene& scene, int
 double relativeSizeError(const Eigen::Vector3d& dimensions, const PlayObject& truth);
 
 /// World points on the object's surface that bound its image: a cuboid's 8 corners (corner k
-/// at (+-x, +-y, +-z) / 2 with bit 0, 1, 2 of k choosing +), or a cylinder's rim samples.
+/// at (+-x, +-y, +-z) / 2 with bit 0, 1, 2 of k choosing +), a cylinder's rim samples, or a
+/// cone's base rim samples and its apex.
 std::vector<Eigen::Vector3d> outlinePoints(const PlayObject& object);
 
 /// Playground scene `index` of blort_detect_bench (seed 1000 + index, the bench's defaults)

@@ -968,8 +968,8 @@ void Grouper::tryConeAtApex(int e, int jid) {
   const Junction& J = junctions_[jid];
   const Eigen::Vector2d minor_dir(-E.major_dir.y(), E.major_dir.x());
   const Eigen::Vector2d rel = J.point - E.centre;
-  if (std::fabs(rel.dot(E.major_dir)) > 0.3 * E.major) return;  // apex over the axis
-  if (std::fabs(rel.dot(minor_dir)) < E.minor + 4) return;      // outside the ellipse
+  if (!(std::fabs(rel.dot(E.major_dir)) <= 0.3 * E.major)) return;  // apex over the axis
+  if (!(std::fabs(rel.dot(minor_dir)) >= E.minor + 4)) return;      // outside the ellipse
   const double tolerance = std::max(2.5, 0.08 * E.major);
   double side_sign = 0, coverage = 0;
   for (const auto& [line, apex_end] : {std::pair{J.a, J.ea}, std::pair{J.b, J.eb}}) {
@@ -978,14 +978,14 @@ void Grouper::tryConeAtApex(int e, int jid) {
     const Eigen::Vector2d n(-dir.y(), dir.x());
     // Tangent: the line's distance from the centre equals the ellipse's extent along n.
     const double extent = std::hypot(E.major * n.dot(E.major_dir), E.minor * n.dot(minor_dir));
-    if (std::fabs(std::fabs(n.dot(L.a - E.centre)) - extent) > tolerance) return;
+    if (!(std::fabs(std::fabs(n.dot(L.a - E.centre)) - extent) <= tolerance)) return;
     // The side runs from the apex down to the rim and ends near it.
     const Eigen::Vector2d q = foot - E.centre;
     const double rho = std::hypot(q.dot(E.major_dir) / E.major, q.dot(minor_dir) / E.minor);
-    if (std::fabs(rho - 1) > 0.25 || (foot - J.point).dot(E.centre - J.point) <= 0) return;
+    if (!(std::fabs(rho - 1) <= 0.25) || !((foot - J.point).dot(E.centre - J.point) > 0)) return;
     // The two sides pass the ellipse on either side of the axis through the apex.
     const double side = cross(E.centre - J.point, foot - J.point);
-    if (side_sign * side > 0 || side == 0) return;
+    if (!(side_sign * side <= 0) || !(side != 0)) return;
     side_sign = side;
     coverage += 0.5 * std::min(1.0, L.length() / std::max(1.0, (foot - J.point).norm()));
   }

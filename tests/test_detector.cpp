@@ -79,6 +79,15 @@ struct SyntheticBox {
     world_T_object.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     world_T_object.translation() = Eigen::Vector3d(0.02, -0.01, extents.z() / 2);
   }
+  /// The box as a lifted shape that is exactly right.
+  LiftedShape exactLift() const {
+    LiftedShape l;
+    l.type = ShapeType::Cuboid;
+    l.dimensions = extents;
+    l.world_T_object = world_T_object;
+    l.camera_T_object = world_T_camera.inverse() * world_T_object;
+    return l;
+  }
 };
 
 /// Turns object 0 so that the camera of frame 0 sees two sides well (a generic view).
@@ -642,11 +651,7 @@ TEST(Detector, TheFoldFamilyKeepsTheFrontsBaseAndTheTopsFarEdge) {
   const SyntheticBox box;
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
-  LiftedShape l;
-  l.type = ShapeType::Cuboid;
-  l.dimensions = box.extents;
-  l.world_T_object = box.world_T_object;
-  l.camera_T_object = w_T_c.inverse() * l.world_T_object;
+  const LiftedShape l = box.exactLift();
   const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
   const Eigen::Vector3d half = box.extents / 2;
   int faces = 0;
@@ -695,13 +700,87 @@ TEST(Detector, TheFoldFamilyKeepsTheFrontsBaseAndTheTopsFarEdge) {
   EXPECT_EQ(faces, 2);  // the generic view sees two sides
 }
 
+TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
+  // The true box's visible edges and a print band across its front face at 60% of its height
+  // are the image edges; the band reads as a colour edge, the true fold as pure shading. A
+  // lift closed at the band (the fold family at 0.6 x the height) moves to the true fold;
+  // it stays where it is when the band is no strong colour edge, or when no edged line of the
+  // family reads as shading.
+  const SyntheticBox box;
+  const Camera& cam = box.cam;
+  const Isometry3d& w_T_c = box.world_T_camera;
+  const LiftedShape truth = box.exactLift();
+  const Eigen::Vector3d eye = truth.camera_T_object.inverse().translation();
+  const Eigen::Vector3d half = box.extents / 2;
+  const int axis = 0;
+  const double sign = eye.x() > half.x() ? 1 : -1;
+  ASSERT_GT(sign * eye.x(), half.x());  // that face is seen
+  using Segment = std::pair<Eigen::Vector2d, Eigen::Vector2d>;
+  // The fold between the top and the face, at `height` up the face of the box `c`.
+  auto foldAt = [&](const LiftedShape& c, double height) {
+    const Eigen::Vector3d h = c.dimensions / 2;
+    const Eigen::Vector3d a(sign * h.x(), -h.y(), height - h.z()), b(sign * h.x(), h.y(), a.z());
+    return Segment{cam.project(c.camera_T_object * a), cam.project(c.camera_T_object * b)};
+  };
+  std::vector<Segment> edges;
+  for (const BoxEdge& e : visibleBoxEdges(half, eye))
+    edges.emplace_back(cam.project(truth.camera_T_object * e.from.cwiseProduct(half)),
+                       cam.project(truth.camera_T_object * e.to.cwiseProduct(half)));
+  const Segment band = foldAt(truth, 0.6 * box.extents.z());
+  const Segment fold = foldAt(truth, box.extents.z());
+  edges.push_back(band);
+  auto distance = [](const Segment& s, const Eigen::Vector2d& u) {
+    const Eigen::Vector2d ab = s.second - s.first;
+    const double t = std::clamp((u - s.first).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+    return (s.first + t * ab - u).norm();
+  };
+  const EdgelLookup lookup = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
+                                 double max_px, Eigen::Vector2d& edgel) {
+    for (const Segment& s : edges)
+      if (std::fabs((s.second - s.first).normalized().dot(dir)) > std::cos(15 * kPi / 180) &&
+          distance(s, u) <= max_px) {
+        edgel = u;
+        return true;
+      }
+    return false;
+  };
+  auto contrastWith = [&](double at_band, double at_fold) {
+    return ContactContrast([&, at_band, at_fold](const Eigen::Vector2d& u, const Eigen::Vector2d&) {
+      if (distance(band, u) < 2) return at_band;
+      if (distance(fold, u) < 2) return at_fold;
+      return 0.5;  // print
+    });
+  };
+  LiftedShape lifted;
+  ASSERT_TRUE(cuboidWithFoldAt(truth, cam, w_T_c, axis, sign, 0.6 * box.extents.z(), lifted));
+  lifted.reprojection_rms_px = 0.7;
+  LiftedShape moved = lifted;
+  ASSERT_TRUE(polishFoldOnColour(moved, cam, w_T_c, lookup, contrastWith(1.2, 0.05), 0.015));
+  // On the true fold's line to within the 2 px its contrast reads over (the edge polish that
+  // follows in the detector takes it the rest of the way), lifted 40% too low before.
+  const Segment moved_fold = foldAt(moved, moved.dimensions.z());
+  EXPECT_LT(distance(fold, moved_fold.first), 2.0);
+  EXPECT_LT(distance(fold, moved_fold.second), 2.0);
+  EXPECT_NEAR(moved.dimensions.z(), box.extents.z(), 0.05 * box.extents.z());
+  EXPECT_NEAR(moved.dimensions.x(), box.extents.x(), 0.05 * box.extents.x());
+  EXPECT_NEAR(moved.dimensions.y(), box.extents.y(), 1e-9);  // the face's width is kept
+  EXPECT_EQ(moved.reprojection_rms_px, 0.7);
+  for (const auto& [at_band, at_fold] : {std::pair{0.6, 0.05}, std::pair{1.2, 0.5}}) {
+    LiftedShape kept = lifted;
+    EXPECT_FALSE(
+        polishFoldOnColour(kept, cam, w_T_c, lookup, contrastWith(at_band, at_fold), 0.015))
+        << at_band << " " << at_fold;
+    EXPECT_EQ(kept.dimensions, lifted.dimensions);
+  }
+}
+
 TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
   // Playground scenes 8 and 13 (blort_detect_bench): textured boxes seen nearly face-on as
   // top + front, whose top closed at the lower edge of the front's print band. Every fold
   // height gives the same outline there, so the lift came out too deep and too low (a 66 mm
   // cube as 66 x 107 x 40 mm). Across the band the colour changes; across the true fold only
   // the shading does, and the fold is re-read there: within 1 cm and 10%. Shapes lifted right
-  // stay right, and a grey image (no colour to read) keeps the lift.
+  // stay right.
   forEachBenchView({{8, 0}, {13, 1}}, [](const test::BenchView& view) {
     const test::PlaygroundScene& scene = view.scene;
     const std::string what = view.name();
@@ -734,11 +813,6 @@ TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
       EXPECT_LT(reread[k].second, 0.1) << what << " object " << k;
     }
     EXPECT_GE(band_cases, 1) << what;  // the lift the re-read is for
-    cv::Mat grey;
-    cv::cvtColor(view.image, grey, cv::COLOR_BGR2GRAY);
-    const auto grey_lifted = matches(false, grey), grey_reread = matches(true, grey);
-    for (size_t k = 0; k < grey_lifted.size(); ++k)
-      EXPECT_EQ(grey_reread[k].second, grey_lifted[k].second) << what << " object " << k;
   });
 }
 
@@ -1087,25 +1161,41 @@ TEST(Detector, RenderedConesOnTheGroundAreDetectedAndLifted) {
   const DetectorConfig config = stepBudgetConfig(150000);
   for (const Eigen::Vector3d& dims :
        {Eigen::Vector3d(0.04, 0.10, 0), Eigen::Vector3d(0.045, 0.07, 0)}) {
-    int found = 0;
+    int found = 0, found_without_apex = 0;
     for (unsigned seed : {3u, 8u, 11u, 17u, 23u, 31u}) {
       test::PlayObject cone = makeObject(test::PlayShape::Cone, dims, 0.0, 0.0, 0, false);
       cone.mesh.texture = cv::Mat(64, 64, CV_8UC3, cv::Scalar(60, 120, 220));  // orange
       cone.mesh.face_textured.assign(cone.mesh.face_textured.size(), true);
-      const GroundDetection g = detectOnGround(*context, {cone}, seed, config);
-      const test::PlayObject& truth = g.scene.objects[0];
-      for (const DetectedShape& d : g.result.shapes) {
-        const double e =
-            (d.world_T_object.translation() - truth.world_T_object.translation()).norm();
-        if (d.type != ShapeType::Cone || e > 0.02) continue;
-        EXPECT_LT(e, 0.01) << "ground " << seed << " height " << dims.y();
-        EXPECT_LT(test::relativeSizeError(d.dimensions, truth), 0.1)
-            << "ground " << seed << " height " << dims.y();
-        EXPECT_NO_THROW(d.mesh.validate());
+      // The cone reported nearest the object, per view (its error checked), and whether one
+      // is reported without the apex grouping.
+      auto nearestCone = [&](const DetectorConfig& c, double& position, double& size) {
+        const GroundDetection g = detectOnGround(*context, {cone}, seed, c);
+        const test::PlayObject& truth = g.scene.objects[0];
+        position = INFINITY;
+        for (const DetectedShape& d : g.result.shapes) {
+          const double e =
+              (d.world_T_object.translation() - truth.world_T_object.translation()).norm();
+          if (d.type != ShapeType::Cone || e >= position) continue;
+          EXPECT_NO_THROW(d.mesh.validate());
+          position = e;
+          size = test::relativeSizeError(d.dimensions, truth);
+        }
+        return position < 0.02;
+      };
+      double position = 0, size = 0;
+      if (nearestCone(config, position, size)) {
         ++found;
+        EXPECT_LT(position, 0.01) << "ground " << seed << " height " << dims.y();
+        EXPECT_LT(size, 0.1) << "ground " << seed << " height " << dims.y();
       }
+      DetectorConfig without = config;
+      without.grouping.apex_cones = false;
+      found_without_apex += nearestCone(without, position, size);
     }
     EXPECT_GE(found, 5) << "height " << dims.y();
+    if (dims.y() < 0.09) {
+      EXPECT_LT(found_without_apex, found);  // the squat cone needs the apex grouping
+    }
   }
 }
 

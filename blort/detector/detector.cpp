@@ -116,6 +116,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("folded_min_closeness", c.grouping.folded_min_closeness);
   v("join_split_pieces", c.grouping.join_split_pieces);
   v("rim_only_cylinders", c.grouping.rim_only_cylinders);
+  v("apex_cones", c.grouping.apex_cones);
   v("max_quads_per_junction", c.grouping.max_quads_per_junction);
 }
 

@@ -141,10 +141,12 @@ struct DetectorConfig {
   /// corners, so a flap's unseen depth or a height taken at a shadow's edge stays off by
   /// 10-30%.
   int polish_on_edges = 1;
-  /// fold_from_colour: before that polish, a cuboid whose fold between top and a seen side is
+  /// fold_from_colour: after that polish, a cuboid whose fold between top and a seen side is
   /// a strong colour edge (a printed band across a box seen face-on, where every fold height
-  /// gives the same outline) has its fold re-read where the family of equally consistent
-  /// boxes has a fold line of pure shading (polishFoldOnColour). 0: off. Colour input only.
+  /// gives nearly the same outline) has its fold re-read where the family of equally
+  /// consistent boxes has a fold line of pure shading (polishFoldOnColour), and is polished
+  /// again there (read on the lift itself when polish_on_edges is 0). 0: off. Colour input
+  /// only. Playground at 400 ms, TPs within 1 cm and 10%: 368 of 406 -> 379 of 405.
   int fold_from_colour = 1;
   /// base_from_colour: a reported shape's height is re-read where its base shows the
   /// strongest colour contrast to the ground (polishBaseOnColour), not a change of brightness

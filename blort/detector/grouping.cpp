@@ -303,7 +303,7 @@ void Grouper::addLineJunction(JunctionType type, int a, int ea, int b, int eb,
   const int j = int(junctions_.size()) - 1;
   line_junctions_[2 * a + ea].push_back(j);
   line_junctions_[2 * b + eb].push_back(j);
-  if (type == JunctionType::L) {
+  if (type == JunctionType::L && opt_.apex_cones) {
     l_junctions_.push_back(j);
     for (int e = 0; e < int(ellipses_.size()); ++e) tryConeAtApex(e, j);
   }
@@ -961,9 +961,10 @@ void Grouper::tryCylindersAndCones(int e) {
 }
 
 void Grouper::tryConeAtApex(int e, int jid) {
-  // A cone's silhouette generators touch its base ellipse tangentially, between the major
-  // axis' ends and the near side, not at those ends (where tryCylindersAndCones joins a
-  // cylinder's sides), so for a squat cone its sides and its rim's vertices never meet.
+  // A cone's silhouette generators touch its base ellipse tangentially, beyond the major
+  // axis' ends on the far side (towards the apex; a camera above the apex sees more than half
+  // the rim), not at those ends (where tryCylindersAndCones joins a cylinder's sides), so for
+  // a squat cone its sides and its rim's vertices never meet.
   const Ellipse& E = ellipses_[e];
   const Junction& J = junctions_[jid];
   const Eigen::Vector2d minor_dir(-E.major_dir.y(), E.major_dir.x());
@@ -987,7 +988,11 @@ void Grouper::tryConeAtApex(int e, int jid) {
     const double side = cross(E.centre - J.point, foot - J.point);
     if (!(side_sign * side <= 0) || !(side != 0)) return;
     side_sign = side;
-    coverage += 0.5 * std::min(1.0, L.length() / std::max(1.0, (foot - J.point).norm()));
+    // A line that covers less than half the way to the apex leaves the apex a guess (a far L
+    // junction of two stray tangents).
+    const double share = std::min(1.0, L.length() / std::max(1.0, (foot - J.point).norm()));
+    if (!(share >= 0.5)) return;
+    coverage += 0.5 * share;
   }
   Shape2D s;
   s.type = ShapeType::Cone;

@@ -134,6 +134,11 @@ struct GroupingOptions {
   bool join_split_pieces = true;
   /// Every ellipse is also tried as the top rim of a cylinder on its own (Shape2D::rim_only).
   bool rim_only_cylinders = true;
+  /// Cones also from an L junction (the apex) whose two lines run down tangent to an ellipse
+  /// and end near it (Grouper::tryConeAtApex), not only from lines met at the ellipse's major
+  /// axis' ends, which a squat cone's sides never reach (rendered r 45 x h 70 mm cones: 0 -> 5
+  /// of 6 grounds).
+  bool apex_cones = true;
 };
 
 /// The incremental grouping engine over one image's primitives.
@@ -243,7 +248,8 @@ class Grouper {
                         double closeness);
   void tryCylindersAndCones(int ellipse);
   /// A cone from an L junction (its apex, `junction`) whose two lines run down tangent to the
-  /// ellipse `ellipse` (its base) and end near it.
+  /// ellipse `ellipse` (its base), end near it and each cover at least half the way from the
+  /// apex to the rim (GroupingOptions::apex_cones).
   void tryConeAtApex(int ellipse, int junction);
   /// True when run() is past its deadline (never outside run()).
   bool pastDeadline() const { return std::chrono::steady_clock::now() >= deadline_; }

@@ -828,10 +828,18 @@ bool cuboidWithFoldAt(const LiftedShape& shape, const Camera& cam, const Isometr
 
 namespace {
 
+/// The median (upper middle) of a non-empty sample; reorders it.
+double median(std::vector<double>& values) {
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
 /// The fold between the top and the vertical face (axis, sign) of the cuboid `c` as it
-/// projects: the share of 25 samples (their ends left out) that `lookup` pairs with an edgel
-/// within 1.5 px, and the median `contrast` across it; false when it projects shorter than
-/// 10 px or behind the camera.
+/// projects, read at 25 samples (their ends left out): `support`, the share that `lookup`
+/// pairs with an edgel within 1.5 px, and the median `contrast` across it over the samples
+/// whose probes (4 px either side) lie inside the image, where a contrast is measured at all
+/// (off the image it reads 0, which would pass for pure shading). False when the fold projects
+/// shorter than 10 px, behind the camera, or with fewer than 20 samples measured.
 bool foldReading(const LiftedShape& c, const Camera& cam, const EdgelLookup& lookup,
                  const ContactContrast& contrast, int axis, double sign, double& support,
                  double& median_contrast) {
@@ -845,67 +853,49 @@ bool foldReading(const LiftedShape& c, const Camera& cam, const EdgelLookup& loo
   if (ca.z() < 1e-3 || cb.z() < 1e-3) return false;
   const Eigen::Vector2d u0 = cam.project(ca), u1 = cam.project(cb);
   const double len = (u1 - u0).norm();
-  if (len < 10) return false;
+  if (!(len >= 10)) return false;
   const Eigen::Vector2d dir = (u1 - u0) / len, normal(-dir.y(), dir.x());
+  auto inside = [&](const Eigen::Vector2d& u) {
+    return u.x() >= 0 && u.y() >= 0 && u.x() <= cam.width() - 1 && u.y() <= cam.height() - 1;
+  };
   std::vector<double> values;
   int hits = 0;
   for (int k = 0; k < 25; ++k) {
     const Eigen::Vector2d u = u0 + (0.1 + 0.8 * k / 24.0) * (u1 - u0);
     Eigen::Vector2d edgel;
     hits += lookup(u, dir, 1.5, edgel);
-    values.push_back(contrast(u, normal));
+    if (inside(u + 4 * normal) && inside(u - 4 * normal)) values.push_back(contrast(u, normal));
   }
-  std::nth_element(values.begin(), values.begin() + 12, values.end());
+  if (values.size() < 20) return false;
   support = hits / 25.0;
-  median_contrast = values[12];
+  median_contrast = median(values);
   return true;
 }
 
-}  // namespace
-
-bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
-                        const EdgelLookup& lookup, const ContactContrast& contrast,
-                        double min_extent_m) {
-  if (shape.type != ShapeType::Cuboid) return false;
-  // Lifted folds on a box's print band read 1.15-1.4 here, true folds 0.03-0.7 (their margins
-  // share the face colour, or differ in saturation); the true fold of a band-closed flap
-  // reads 0.05-0.1.
-  constexpr double kMinLiftedContrast = 0.9, kMaxFoldContrast = 0.25, kMinSupport = 0.9;
-  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
-  double best = kMaxFoldContrast;
-  LiftedShape best_shape;
-  for (int axis = 0; axis < 2; ++axis)
-    for (const double sign : {-1.0, 1.0}) {
-      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
-      double support = 0, lifted = 0;
-      if (!foldReading(shape, cam, lookup, contrast, axis, sign, support, lifted) ||
-          !(lifted >= kMinLiftedContrast))
-        continue;  // no fold seen, or not a strong colour edge: as lifted
-      for (int step = 0; step <= 100; ++step) {
-        const double f = 0.5 + 0.02 * step;
-        LiftedShape c;
-        double value = 0;
-        if (step == 25 ||  // the lifted fold
-            !cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign, f * shape.dimensions.z(),
-                              c) ||
-            !(c.dimensions.minCoeff() >= min_extent_m) ||
-            !foldReading(c, cam, lookup, contrast, axis, sign, support, value))
-          continue;
-        if (support >= kMinSupport && value < best) best = value, best_shape = c;
-      }
+/// The member of the fold family of `shape`'s seen face (axis, sign) (cuboidWithFoldAt, 0.5 to
+/// 2.5 x its height in 2% steps, the lifted fold left out) whose fold line is edged at
+/// min_support of its samples and reads the least contrast below `below`; false when none.
+bool leastContrastFold(const LiftedShape& shape, const Camera& cam,
+                       const Isometry3d& world_T_camera, const EdgelLookup& lookup,
+                       const ContactContrast& contrast, int axis, double sign, double min_extent_m,
+                       double min_support, double& below, LiftedShape& out) {
+  bool found = false;
+  for (int step = 0; step <= 100; ++step) {
+    if (step == 25) continue;  // the lifted fold
+    LiftedShape c;
+    double support = 0, value = 0;
+    if (!cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign,
+                          (0.5 + 0.02 * step) * shape.dimensions.z(), c) ||
+        !(c.dimensions.minCoeff() >= min_extent_m))
+      continue;
+    if (foldReading(c, cam, lookup, contrast, axis, sign, support, value) &&
+        support >= min_support && value < below) {
+      below = value;
+      out = c;
+      found = true;
     }
-  if (!(best < kMaxFoldContrast)) return false;
-  best_shape.reprojection_rms_px = shape.reprojection_rms_px;
-  shape = best_shape;
-  return true;
-}
-
-namespace {
-
-/// The median (upper middle) of a non-empty sample; reorders it.
-double median(std::vector<double>& values) {
-  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-  return values[values.size() / 2];
+  }
+  return found;
 }
 
 /// `contrast` at the image of the object point `p` on a ground-contact outline running along
@@ -945,6 +935,32 @@ double generatorContrast(const LiftedShape& c, const Camera& cam, const ContactC
 }
 
 }  // namespace
+
+bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d& world_T_camera,
+                        const EdgelLookup& lookup, const ContactContrast& contrast,
+                        double min_extent_m) {
+  if (shape.type != ShapeType::Cuboid) return false;
+  // On the playground, lifted folds on a print band read 1.0-1.8 and true folds 0.03-0.7 (a
+  // face's margins share its colour, or the faces differ in saturation only); the true fold of
+  // a band-closed flap reads 0.02-0.23 (typically under 0.1).
+  constexpr double kMinLiftedContrast = 0.9, kMaxFoldContrast = 0.25, kMinSupport = 0.9;
+  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
+  double best = kMaxFoldContrast;
+  LiftedShape best_shape;
+  bool found = false;
+  for (int axis = 0; axis < 2; ++axis)
+    for (const double sign : {-1.0, 1.0}) {
+      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
+      double support = 0, lifted = 0;
+      if (!foldReading(shape, cam, lookup, contrast, axis, sign, support, lifted) ||
+          !(lifted >= kMinLiftedContrast))
+        continue;  // no fold seen, or not a strong colour edge: as lifted
+      found |= leastContrastFold(shape, cam, world_T_camera, lookup, contrast, axis, sign,
+                                 min_extent_m, kMinSupport, best, best_shape);
+    }
+  if (found) shape = best_shape;  // a copy of `shape`: its reprojection error stays the lift's
+  return found;
+}
 
 double polishRadiusOnColour(LiftedShape& shape, const Camera& cam, const ContactContrast& contrast,
                             double min_contrast) {

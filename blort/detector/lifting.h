@@ -99,8 +99,9 @@ bool shapeWithTopAt(const LiftedShape& shape, const Isometry3d& world_T_camera, 
 /// `axis` (0: x, 1: y) at `sign` (+1 / -1, object frame), its yaw and width, and its top's
 /// far edge (opposite that face) on the image line where it projects (the view ray of that
 /// edge's middle meets the plane z = height there): where the fold between the top and that
-/// face lies is what a box seen face-on leaves open. False when that ray does not reach the
-/// height in front of the face.
+/// face lies is what a box seen face-on leaves open. False when the far edge projects from
+/// behind the camera, its view ray does not reach that height, or meets it at or in front of
+/// the face (no depth left).
 bool cuboidWithFoldAt(const LiftedShape& shape, const Camera& camera,
                       const Isometry3d& world_T_camera, int axis, double sign, double height,
                       LiftedShape& out);
@@ -143,9 +144,10 @@ double polishBaseOnColour(LiftedShape& shape, const Camera& camera,
 /// same either side (`contrast`, as for a contact shadow), while a band is printed in another
 /// colour. When the lifted fold's median `contrast` is at least 0.9, the fold heights 0.5 to
 /// 2.5 x the lifted one (2% steps) whose fold line has edgels (`lookup`, within 1.5 px) at 90%
-/// of its samples are read, and the one of least contrast, if under 0.25, becomes the shape
-/// (every extent at least min_extent_m). Returns true when the shape moved. A box whose top
-/// and front differ in colour at the fold itself is left as lifted.
+/// of its samples are read (only where the contrast probes lie inside the image), and the one
+/// of least contrast, if under 0.25, becomes the shape (every extent at least min_extent_m;
+/// its reprojection_rms_px stays the lift's). Returns true when the shape moved. A box whose
+/// top and front differ in colour at the fold itself is left as lifted.
 bool polishFoldOnColour(LiftedShape& shape, const Camera& camera, const Isometry3d& world_T_camera,
                         const EdgelLookup& lookup, const ContactContrast& contrast,
                         double min_extent_m);

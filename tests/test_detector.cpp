@@ -786,7 +786,7 @@ TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
     const std::string what = view.name();
     // Per object of the scene, the nearest reported cuboid: position (m), relative size error.
     auto matches = [&](bool fold, const cv::Mat& image) {
-      DetectorConfig config = stepBudgetConfig(150000);
+      DetectorConfig config = stepBudgetConfig(60000);  // the boxes are found by then
       config.fold_from_colour = fold;
       const DetectionResult r = detectIn(view, config, image);
       std::vector<std::pair<double, double>> out;
@@ -1158,7 +1158,7 @@ TEST(Detector, RenderedConesOnTheGroundAreDetectedAndLifted) {
   // before). A cone of facets each in its own grey is not found: every facet border branches
   // the rim's edgel chain, and its pieces form no arc.
   auto context = gl::Context::create();
-  const DetectorConfig config = stepBudgetConfig(150000);
+  const DetectorConfig config = stepBudgetConfig(40000);  // one object on the ground: found early
   for (const Eigen::Vector3d& dims :
        {Eigen::Vector3d(0.04, 0.10, 0), Eigen::Vector3d(0.045, 0.07, 0)}) {
     int found = 0, found_without_apex = 0;

@@ -94,6 +94,19 @@ const char* const kFalseKindNames[3] = {"other kind", "wrong size", "background"
 
 /// Greedy one-to-one matching (detections are ranked): same type, centre within 40% of the
 /// object's smaller footprint size. Returns, per detection, why it is false (kTrue if matched).
+/// Whether a detection is of the object's kind (cuboid, cylinder, cone).
+bool sameKind(const test::PlayObject& o, const detector::DetectedShape& d) {
+  switch (o.shape) {
+    case test::PlayShape::Cuboid:
+      return d.type == detector::ShapeType::Cuboid;
+    case test::PlayShape::Cylinder:
+      return d.type == detector::ShapeType::Cylinder;
+    case test::PlayShape::Cone:
+      return d.type == detector::ShapeType::Cone;
+  }
+  return false;
+}
+
 std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& dets,
                                  const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
                                  std::vector<Match>* gt_matches,
@@ -108,9 +121,7 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
     double best_dist = 1e9;
     for (size_t k = 0; k < gt.size(); ++k) {
       if (used[k]) continue;
-      const bool same =
-          (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
-      if (!same) continue;
+      if (!sameKind(gt[k], d)) continue;
       const double foot = gt[k].shape == test::PlayShape::Cuboid
                               ? std::min(gt[k].dimensions.x(), gt[k].dimensions.y())
                               : 2 * gt[k].dimensions.x();
@@ -130,9 +141,7 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
         const double dist =
             (d.world_T_object.translation() - gt[k].world_T_object.translation()).head<2>().norm();
         if (dist > r + 0.01) continue;
-        const bool same =
-            (gt[k].shape == test::PlayShape::Cuboid) == (d.type == detector::ShapeType::Cuboid);
-        kind = std::min(kind, same ? int(kWrongSize) : int(kOtherKind));
+        kind = std::min(kind, sameKind(gt[k], d) ? int(kWrongSize) : int(kOtherKind));
       }
       false_kind[det_index] = kind;
       continue;
@@ -156,7 +165,8 @@ std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& det
 /// its top (rim ellipse / top quad) was grouped, the top was grouped but no hypothesis using it
 /// lifted to 3D, every lifted one was masked by a more significant shape, or an unmasked one
 /// was dropped later (footprint overlap) or lifted too far from the truth.
-const char* const kTypeNames[3] = {"cube", "box", "cylinder"};
+constexpr int kTypes = 4;
+const char* const kTypeNames[kTypes] = {"cube", "box", "cylinder", "cone"};
 constexpr int kMissStages = 4;
 const char* const kMissStageNames[kMissStages] = {"top not grouped", "no lifted hypothesis",
                                                   "masked", "unmasked, footprint or misplaced"};
@@ -191,14 +201,15 @@ int missStage(const detector::DetectionSession& session, const test::PlayObject&
   const detector::Grouper& g = session.grouper();
   const std::vector<detector::Shape2D> ranked = g.rankedShapes();
   std::vector<bool> hyp(ranked.size(), false);
-  if (o.shape == test::PlayShape::Cylinder) {
+  if (o.shape != test::PlayShape::Cuboid) {
+    // A cylinder's top rim, a cone's base rim.
+    const double rim_z = (o.shape == test::PlayShape::Cone ? -0.5 : 0.5) * o.dimensions.y();
     std::vector<cv::Point2f> rim;
     for (int k = 0; k < 36; ++k) {
       const double t = 2 * kPi * k / 36;
       const Eigen::Vector2d p =
           camera.project(camera_T_object * Eigen::Vector3d(o.dimensions.x() * std::cos(t),
-                                                           o.dimensions.x() * std::sin(t),
-                                                           0.5 * o.dimensions.y()));
+                                                           o.dimensions.x() * std::sin(t), rim_z));
       rim.emplace_back(float(p.x()), float(p.y()));
     }
     const cv::RotatedRect r = cv::fitEllipse(rim);
@@ -211,7 +222,8 @@ int missStage(const detector::DetectionSession& session, const test::PlayObject&
         tops.push_back(int(e));
     }
     if (tops.empty()) {
-      if (rim_detail) *rim_detail = rimEvidence(session.primitives(), rim);
+      if (rim_detail && o.shape == test::PlayShape::Cylinder)
+        *rim_detail = rimEvidence(session.primitives(), rim);
       return 0;
     }
     for (size_t k = 0; k < ranked.size(); ++k)
@@ -255,12 +267,13 @@ void usage() {
       "usage: blort_detect_bench [--scenes N] [--first-scene K] [--frames F] [--objects K]\n"
       "                          [--seed S] [--plot rate.png] [--csv rate.csv]\n"
       "                          [--overlays DIR] [--config det.yaml]\n"
-      "                          [--plain per-face|one-colour]\n"
+      "                          [--plain per-face|one-colour] [--cones]\n"
       "  Generates N scenes x F camera poses (default 37 x 4 = 148 images, 3 objects each),\n"
       "  scenes K .. K+N-1 (--first-scene, 0 by default, to look at one scene alone),\n"
       "  detects at budgets 50..600 ms and prints TP/FP/FN at 150/200/300/400/600 ms.\n"
       "  --plain: plain objects with a grey per face (default, the README's tables) or in\n"
-      "  one colour, their faces differing only by shading (harder).\n");
+      "  one colour, their faces differing only by shading (harder).\n"
+      "  --cones: one-colour cones among the objects too (other scenes than without).\n");
 }
 
 }  // namespace
@@ -268,7 +281,7 @@ void usage() {
 int main(int argc, char** argv) {
   int scenes = 37, first_scene = 0, frames = 4, objects = 3;
   unsigned seed = 1;
-  bool one_colour_plain = false;
+  bool one_colour_plain = false, cones = false;
   std::string plot = "detect_rate.png", csv = "detect_rate.csv", overlays, config_path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -304,7 +317,9 @@ int main(int argc, char** argv) {
         return 2;
       }
       one_colour_plain = v == "one-colour";
-    } else if (a == "--help" || a == "-h")
+    } else if (a == "--cones")
+      cones = true;
+    else if (a == "--help" || a == "-h")
       return usage(), 0;
     else {
       std::fprintf(stderr, "blort_detect_bench: unknown option %s\n", a.c_str());
@@ -325,27 +340,29 @@ int main(int argc, char** argv) {
     for (double t = 50; t <= 600.5; t += 50) checkpoints.push_back(t);
     const size_t C = checkpoints.size();
     std::vector<long long> TP(C, 0), FP(C, 0), FN(C, 0);
-    long long total_gt = 0, images = 0, cubes = 0, boxes = 0, cylinders = 0;
+    long long total_gt = 0, images = 0, cubes = 0, boxes = 0, cylinders = 0, cone_objects = 0;
     std::vector<double> pos_err, size_err;
     double worst_overrun_ms = 0;
     long long late_checkpoints = 0, all_checkpoints = 0;
     // Per-type breakdown at 400 ms: [cube, box, cylinder] x [plain, textured] views and TPs.
-    long long type_views[3][2] = {}, type_tp[3][2] = {};
+    long long type_views[kTypes][2] = {}, type_tp[kTypes][2] = {};
     std::array<long long, 3> fp_kinds{};  // at 400 ms: wrong kind, duplicate, background
     // At 400 ms, per grouping (variantOf): true positives, false positives, and true positives
     // within 1 cm and 10% size.
     std::array<std::array<long long, 3>, kVariants> by_variant{};
     // At 400 ms, per object type (cube, box, cylinder): missed views by miss-funnel stage.
-    long long miss_stage[3][kMissStages] = {};
+    long long miss_stage[kTypes][kMissStages] = {};
     long long rim_detail[2][3] = {};  // [plain, textured] x rimEvidence
     auto typeOf = [](const test::PlayObject& o) {
       if (o.shape == test::PlayShape::Cylinder) return 2;
+      if (o.shape == test::PlayShape::Cone) return 3;
       return o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z() ? 0 : 1;
     };
     for (int sc = first_scene; sc < first_scene + scenes; ++sc) {
       test::PlaygroundSpec spec;
       spec.seed = seed * 1000 + unsigned(sc);
       spec.one_colour_plain = one_colour_plain;
+      spec.cones = cones;
       spec.frames = frames;
       spec.objects = objects;
       const test::PlaygroundScene scene = test::makePlayground(spec);
@@ -353,13 +370,17 @@ int main(int argc, char** argv) {
       if (std::getenv("BLORT_DETECT_VERBOSE"))
         for (const auto& o : scene.objects)
           std::fprintf(stderr, "scene %d object %s%s %.3f x %.3f x %.3f m at %.3f %.3f\n", sc,
-                       o.shape == test::PlayShape::Cylinder ? "cylinder" : "cuboid",
+                       o.shape == test::PlayShape::Cylinder ? "cylinder"
+                       : o.shape == test::PlayShape::Cone   ? "cone"
+                                                            : "cuboid",
                        o.textured ? " textured" : "", o.dimensions.x(), o.dimensions.y(),
                        o.dimensions.z(), o.world_T_object.translation().x(),
                        o.world_T_object.translation().y());
       for (const auto& o : scene.objects) {
         if (o.shape == test::PlayShape::Cylinder)
           ++cylinders;
+        else if (o.shape == test::PlayShape::Cone)
+          ++cone_objects;
         else if (o.dimensions.x() == o.dimensions.y() && o.dimensions.y() == o.dimensions.z())
           ++cubes;
         else
@@ -485,8 +506,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "\n");
     std::printf(
         "playground: %lld images, %lld object views (distinct objects: %lld cubes, %lld boxes, "
-        "%lld cylinders)\n",
-        images, total_gt, cubes, boxes, cylinders);
+        "%lld cylinders%s)\n",
+        images, total_gt, cubes, boxes, cylinders,
+        cones ? cv::format(", %lld cones", cone_objects).c_str() : "");
     std::printf("%-10s %6s %6s %6s %8s %9s\n", "budget ms", "TP", "FP", "FN", "TP rate",
                 "precision");
     for (size_t c = 0; c < C; ++c) {
@@ -501,15 +523,20 @@ int main(int argc, char** argv) {
         late_checkpoints, all_checkpoints, worst_overrun_ms);
     std::printf("detected at 400 ms by type (TP / views):\n");
     const char* const* type_names = kTypeNames;
-    for (int t = 0; t < 3; ++t)
+    for (int t = 0; t < kTypes; ++t)
       for (int tex = 0; tex < 2; ++tex)
-        std::printf("  %-8s %-8s %4lld / %4lld  %5.1f%%\n", type_names[t],
-                    tex ? "textured" : "plain", type_tp[t][tex], type_views[t][tex],
-                    100.0 * type_tp[t][tex] / std::max(1LL, type_views[t][tex]));
-    std::printf("misses at 400 ms by where they were lost (cube / box / cylinder):\n");
-    for (int st = 0; st < kMissStages; ++st)
-      std::printf("  %-34s %4lld / %4lld / %4lld\n", kMissStageNames[st], miss_stage[0][st],
+        if (t < 3 || type_views[t][tex] > 0)  // cones only where the scenes have them
+          std::printf("  %-8s %-8s %4lld / %4lld  %5.1f%%\n", type_names[t],
+                      tex ? "textured" : "plain", type_tp[t][tex], type_views[t][tex],
+                      100.0 * type_tp[t][tex] / std::max(1LL, type_views[t][tex]));
+    std::printf("misses at 400 ms by where they were lost (cube / box / cylinder%s):\n",
+                cones ? " / cone" : "");
+    for (int st = 0; st < kMissStages; ++st) {
+      std::printf("  %-34s %4lld / %4lld / %4lld", kMissStageNames[st], miss_stage[0][st],
                   miss_stage[1][st], miss_stage[2][st]);
+      if (cones) std::printf(" / %4lld", miss_stage[3][st]);
+      std::printf("\n");
+    }
     std::printf(
         "  cylinders whose top rim was not grouped (plain / textured): edgels on < 35%% of the "
         "rim %lld / %lld, edgels but no arcs %lld / %lld, arcs but no ellipse %lld / %lld\n",

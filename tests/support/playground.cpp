@@ -6,6 +6,7 @@
 
 #include "blort/core/error.h"
 #include "blort/core/math_constants.h"
+#include "blort/detector/lifting.h"
 #include "blort/gl/renderer.h"
 #include "blort/synth/sequence.h"
 
@@ -164,18 +165,21 @@ PlaygroundScene makePlayground(const PlaygroundSpec& spec) {
   for (int i = 0; i < spec.objects; ++i) {
     for (int attempt = 0; attempt < 300; ++attempt) {
       PlayObject o;
-      const int kind = spec.cylinders ? rng.uniform(0, 3) : rng.uniform(0, 2);
+      const int kind = spec.cylinders ? rng.uniform(0, spec.cones ? 4 : 3) : rng.uniform(0, 2);
       if (kind == 0) {  // cube
         const double e = rng.uniform(0.05, 0.09);
         o.dimensions = Eigen::Vector3d(e, e, e);
       } else if (kind == 1) {  // box
         o.dimensions = Eigen::Vector3d(rng.uniform(0.04, 0.12), rng.uniform(0.04, 0.12),
                                        rng.uniform(0.04, 0.11));
-      } else {
+      } else if (kind == 2) {
         o.shape = PlayShape::Cylinder;
         o.dimensions = Eigen::Vector3d(rng.uniform(0.025, 0.045), rng.uniform(0.06, 0.13), 0);
+      } else {
+        o.shape = PlayShape::Cone;
+        o.dimensions = Eigen::Vector3d(rng.uniform(0.03, 0.05), rng.uniform(0.05, 0.11), 0);
       }
-      o.textured = rng.uniform(0, 2) == 1;
+      o.textured = rng.uniform(0, 2) == 1 && o.shape != PlayShape::Cone;
       const double zc = o.shape == PlayShape::Cuboid ? o.dimensions.z() / 2 : o.dimensions.y() / 2;
       o.world_T_object = Isometry3d::Identity();
       o.world_T_object.linear() =
@@ -194,13 +198,23 @@ PlaygroundScene makePlayground(const PlaygroundSpec& spec) {
       const cv::Mat plain = spec.one_colour_plain
                                 ? cv::Mat(64, 96, CV_8UC3, cv::Scalar(grey, grey, grey))
                                 : cv::Mat();
-      if (o.shape == PlayShape::Cuboid)
+      if (o.shape == PlayShape::Cuboid) {
         o.mesh = makeBox(
             o.dimensions.cast<float>(),
             o.textured ? synth::makeBoxTexture(o.dimensions.cast<float>(), tex_seed) : plain);
-      else
+      } else if (o.shape == PlayShape::Cone) {
+        // One colour of the seed's hue, Lambert-shaded (each facet its own grey would branch
+        // the base rim's edgel chain at every facet border).
+        o.mesh = detector::makeCone(float(o.dimensions.x()), float(o.dimensions.y()), 48);
+        cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(double(tex_seed % 180), 170, 210)), bgr;
+        cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
+        o.mesh.texture = cv::Mat(16, 16, CV_8UC3, cv::Scalar(bgr.at<cv::Vec3b>(0, 0)));
+        if (spec.one_colour_plain) o.mesh.texture = plain;
+        o.mesh.face_textured.assign(o.mesh.face_textured.size(), true);
+      } else {
         o.mesh = makeCylinder(float(o.dimensions.x()), float(o.dimensions.y()), 48,
                               o.textured ? synth::makeCylinderTexture(tex_seed) : plain);
+      }
       s.objects.push_back(std::move(o));
       break;
     }

@@ -44,6 +44,9 @@ struct PlaygroundSpec {
   double tilt_deg = 45;           ///< mean angle of the optical axis below the horizon
   double orbit_deg = 12;          ///< azimuth swept by the camera over the frames
   bool cylinders = true;          ///< include cylinders (else cuboids only)
+  /// Also cones (with cylinders only), plain in one colour: the detector's cone mesh has no
+  /// texture coordinates. Off by default, so the benchmark's tables keep their scenes.
+  bool cones = false;
   /// Plain objects in one colour, their faces differing only by shading (harder, and what a
   /// real plain object looks like); false: the renderer's well-separated grey per face (a
   /// plain cylinder then shows its 48 facets as grey stripes). The benchmark's tables use

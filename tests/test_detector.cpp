@@ -79,6 +79,10 @@ struct SyntheticBox {
     world_T_object.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     world_T_object.translation() = Eigen::Vector3d(0.02, -0.01, extents.z() / 2);
   }
+  /// The camera centre in the box's frame (origin at its centre).
+  Eigen::Vector3d eyeInObject() const {
+    return (world_T_object.inverse() * world_T_camera).translation();
+  }
   /// The box as a lifted shape that is exactly right.
   LiftedShape exactLift() const {
     LiftedShape l;
@@ -251,7 +255,7 @@ TEST(Detector, CuboidPolishConvergesOnTheEdgesOfTheTrueBox) {
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
   // The true box's visible edges in the image (at least one adjacent face towards the camera).
-  const Eigen::Vector3d eye = (box.world_T_object.inverse() * w_T_c).translation();
+  const Eigen::Vector3d eye = box.eyeInObject();
   const Eigen::Vector3d half = box.extents / 2;
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> edges;
   for (const BoxEdge& e : visibleBoxEdges(half, eye))
@@ -652,8 +656,7 @@ TEST(Detector, TheFoldFamilyKeepsTheFrontsBaseAndTheTopsFarEdge) {
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
   const LiftedShape l = box.exactLift();
-  const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();
-  const Eigen::Vector3d half = box.extents / 2;
+  const Eigen::Vector3d eye = box.eyeInObject(), half = box.extents / 2;
   int faces = 0;
   for (int axis = 0; axis < 2; ++axis)
     for (const double sign : {-1.0, 1.0}) {
@@ -710,8 +713,7 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
   const LiftedShape truth = box.exactLift();
-  const Eigen::Vector3d eye = truth.camera_T_object.inverse().translation();
-  const Eigen::Vector3d half = box.extents / 2;
+  const Eigen::Vector3d eye = box.eyeInObject(), half = box.extents / 2;
   const int axis = 0;
   const double sign = eye.x() > half.x() ? 1 : -1;
   ASSERT_GT(sign * eye.x(), half.x());  // that face is seen

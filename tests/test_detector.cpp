@@ -199,6 +199,61 @@ DetectorConfig firstShapesConfig(int n) {
   return c;
 }
 
+/// An image segment (pixels).
+using Segment = std::pair<Eigen::Vector2d, Eigen::Vector2d>;
+
+/// Distance of `u` from the segment `s` (pixels).
+double segmentDistance(const Segment& s, const Eigen::Vector2d& u) {
+  const Eigen::Vector2d ab = s.second - s.first;
+  const double t = std::clamp((u - s.first).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+  return (s.first + t * ab - u).norm();
+}
+
+/// An image whose only edges are `edges`: an outline point pairs with the nearest point of the
+/// first of them that runs within 15 degrees of its direction within max_px.
+EdgelLookup segmentLookup(const std::vector<Segment>& edges) {
+  return [edges](const Eigen::Vector2d& u, const Eigen::Vector2d& dir, double max_px,
+                 Eigen::Vector2d& edgel) {
+    for (const Segment& s : edges) {
+      const Eigen::Vector2d ab = s.second - s.first;
+      if (!(std::fabs(ab.normalized().dot(dir)) > std::cos(15 * kPi / 180)) ||
+          segmentDistance(s, u) > max_px)
+        continue;
+      edgel = s.first + std::clamp((u - s.first).dot(ab) / ab.squaredNorm(), 0.0, 1.0) * ab;
+      return true;
+    }
+    return false;
+  };
+}
+
+/// The image segments of the edges of `box` that a camera sees (visibleBoxEdges).
+std::vector<Segment> visibleEdgeSegments(const LiftedShape& box, const Camera& cam) {
+  const Eigen::Vector3d half = box.dimensions / 2;
+  std::vector<Segment> edges;
+  for (const BoxEdge& e : visibleBoxEdges(half, box.camera_T_object.inverse().translation()))
+    edges.emplace_back(cam.project(box.camera_T_object * e.from.cwiseProduct(half)),
+                       cam.project(box.camera_T_object * e.to.cwiseProduct(half)));
+  return edges;
+}
+
+/// Per object of the view's scene, the nearest cuboid `config` reports for a cuboid: position
+/// error (m; infinity when none) and relative size error.
+std::vector<std::pair<double, double>> nearestCuboids(const test::BenchView& view,
+                                                      const DetectorConfig& config) {
+  const DetectionResult r = detectIn(view, config);
+  std::vector<std::pair<double, double>> out;
+  for (const test::PlayObject& o : view.scene.objects) {
+    std::pair<double, double> m{INFINITY, 0};
+    for (const DetectedShape& d : r.shapes) {
+      const double e = (d.world_T_object.translation() - o.world_T_object.translation()).norm();
+      if (d.type == ShapeType::Cuboid && o.shape == test::PlayShape::Cuboid && e < m.first)
+        m = {e, test::relativeSizeError(d.dimensions, o)};
+    }
+    out.push_back(m);
+  }
+  return out;
+}
+
 }  // namespace
 
 TEST(Detector, GroundIntersectionIsExact) {
@@ -717,35 +772,18 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
   const int axis = 0;
   const double sign = eye.x() > half.x() ? 1 : -1;
   ASSERT_GT(sign * eye.x(), half.x());  // that face is seen
-  using Segment = std::pair<Eigen::Vector2d, Eigen::Vector2d>;
   // The fold between the top and the face, at `height` up the face of the box `c`.
   auto foldAt = [&](const LiftedShape& c, double height) {
     const Eigen::Vector3d h = c.dimensions / 2;
     const Eigen::Vector3d a(sign * h.x(), -h.y(), height - h.z()), b(sign * h.x(), h.y(), a.z());
     return Segment{cam.project(c.camera_T_object * a), cam.project(c.camera_T_object * b)};
   };
-  std::vector<Segment> edges;
-  for (const BoxEdge& e : visibleBoxEdges(half, eye))
-    edges.emplace_back(cam.project(truth.camera_T_object * e.from.cwiseProduct(half)),
-                       cam.project(truth.camera_T_object * e.to.cwiseProduct(half)));
+  std::vector<Segment> edges = visibleEdgeSegments(truth, cam);
   const Segment band = foldAt(truth, 0.6 * box.extents.z());
   const Segment fold = foldAt(truth, box.extents.z());
   edges.push_back(band);
-  auto distance = [](const Segment& s, const Eigen::Vector2d& u) {
-    const Eigen::Vector2d ab = s.second - s.first;
-    const double t = std::clamp((u - s.first).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
-    return (s.first + t * ab - u).norm();
-  };
-  const EdgelLookup lookup = [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir,
-                                 double max_px, Eigen::Vector2d& edgel) {
-    for (const Segment& s : edges)
-      if (std::fabs((s.second - s.first).normalized().dot(dir)) > std::cos(15 * kPi / 180) &&
-          distance(s, u) <= max_px) {
-        edgel = u;
-        return true;
-      }
-    return false;
-  };
+  const auto distance = segmentDistance;
+  const EdgelLookup lookup = segmentLookup(edges);
   auto contrastWith = [&](double at_band, double at_fold) {
     return ContactContrast([&, at_band, at_fold](const Eigen::Vector2d& u, const Eigen::Vector2d&) {
       if (distance(band, u) < 2) return at_band;
@@ -776,6 +814,50 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
   }
 }
 
+TEST(Detector, AnUnsupportedCuboidIsResizedToTheBoxItsEdgesShow) {
+  // The true box's visible edges are the image. A lift whose top closed at a line beyond the
+  // box (its depth 1.6 x along a seen face, as when a side of the top's shade merged with the
+  // top) or at a band across a seen face (the fold family at 0.7 x the height) has edges the
+  // image does not show, and is moved back to the box; the true box, and a wrong one with no
+  // better-supported box in its families, stay as they are.
+  const SyntheticBox box;
+  const Camera& cam = box.cam;
+  const Isometry3d& w_T_c = box.world_T_camera;
+  const LiftedShape truth = box.exactLift();
+  const Eigen::Vector3d eye = box.eyeInObject(), half = box.extents / 2;
+  const EdgelLookup lookup = segmentLookup(visibleEdgeSegments(truth, cam));
+  LiftedShape same = truth;
+  EXPECT_FALSE(resizeCuboidOnEdgeSupport(same, cam, w_T_c, lookup, 0.015));
+  EXPECT_EQ(same.dimensions, truth.dimensions);
+  int cases = 0;
+  for (int axis = 0; axis < 2; ++axis) {
+    const double sign = eye[axis] > half[axis] ? 1 : -1;
+    if (!(sign * eye[axis] > half[axis])) continue;  // that face is not seen
+    LiftedShape deep, low;
+    ASSERT_TRUE(cuboidWithExtentAt(truth, w_T_c, axis, sign, 1.6 * box.extents[axis], deep));
+    ASSERT_TRUE(cuboidWithFoldAt(truth, cam, w_T_c, axis, sign, 0.7 * box.extents.z(), low));
+    for (LiftedShape lifted : {deep, low}) {
+      ++cases;
+      lifted.reprojection_rms_px = 0.7;
+      const std::string what = "axis " + std::to_string(axis) + " " +
+                               (lifted.dimensions.z() < box.extents.z() ? "fold" : "depth");
+      ASSERT_TRUE(resizeCuboidOnEdgeSupport(lifted, cam, w_T_c, lookup, 0.015)) << what;
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(lifted.dimensions[k], box.extents[k], 0.04 * box.extents[k]) << what;
+      EXPECT_LT((lifted.world_T_object.translation() - box.world_T_object.translation()).norm(),
+                0.003)
+          << what;
+      EXPECT_EQ(lifted.reprojection_rms_px, 0.7);
+    }
+  }
+  EXPECT_EQ(cases, 4);  // the generic view sees two sides
+  // Without any edge in the image no box of the families is better supported than the lift.
+  LiftedShape unseen = truth;
+  unseen.dimensions.x() *= 1.6;
+  const EdgelLookup blank = segmentLookup({});
+  EXPECT_FALSE(resizeCuboidOnEdgeSupport(unseen, cam, w_T_c, blank, 0.015));
+}
+
 TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
   // Playground scenes 8 and 13 (blort_detect_bench): textured boxes seen nearly face-on as
   // top + front, whose top closed at the lower edge of the front's print band. Every fold
@@ -784,26 +866,13 @@ TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
   // the shading does, and the fold is re-read there: within 1 cm and 10%. Shapes lifted right
   // stay right.
   forEachBenchView({{8, 0}, {13, 1}}, [](const test::BenchView& view) {
-    const test::PlaygroundScene& scene = view.scene;
     const std::string what = view.name();
-    // Per object of the scene, the nearest reported cuboid: position (m), relative size error.
-    auto matches = [&](bool fold, const cv::Mat& image) {
+    auto matches = [&](bool fold) {
       DetectorConfig config = stepBudgetConfig(60000);  // the boxes are found by then
       config.fold_from_colour = fold;
-      const DetectionResult r = detectIn(view, config, image);
-      std::vector<std::pair<double, double>> out;
-      for (const test::PlayObject& o : scene.objects) {
-        std::pair<double, double> m{INFINITY, 0};
-        for (const DetectedShape& d : r.shapes) {
-          const double e = (d.world_T_object.translation() - o.world_T_object.translation()).norm();
-          if (d.type == ShapeType::Cuboid && o.shape == test::PlayShape::Cuboid && e < m.first)
-            m = {e, test::relativeSizeError(d.dimensions, o)};
-        }
-        out.push_back(m);
-      }
-      return out;
+      return nearestCuboids(view, config);
     };
-    const auto lifted = matches(false, view.image), reread = matches(true, view.image);
+    const auto lifted = matches(false), reread = matches(true);
     int band_cases = 0;
     for (size_t k = 0; k < lifted.size(); ++k) {
       if (!std::isfinite(lifted[k].first)) continue;
@@ -815,6 +884,34 @@ TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
       EXPECT_LT(reread[k].second, 0.1) << what << " object " << k;
     }
     EXPECT_GE(band_cases, 1) << what;  // the lift the re-read is for
+  });
+}
+
+TEST(Detector, AFlapWhoseTopOvershootsIsResizedOnItsEdges) {
+  // Playground scenes 0 and 16 (blort_detect_bench): plain cubes whose top merged in the image
+  // with a side of nearly its shade, lifted as top + one side with the top 70-80% too deep (a
+  // 51 mm cube as 51 x 88 x 52 mm). The overshooting outline has no edgels along it; among the
+  // boxes keeping the seen side, the one whose edges the image shows is within 1 cm and 10%.
+  // Shapes lifted right stay right.
+  forEachBenchView({{0, 2}, {16, 3}}, [](const test::BenchView& view) {
+    const std::string what = view.name();
+    auto matches = [&](bool resize) {
+      DetectorConfig config = stepBudgetConfig(150000);  // both cubes are found by then
+      config.cuboid_from_support = resize;
+      return nearestCuboids(view, config);
+    };
+    const auto lifted = matches(false), resized = matches(true);
+    int overshoots = 0;
+    for (size_t k = 0; k < lifted.size(); ++k) {
+      if (!std::isfinite(lifted[k].first)) continue;
+      const bool accurate = lifted[k].first < 0.01 && lifted[k].second < 0.1;
+      const bool overshoot = lifted[k].first < 0.03 && lifted[k].second > 0.3;
+      overshoots += overshoot;
+      if (!accurate && !overshoot) continue;
+      EXPECT_LT(resized[k].first, 0.01) << what << " object " << k;
+      EXPECT_LT(resized[k].second, 0.1) << what << " object " << k;
+    }
+    EXPECT_GE(overshoots, 1) << what;  // the lift the resize is for
   });
 }
 

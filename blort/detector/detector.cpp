@@ -29,6 +29,8 @@ void DetectorConfig::validate() const {
   if (!(min_round_score >= 0 && min_round_score <= 1)) bad("min_round_score must be in [0, 1]");
   if (base_from_colour < 0 || base_from_colour > 3) bad("base_from_colour must be 0, 1, 2 or 3");
   if (fold_from_colour != 0 && fold_from_colour != 1) bad("fold_from_colour must be 0 or 1");
+  if (cuboid_from_support != 0 && cuboid_from_support != 1)
+    bad("cuboid_from_support must be 0 or 1");
   if (!(min_base_contrast >= 0) || !std::isfinite(min_base_contrast))
     bad("min_base_contrast must be >= 0");
   if (!(max_ground_difference >= 0) || !std::isfinite(max_ground_difference))
@@ -96,6 +98,7 @@ void visitFields(DetectorConfig& c, Visitor&& v) {
   v("rim_only_reprojection_factor", c.rim_only_reprojection_factor);
   v("polish_on_edges", c.polish_on_edges);
   v("fold_from_colour", c.fold_from_colour);
+  v("cuboid_from_support", c.cuboid_from_support);
   v("base_from_colour", c.base_from_colour);
   v("min_base_contrast", c.min_base_contrast);
   v("max_ground_difference", c.max_ground_difference);
@@ -386,11 +389,12 @@ struct DetectionSession::State {
   }
 
   /// The lifted shape `index` as reported: polished on the image edges
-  /// (DetectorConfig::polish_on_edges; cuboids) and its height re-read at the colour edge of
-  /// its base (base_from_colour, which also gives base_contrast) once it has been chosen for
-  /// a result, with its ground difference (max_ground_difference). Only reported shapes are
-  /// polished, after every decision about them was taken on the lift, so the polish changes
-  /// where a shape is, not whether it is found; only min_base_contrast and
+  /// (DetectorConfig::polish_on_edges; cuboids), its fold re-read on colour (fold_from_colour),
+  /// re-searched when its edges are poorly supported (cuboid_from_support), and its height
+  /// re-read at the colour edge of its base (base_from_colour, which also gives base_contrast)
+  /// once it has been chosen for a result, with its ground difference (max_ground_difference). Only
+  /// reported shapes are polished, after every decision about them was taken on the lift, so the
+  /// polish changes where a shape is, not whether it is found; only min_base_contrast and
   /// max_ground_difference may then still drop it.
   const Polished& polished(size_t index) const {
     if (polished_cache.size() < lifted.size()) polished_cache.resize(lifted.size());
@@ -415,6 +419,10 @@ struct DetectionSession::State {
           polish)
         polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
     }
+    if (polish && detector->config().cuboid_from_support &&
+        resizeCuboidOnEdgeSupport(p.shape, detector->camera(), world_T_camera, lookup,
+                                  detector->config().min_size_m))
+      polishCuboidOnEdges(p.shape, detector->camera(), world_T_camera, lookup);
     if (!colour.empty() &&
         detector->config().base_from_colour & (p.shape.type == ShapeType::Cuboid ? 2 : 1)) {
       const ContactContrast contrast = [this](const Eigen::Vector2d& u,

@@ -148,6 +148,12 @@ struct DetectorConfig {
   /// again there (read on the lift itself when polish_on_edges is 0). 0: off. Colour input
   /// only. Playground at 400 ms, TPs within 1 cm and 10%: 368 of 406 -> 379 of 405.
   int fold_from_colour = 1;
+  /// cuboid_from_support: then a polished cuboid whose silhouette or inner edges have edgels
+  /// along them at under 70% of their samples is re-searched among the boxes keeping one of
+  /// its seen vertical faces (that face's depth, its fold height) for the best-supported one
+  /// (resizeCuboidOnEdgeSupport), and polished again. 0: off (needs polish_on_edges).
+  /// Playground at 400 ms, TPs within 1 cm and 10%: 380 -> 386 of 406.
+  int cuboid_from_support = 1;
   /// base_from_colour: a reported shape's height is re-read where its base shows the
   /// strongest colour contrast to the ground (polishBaseOnColour), not a change of brightness
   /// alone: a contact shadow continues the silhouette below the base and a printed band draws

@@ -962,6 +962,92 @@ bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d&
   return found;
 }
 
+EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& cam,
+                              const EdgelLookup& lookup, double max_px) {
+  EdgeSupport support;
+  const Eigen::Vector3d half = shape.dimensions / 2;
+  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
+  int hits[2] = {0, 0}, samples[2] = {0, 0};
+  double distance_sum = 0;
+  for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
+    const Eigen::Vector3d c0 = shape.camera_T_object * edge.from.cwiseProduct(half),
+                          c1 = shape.camera_T_object * edge.to.cwiseProduct(half);
+    if (c0.z() < 1e-3 || c1.z() < 1e-3) return EdgeSupport{};
+    const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
+    const double len = (u1 - u0).norm();
+    if (len < 10) continue;
+    const Eigen::Vector2d dir = (u1 - u0) / len, normal(-dir.y(), dir.x());
+    const int kind = edge.silhouette ? 0 : 1;
+    for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
+      const Eigen::Vector2d u = u0 + t * (u1 - u0);
+      Eigen::Vector2d edgel;
+      ++samples[kind];
+      if (!lookup(u, dir, max_px, edgel)) continue;
+      ++hits[kind];
+      distance_sum += std::fabs(normal.dot(edgel - u));
+    }
+  }
+  support.silhouette = samples[0] ? double(hits[0]) / samples[0] : -1;
+  support.inner = samples[1] ? double(hits[1]) / samples[1] : -1;
+  const int total = samples[0] + samples[1];
+  support.all = total ? double(hits[0] + hits[1]) / total : -1;
+  if (hits[0] + hits[1]) support.mean_px = distance_sum / (hits[0] + hits[1]);
+  return support;
+}
+
+bool cuboidWithExtentAt(const LiftedShape& shape, const Isometry3d& world_T_camera, int axis,
+                        double sign, double extent, LiftedShape& out) {
+  if (shape.type != ShapeType::Cuboid || (axis != 0 && axis != 1) || !(extent > 0)) return false;
+  const double half = shape.dimensions[axis] / 2;
+  Eigen::Vector3d centre_object = Eigen::Vector3d::Zero();
+  centre_object[axis] = sign * (half - extent / 2);
+  out = shape;
+  out.dimensions[axis] = extent;
+  out.world_T_object.translation() = shape.world_T_object * centre_object;
+  out.camera_T_object = world_T_camera.inverse() * out.world_T_object;
+  return true;
+}
+
+bool resizeCuboidOnEdgeSupport(LiftedShape& shape, const Camera& cam,
+                               const Isometry3d& world_T_camera, const EdgelLookup& lookup,
+                               double min_extent_m) {
+  if (shape.type != ShapeType::Cuboid) return false;
+  // Playground (polished boxes, 2 px, edgels along the edge): accurate flaps' silhouettes are
+  // 95% above 0.75, their inner edges above 0.82; the inaccurate ones' quartiles 0.58-0.67.
+  constexpr double kTrigger = 0.7, kMinGain = 0.1, kMaxPx = 2.0;
+  const EdgeSupport lifted = cuboidEdgeSupport(shape, cam, lookup, kMaxPx);
+  if (!(lifted.silhouette < kTrigger || (lifted.inner >= 0 && lifted.inner < kTrigger)))
+    return false;
+  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
+  // Within max_px a run of neighbouring members is equally supported; the mean distance to
+  // the paired edgels (at most 0.02 of score) picks the middle of such a run.
+  auto score = [&](const EdgeSupport& s) { return s.all - 0.01 * s.mean_px; };
+  const double needed = lifted.all + kMinGain;
+  double best = -INFINITY;
+  LiftedShape best_shape;
+  auto consider = [&](const LiftedShape& c) {
+    if (!(c.dimensions.minCoeff() >= min_extent_m)) return;
+    const EdgeSupport s = cuboidEdgeSupport(c, cam, lookup, kMaxPx);
+    if (s.all >= needed && score(s) > best) best = score(s), best_shape = c;
+  };
+  for (int axis = 0; axis < 2; ++axis)
+    for (const double sign : {-1.0, 1.0}) {
+      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
+      for (int step = 0; step <= 60; ++step) {
+        LiftedShape c;
+        if (cuboidWithExtentAt(shape, world_T_camera, axis, sign,
+                               (0.4 + 0.02 * step) * shape.dimensions[axis], c))
+          consider(c);
+        if (cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign,
+                             (0.5 + 0.025 * step) * shape.dimensions.z(), c))
+          consider(c);
+      }
+    }
+  if (!std::isfinite(best)) return false;
+  shape = best_shape;  // a copy of `shape`: its reprojection error stays the lift's
+  return true;
+}
+
 double polishRadiusOnColour(LiftedShape& shape, const Camera& cam, const ContactContrast& contrast,
                             double min_contrast) {
   if (shape.type != ShapeType::Cylinder) return -1;

@@ -152,6 +152,34 @@ bool polishFoldOnColour(LiftedShape& shape, const Camera& camera, const Isometry
                         const EdgelLookup& lookup, const ContactContrast& contrast,
                         double min_extent_m);
 
+/// Share of a cuboid's visible edges' samples (every 2 px, ends left out) that `lookup` pairs
+/// with an edgel running along them within max_px: silhouette edges, inner edges, all; -1 where
+/// there are none (all -1 when the box leaves the image plane). mean_px: the paired samples'
+/// mean distance to their edgels across the edge (pixels; 0 when none paired).
+struct EdgeSupport {
+  double silhouette = -1, inner = -1, all = -1;
+  double mean_px = 0;
+};
+EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& camera,
+                              const EdgelLookup& lookup, double max_px);
+/// The cuboid that keeps `shape`'s vertical face (axis, sign) and everything else but its
+/// extent along `axis`, which becomes `extent` (metres).
+bool cuboidWithExtentAt(const LiftedShape& shape, const Isometry3d& world_T_camera, int axis,
+                        double sign, double extent, LiftedShape& out);
+/// Re-searches a polished cuboid whose edges the image does not show. A lift fits only the
+/// grouped corners, and a flap's top can close at the wrong line: at a neighbouring face of the
+/// same shade (a cube lifted 72% too deep) or at a printed band (the fold family of
+/// cuboidWithFoldAt). When under 70% of its silhouette samples or of its inner edges' samples
+/// have an edgel along them (cuboidEdgeSupport, within 2 px), the boxes that keep one of its
+/// seen vertical faces are scored by the same support: that face's depth 0.4 to 1.6 x the
+/// lifted extent (cuboidWithExtentAt) and its fold family at 0.5 to 2 x the lifted height. The
+/// best (ties: the least mean distance) becomes the shape when its support exceeds the lift's
+/// by 0.1 (every extent at least
+/// min_extent_m; reprojection_rms_px stays the lift's). Returns true when the shape moved.
+bool resizeCuboidOnEdgeSupport(LiftedShape& shape, const Camera& camera,
+                               const Isometry3d& world_T_camera, const EdgelLookup& lookup,
+                               double min_extent_m);
+
 /// Re-reads a lifted cylinder's radius (centre and height kept) at the colour edge of its
 /// silhouette: a printed ring on the cap, concentric with the rim, can be grouped as the top
 /// rim, and the can is then lifted 15-35% too narrow. The two silhouette generators are

@@ -254,6 +254,33 @@ std::vector<std::pair<double, double>> nearestCuboids(const test::BenchView& vie
   return out;
 }
 
+/// Checks a mend of lifted cuboids on a playground view, switched off and on by the
+/// DetectorConfig field `mend` at `steps` search steps: every cuboid lifted within 1 cm and
+/// 10% of its object stays so, every one lifted within 3 cm but more than `broken_size` off in
+/// size is mended to within 1 cm and 10%, and there is at least one such broken lift. The field
+/// `held_off`, if given, is 0 in both runs (another mend, so that this one is seen alone).
+void expectLiftsMended(const test::BenchView& view, int DetectorConfig::*mend, int steps,
+                       double broken_size, int DetectorConfig::*held_off = nullptr) {
+  auto matches = [&](bool on) {
+    DetectorConfig config = stepBudgetConfig(steps);
+    config.*mend = on;
+    if (held_off) config.*held_off = 0;
+    return nearestCuboids(view, config);
+  };
+  const auto lifted = matches(false), mended = matches(true);
+  const std::string what = view.name();
+  int broken_lifts = 0;
+  for (size_t k = 0; k < lifted.size(); ++k) {
+    const bool accurate = lifted[k].first < 0.01 && lifted[k].second < 0.1;
+    const bool broken = lifted[k].first < 0.03 && lifted[k].second > broken_size;
+    broken_lifts += broken;
+    if (!accurate && !broken) continue;
+    EXPECT_LT(mended[k].first, 0.01) << what << " object " << k;
+    EXPECT_LT(mended[k].second, 0.1) << what << " object " << k;
+  }
+  EXPECT_GE(broken_lifts, 1) << what;  // the lift the mend is for
+}
+
 }  // namespace
 
 TEST(Detector, GroundIntersectionIsExact) {
@@ -782,12 +809,11 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
   const Segment band = foldAt(truth, 0.6 * box.extents.z());
   const Segment fold = foldAt(truth, box.extents.z());
   edges.push_back(band);
-  const auto distance = segmentDistance;
   const EdgelLookup lookup = segmentLookup(edges);
   auto contrastWith = [&](double at_band, double at_fold) {
     return ContactContrast([&, at_band, at_fold](const Eigen::Vector2d& u, const Eigen::Vector2d&) {
-      if (distance(band, u) < 2) return at_band;
-      if (distance(fold, u) < 2) return at_fold;
+      if (segmentDistance(band, u) < 2) return at_band;
+      if (segmentDistance(fold, u) < 2) return at_fold;
       return 0.5;  // print
     });
   };
@@ -799,8 +825,8 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
   // On the true fold's line to within the 2 px its contrast reads over (the edge polish that
   // follows in the detector takes it the rest of the way), lifted 40% too low before.
   const Segment moved_fold = foldAt(moved, moved.dimensions.z());
-  EXPECT_LT(distance(fold, moved_fold.first), 2.0);
-  EXPECT_LT(distance(fold, moved_fold.second), 2.0);
+  EXPECT_LT(segmentDistance(fold, moved_fold.first), 2.0);
+  EXPECT_LT(segmentDistance(fold, moved_fold.second), 2.0);
   EXPECT_NEAR(moved.dimensions.z(), box.extents.z(), 0.05 * box.extents.z());
   EXPECT_NEAR(moved.dimensions.x(), box.extents.x(), 0.05 * box.extents.x());
   EXPECT_NEAR(moved.dimensions.y(), box.extents.y(), 1e-9);  // the face's width is kept
@@ -812,6 +838,43 @@ TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
         << at_band << " " << at_fold;
     EXPECT_EQ(kept.dimensions, lifted.dimensions);
   }
+}
+
+TEST(Detector, TheExtentFamilyKeepsItsFace) {
+  // The kept face's four corners stay where they are in the world; the opposite face moves by
+  // the change of extent along the axis; the other extents, yaw and the ground stay.
+  const SyntheticBox box;
+  const LiftedShape l = box.exactLift();
+  const Eigen::Vector3d half = box.extents / 2;
+  for (int axis = 0; axis < 2; ++axis)
+    for (const double sign : {-1.0, 1.0}) {
+      LiftedShape c;
+      ASSERT_TRUE(
+          cuboidWithExtentAt(l, box.world_T_camera, axis, sign, 0.7 * box.extents[axis], c));
+      const Eigen::Vector3d c_half = c.dimensions / 2;
+      for (const double s1 : {-1.0, 1.0})
+        for (const double s2 : {-1.0, 1.0}) {
+          Eigen::Vector3d corner, c_corner;
+          corner[axis] = sign * half[axis], c_corner[axis] = sign * c_half[axis];
+          corner[1 - axis] = s1 * half[1 - axis], c_corner[1 - axis] = s1 * c_half[1 - axis];
+          corner.z() = s2 * half.z(), c_corner.z() = s2 * c_half.z();
+          EXPECT_LT((c.world_T_object * c_corner - l.world_T_object * corner).norm(), 1e-12);
+          Eigen::Vector3d back = corner, c_back = c_corner;
+          back[axis] = -back[axis], c_back[axis] = -c_back[axis];
+          const Eigen::Vector3d moved = c.world_T_object * c_back - l.world_T_object * back;
+          EXPECT_NEAR(moved.norm(), 0.3 * box.extents[axis], 1e-12);
+        }
+      EXPECT_NEAR(c.dimensions[axis], 0.7 * box.extents[axis], 1e-15);
+      EXPECT_EQ(c.dimensions[1 - axis], l.dimensions[1 - axis]);
+      EXPECT_EQ(c.dimensions.z(), l.dimensions.z());
+      EXPECT_TRUE(c.world_T_object.linear().isApprox(l.world_T_object.linear()));
+      EXPECT_TRUE(c.camera_T_object.isApprox(box.world_T_camera.inverse() * c.world_T_object));
+    }
+  LiftedShape c;
+  EXPECT_FALSE(cuboidWithExtentAt(l, box.world_T_camera, 2, 1.0, 0.05, c));
+  EXPECT_FALSE(cuboidWithExtentAt(l, box.world_T_camera, 0, 0.5, 0.05, c));
+  EXPECT_FALSE(cuboidWithExtentAt(l, box.world_T_camera, 0, 1.0, NAN, c));
+  EXPECT_FALSE(cuboidWithExtentAt(l, box.world_T_camera, 0, 1.0, 0.0, c));
 }
 
 TEST(Detector, AnUnsupportedCuboidIsResizedToTheBoxItsEdgesShow) {
@@ -866,24 +929,8 @@ TEST(Detector, AFoldClosedAtAPrintedBandIsReReadAtItsShadingEdge) {
   // the shading does, and the fold is re-read there: within 1 cm and 10%. Shapes lifted right
   // stay right.
   forEachBenchView({{8, 0}, {13, 1}}, [](const test::BenchView& view) {
-    const std::string what = view.name();
-    auto matches = [&](bool fold) {
-      DetectorConfig config = stepBudgetConfig(60000);  // the boxes are found by then
-      config.fold_from_colour = fold;
-      return nearestCuboids(view, config);
-    };
-    const auto lifted = matches(false), reread = matches(true);
-    int band_cases = 0;
-    for (size_t k = 0; k < lifted.size(); ++k) {
-      if (!std::isfinite(lifted[k].first)) continue;
-      const bool accurate = lifted[k].first < 0.01 && lifted[k].second < 0.1;
-      const bool band = lifted[k].second > 0.2;
-      band_cases += band;
-      if (!accurate && !band) continue;
-      EXPECT_LT(reread[k].first, 0.01) << what << " object " << k;
-      EXPECT_LT(reread[k].second, 0.1) << what << " object " << k;
-    }
-    EXPECT_GE(band_cases, 1) << what;  // the lift the re-read is for
+    expectLiftsMended(view, &DetectorConfig::fold_from_colour, 60000, 0.2,
+                      &DetectorConfig::cuboid_from_support);
   });
 }
 
@@ -894,24 +941,8 @@ TEST(Detector, AFlapWhoseTopOvershootsIsResizedOnItsEdges) {
   // boxes keeping the seen side, the one whose edges the image shows is within 1 cm and 10%.
   // Shapes lifted right stay right.
   forEachBenchView({{0, 2}, {16, 3}}, [](const test::BenchView& view) {
-    const std::string what = view.name();
-    auto matches = [&](bool resize) {
-      DetectorConfig config = stepBudgetConfig(150000);  // both cubes are found by then
-      config.cuboid_from_support = resize;
-      return nearestCuboids(view, config);
-    };
-    const auto lifted = matches(false), resized = matches(true);
-    int overshoots = 0;
-    for (size_t k = 0; k < lifted.size(); ++k) {
-      if (!std::isfinite(lifted[k].first)) continue;
-      const bool accurate = lifted[k].first < 0.01 && lifted[k].second < 0.1;
-      const bool overshoot = lifted[k].first < 0.03 && lifted[k].second > 0.3;
-      overshoots += overshoot;
-      if (!accurate && !overshoot) continue;
-      EXPECT_LT(resized[k].first, 0.01) << what << " object " << k;
-      EXPECT_LT(resized[k].second, 0.1) << what << " object " << k;
-    }
-    EXPECT_GE(overshoots, 1) << what;  // the lift the resize is for
+    expectLiftsMended(view, &DetectorConfig::cuboid_from_support, 150000, 0.3,
+                      &DetectorConfig::fold_from_colour);
   });
 }
 

@@ -152,7 +152,7 @@ struct DetectorConfig {
   /// along them at under 70% of their samples is re-searched among the boxes keeping one of
   /// its seen vertical faces (that face's depth, its fold height) for the best-supported one
   /// (resizeCuboidOnEdgeSupport), and polished again. 0: off (needs polish_on_edges).
-  /// Playground at 400 ms, TPs within 1 cm and 10%: 380 -> 386 of 406.
+  /// Playground at 400 ms, TPs within 1 cm and 10%: 379 -> 385 of 405.
   int cuboid_from_support = 1;
   /// base_from_colour: a reported shape's height is re-read where its base shows the
   /// strongest colour contrast to the ground (polishBaseOnColour), not a change of brightness

@@ -976,6 +976,9 @@ EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& cam,
     const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
     const double len = (u1 - u0).norm();
     if (len < 10) continue;
+    // A box reaching far past the image (an edge nearly through the camera plane) is no view
+    // to judge; the bound also keeps the sample count small.
+    if (!(len <= 2.0 * (cam.width() + cam.height()))) return EdgeSupport{};
     const Eigen::Vector2d dir = (u1 - u0) / len, normal(-dir.y(), dir.x());
     const int kind = edge.silhouette ? 0 : 1;
     for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
@@ -997,7 +1000,9 @@ EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& cam,
 
 bool cuboidWithExtentAt(const LiftedShape& shape, const Isometry3d& world_T_camera, int axis,
                         double sign, double extent, LiftedShape& out) {
-  if (shape.type != ShapeType::Cuboid || (axis != 0 && axis != 1) || !(extent > 0)) return false;
+  if (shape.type != ShapeType::Cuboid || (axis != 0 && axis != 1) ||
+      (sign != 1.0 && sign != -1.0) || !(extent > 0) || !std::isfinite(extent))
+    return false;
   const double half = shape.dimensions[axis] / 2;
   Eigen::Vector3d centre_object = Eigen::Vector3d::Zero();
   centre_object[axis] = sign * (half - extent / 2);
@@ -1015,33 +1020,38 @@ bool resizeCuboidOnEdgeSupport(LiftedShape& shape, const Camera& cam,
   // Playground (polished boxes, 2 px, edgels along the edge): accurate flaps' silhouettes are
   // 95% above 0.75, their inner edges above 0.82; the inaccurate ones' quartiles 0.58-0.67.
   constexpr double kTrigger = 0.7, kMinGain = 0.1, kMaxPx = 2.0;
+  // The families, as multiples of the lifted extent and height, and their steps.
+  constexpr double kMinDepth = 0.4, kMaxDepth = 1.6, kDepthStep = 0.02;
+  constexpr double kMinFold = 0.5, kMaxFold = 2.0, kFoldStep = 0.025;
   const EdgeSupport lifted = cuboidEdgeSupport(shape, cam, lookup, kMaxPx);
+  if (!(lifted.all >= 0)) return false;  // nothing of it to judge
   if (!(lifted.silhouette < kTrigger || (lifted.inner >= 0 && lifted.inner < kTrigger)))
     return false;
   const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
-  // Within max_px a run of neighbouring members is equally supported; the mean distance to
-  // the paired edgels (at most 0.02 of score) picks the middle of such a run.
-  auto score = [&](const EdgeSupport& s) { return s.all - 0.01 * s.mean_px; };
+  // Within max_px a run of neighbouring members is supported alike; less 0.01 x the mean
+  // distance to the paired edgels (px, so at most 0.02), the middle of such a run scores best.
+  auto score = [](const EdgeSupport& s) { return s.all - 0.01 * s.mean_px; };
   const double needed = lifted.all + kMinGain;
   double best = -INFINITY;
   LiftedShape best_shape;
   auto consider = [&](const LiftedShape& c) {
     if (!(c.dimensions.minCoeff() >= min_extent_m)) return;
     const EdgeSupport s = cuboidEdgeSupport(c, cam, lookup, kMaxPx);
-    if (s.all >= needed && score(s) > best) best = score(s), best_shape = c;
+    if (s.all >= needed && score(s) > best) {
+      best = score(s);
+      best_shape = c;
+    }
   };
   for (int axis = 0; axis < 2; ++axis)
     for (const double sign : {-1.0, 1.0}) {
       if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
-      for (int step = 0; step <= 60; ++step) {
-        LiftedShape c;
-        if (cuboidWithExtentAt(shape, world_T_camera, axis, sign,
-                               (0.4 + 0.02 * step) * shape.dimensions[axis], c))
+      LiftedShape c;
+      for (double f = kMinDepth; f <= kMaxDepth + 1e-9; f += kDepthStep)
+        if (cuboidWithExtentAt(shape, world_T_camera, axis, sign, f * shape.dimensions[axis], c))
           consider(c);
-        if (cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign,
-                             (0.5 + 0.025 * step) * shape.dimensions.z(), c))
+      for (double f = kMinFold; f <= kMaxFold + 1e-9; f += kFoldStep)
+        if (cuboidWithFoldAt(shape, cam, world_T_camera, axis, sign, f * shape.dimensions.z(), c))
           consider(c);
-      }
     }
   if (!std::isfinite(best)) return false;
   shape = best_shape;  // a copy of `shape`: its reprojection error stays the lift's

@@ -152,18 +152,22 @@ bool polishFoldOnColour(LiftedShape& shape, const Camera& camera, const Isometry
                         const EdgelLookup& lookup, const ContactContrast& contrast,
                         double min_extent_m);
 
-/// Share of a cuboid's visible edges' samples (every 2 px, ends left out) that `lookup` pairs
-/// with an edgel running along them within max_px: silhouette edges, inner edges, all; -1 where
-/// there are none (all -1 when the box leaves the image plane). mean_px: the paired samples'
-/// mean distance to their edgels across the edge (pixels; 0 when none paired).
+/// Share of a cuboid's visible edges' samples (edges projected at least 10 px long, sampled
+/// every 2 px, their ends left out) that `lookup` pairs with an edgel running along them within
+/// max_px: silhouette edges, inner edges, all; -1 where there are none, all of them -1 when the
+/// box leaves the image plane or an edge projects longer than twice the image's width plus
+/// height. mean_px: the paired samples' mean distance to their edgels across the edge (pixels;
+/// 0 when none paired).
 struct EdgeSupport {
   double silhouette = -1, inner = -1, all = -1;
   double mean_px = 0;
 };
 EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& camera,
                               const EdgelLookup& lookup, double max_px);
-/// The cuboid that keeps `shape`'s vertical face (axis, sign) and everything else but its
-/// extent along `axis`, which becomes `extent` (metres).
+/// The cuboid that keeps `shape`'s vertical face (axis 0: x, 1: y; sign +1 / -1, object frame)
+/// where it is, and everything else but its extent along `axis`, which becomes `extent`
+/// (metres): the face's depth. False for a shape that is no cuboid, another axis or sign, or an
+/// extent that is not positive and finite.
 bool cuboidWithExtentAt(const LiftedShape& shape, const Isometry3d& world_T_camera, int axis,
                         double sign, double extent, LiftedShape& out);
 /// Re-searches a polished cuboid whose edges the image does not show. A lift fits only the
@@ -172,10 +176,12 @@ bool cuboidWithExtentAt(const LiftedShape& shape, const Isometry3d& world_T_came
 /// cuboidWithFoldAt). When under 70% of its silhouette samples or of its inner edges' samples
 /// have an edgel along them (cuboidEdgeSupport, within 2 px), the boxes that keep one of its
 /// seen vertical faces are scored by the same support: that face's depth 0.4 to 1.6 x the
-/// lifted extent (cuboidWithExtentAt) and its fold family at 0.5 to 2 x the lifted height. The
-/// best (ties: the least mean distance) becomes the shape when its support exceeds the lift's
-/// by 0.1 (every extent at least
-/// min_extent_m; reprojection_rms_px stays the lift's). Returns true when the shape moved.
+/// lifted extent in 2% steps (cuboidWithExtentAt) and its fold family at 0.5 to 2 x the lifted
+/// height in 2.5% steps. Of those whose share is at least 0.1 above the lift's (every extent at
+/// least min_extent_m), the one of the highest share less 0.01 x its mean edgel distance (px:
+/// the middle of a run of members within the 2 px) becomes the shape; reprojection_rms_px stays
+/// the lift's. Returns true when the shape moved; false also when nothing of the lift can be
+/// judged (no edge projects 10 px long).
 bool resizeCuboidOnEdgeSupport(LiftedShape& shape, const Camera& camera,
                                const Isometry3d& world_T_camera, const EdgelLookup& lookup,
                                double min_extent_m);

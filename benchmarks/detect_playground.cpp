@@ -92,8 +92,6 @@ int variantOf(const detector::DetectedShape& d) {
 enum FalseKind { kOtherKind = 0, kWrongSize = 1, kBackground = 2, kTrue = -1 };
 const char* const kFalseKindNames[3] = {"other kind", "wrong size", "background"};
 
-/// Greedy one-to-one matching (detections are ranked): same type, centre within 40% of the
-/// object's smaller footprint size. Returns, per detection, why it is false (kTrue if matched).
 /// Whether a detection is of the object's kind (cuboid, cylinder, cone).
 bool sameKind(const test::PlayObject& o, const detector::DetectedShape& d) {
   switch (o.shape) {
@@ -107,6 +105,8 @@ bool sameKind(const test::PlayObject& o, const detector::DetectedShape& d) {
   return false;
 }
 
+/// Greedy one-to-one matching (detections are ranked): same kind, centre within 40% of the
+/// object's smaller footprint size. Returns, per detection, why it is false (kTrue if matched).
 std::vector<int> matchDetections(const std::vector<detector::DetectedShape>& dets,
                                  const std::vector<test::PlayObject>& gt, int& tp, int& fp, int& fn,
                                  std::vector<Match>* gt_matches,

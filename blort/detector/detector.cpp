@@ -468,29 +468,19 @@ struct DetectionSession::State {
   /// outline runs where the image has no edges (a quad that closed over a neighbouring object
   /// or a ground pattern, a flap whose top overshoots) scores low.
   double outlineSupport(const LiftedShape& l) const {
-    const Camera& cam = detector->camera();
     const DetectorConfig& cfg = detector->config();
-    const Eigen::Vector3d half = l.dimensions / 2;
-    const Eigen::Vector3d eye = l.camera_T_object.inverse().translation();  // camera in object
     int all_hits = 0, all_samples = 0, unseen = 0;
-    for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
-      if (!edge.silhouette) continue;  // inner edges are not the outline
-      const Eigen::Vector3d p0 = edge.from.cwiseProduct(half), p1 = edge.to.cwiseProduct(half);
-      const Eigen::Vector3d c0 = l.camera_T_object * p0, c1 = l.camera_T_object * p1;
-      if (c0.z() < 1e-3 || c1.z() < 1e-3) return 0;
-      const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
-      const double len = (u1 - u0).norm();
-      if (len < 10) continue;  // too short to judge
-      const Eigen::Vector2d normal = Eigen::Vector2d(u0.y() - u1.y(), u1.x() - u0.x()) / len;
-      for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
-        const Eigen::Vector2d u = u0 + t * (u1 - u0);
-        ++all_samples;
-        if (nearEdgel(u, 3.0f))
-          ++all_hits;
-        else
-          unseen += contrastAcross(u, normal) < cfg.min_outline_contrast;
-      }
-    }
+    const bool judged =
+        sampleVisibleEdges(l, detector->camera(), true, 2.0, INFINITY,
+                           [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir, bool) {
+                             ++all_samples;
+                             if (nearEdgel(u, 3.0f))
+                               ++all_hits;
+                             else
+                               unseen += contrastAcross(u, Eigen::Vector2d(-dir.y(), dir.x())) <
+                                         cfg.min_outline_contrast;
+                           });
+    if (!judged) return 0;
     if (!all_samples) return 1.0;
     // Where the image shows no contrast across the outline (a dark side over its dark contact
     // shadow, two sides of one shade) no edge could have been seen: those samples do not

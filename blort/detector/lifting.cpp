@@ -580,7 +580,7 @@ void pairOutlineWithEdgels(const Eigen::VectorXd& p, const Camera& cam,
 }  // namespace
 
 std::vector<BoxEdge> visibleBoxEdges(const Eigen::Vector3d& half, const Eigen::Vector3d& eye) {
-  auto front = [&](int axis, double sign) { return sign * eye[axis] > half[axis]; };
+  auto front = [&](int axis, double sign) { return faceSeen(half, eye, axis, sign); };
   std::vector<BoxEdge> edges;
   for (int axis = 0; axis < 3; ++axis)
     for (int e = 0; e < 4; ++e) {
@@ -950,7 +950,7 @@ bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d&
   bool found = false;
   for (int axis = 0; axis < 2; ++axis)
     for (const double sign : {-1.0, 1.0}) {
-      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
+      if (!faceSeen(shape.dimensions / 2, eye, axis, sign)) continue;
       double support = 0, lifted = 0;
       if (!foldReading(shape, cam, lookup, contrast, axis, sign, support, lifted) ||
           !(lifted >= kMinLiftedContrast))
@@ -964,32 +964,22 @@ bool polishFoldOnColour(LiftedShape& shape, const Camera& cam, const Isometry3d&
 
 EdgeSupport cuboidEdgeSupport(const LiftedShape& shape, const Camera& cam,
                               const EdgelLookup& lookup, double max_px) {
-  EdgeSupport support;
-  const Eigen::Vector3d half = shape.dimensions / 2;
-  const Eigen::Vector3d eye = shape.camera_T_object.inverse().translation();
   int hits[2] = {0, 0}, samples[2] = {0, 0};
   double distance_sum = 0;
-  for (const BoxEdge& edge : visibleBoxEdges(half, eye)) {
-    const Eigen::Vector3d c0 = shape.camera_T_object * edge.from.cwiseProduct(half),
-                          c1 = shape.camera_T_object * edge.to.cwiseProduct(half);
-    if (c0.z() < 1e-3 || c1.z() < 1e-3) return EdgeSupport{};
-    const Eigen::Vector2d u0 = cam.project(c0), u1 = cam.project(c1);
-    const double len = (u1 - u0).norm();
-    if (len < 10) continue;
-    // A box reaching far past the image (an edge nearly through the camera plane) is no view
-    // to judge; the bound also keeps the sample count small.
-    if (!(len <= 2.0 * (cam.width() + cam.height()))) return EdgeSupport{};
-    const Eigen::Vector2d dir = (u1 - u0) / len, normal(-dir.y(), dir.x());
-    const int kind = edge.silhouette ? 0 : 1;
-    for (double t = 0.1; t <= 0.9; t += 2.0 / len) {
-      const Eigen::Vector2d u = u0 + t * (u1 - u0);
-      Eigen::Vector2d edgel;
-      ++samples[kind];
-      if (!lookup(u, dir, max_px, edgel)) continue;
-      ++hits[kind];
-      distance_sum += std::fabs(normal.dot(edgel - u));
-    }
-  }
+  // A box reaching far past the image (an edge nearly through the camera plane) is no view to
+  // judge; the bound also keeps the sample count small.
+  const bool judged = sampleVisibleEdges(
+      shape, cam, false, 2.0, 2.0 * (cam.width() + cam.height()),
+      [&](const Eigen::Vector2d& u, const Eigen::Vector2d& dir, bool silhouette) {
+        const int kind = silhouette ? 0 : 1;
+        Eigen::Vector2d edgel;
+        ++samples[kind];
+        if (!lookup(u, dir, max_px, edgel)) return;
+        ++hits[kind];
+        distance_sum += std::fabs(Eigen::Vector2d(-dir.y(), dir.x()).dot(edgel - u));
+      });
+  EdgeSupport support;
+  if (!judged) return support;
   support.silhouette = samples[0] ? double(hits[0]) / samples[0] : -1;
   support.inner = samples[1] ? double(hits[1]) / samples[1] : -1;
   const int total = samples[0] + samples[1];
@@ -1044,7 +1034,7 @@ bool resizeCuboidOnEdgeSupport(LiftedShape& shape, const Camera& cam,
   };
   for (int axis = 0; axis < 2; ++axis)
     for (const double sign : {-1.0, 1.0}) {
-      if (!(sign * eye[axis] > shape.dimensions[axis] / 2)) continue;  // a face turned away
+      if (!faceSeen(shape.dimensions / 2, eye, axis, sign)) continue;
       LiftedShape c;
       for (double f = kMinDepth; f <= kMaxDepth + 1e-9; f += kDepthStep)
         if (cuboidWithExtentAt(shape, world_T_camera, axis, sign, f * shape.dimensions[axis], c))

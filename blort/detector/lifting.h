@@ -50,6 +50,38 @@ struct BoxEdge {
 /// (both faces towards it) have silhouette = false. Along x, then y, then z.
 std::vector<BoxEdge> visibleBoxEdges(const Eigen::Vector3d& half, const Eigen::Vector3d& eye);
 
+/// True when a camera at `eye` (in the frame of a box centred at its origin with half extents
+/// `half`) sees the box's face on `axis` (0: x, 1: y, 2: z) at `sign` (+1 / -1) from the front.
+inline bool faceSeen(const Eigen::Vector3d& half, const Eigen::Vector3d& eye, int axis,
+                     double sign) {
+  return sign * eye[axis] > half[axis];
+}
+
+/// Calls sample(point, direction, silhouette) along the visible edges (visibleBoxEdges) of the
+/// cuboid `box` as they project, only its silhouette edges when silhouette_only: on the edges
+/// projected at least 10 px long, every step_px from 10% to 90% of their length, `direction`
+/// the edge's unit image direction. Returns false (after the samples taken so far) when such an
+/// edge has an end behind the camera or projects longer than max_len_px: no view to judge.
+template <class Sample>
+bool sampleVisibleEdges(const LiftedShape& box, const Camera& camera, bool silhouette_only,
+                        double step_px, double max_len_px, Sample&& sample) {
+  const Eigen::Vector3d half = box.dimensions / 2;
+  for (const BoxEdge& edge : visibleBoxEdges(half, box.camera_T_object.inverse().translation())) {
+    if (silhouette_only && !edge.silhouette) continue;
+    const Eigen::Vector3d c0 = box.camera_T_object * edge.from.cwiseProduct(half),
+                          c1 = box.camera_T_object * edge.to.cwiseProduct(half);
+    if (c0.z() < 1e-3 || c1.z() < 1e-3) return false;
+    const Eigen::Vector2d u0 = camera.project(c0), u1 = camera.project(c1);
+    const double len = (u1 - u0).norm();
+    if (len < 10) continue;
+    if (!(len <= max_len_px)) return false;
+    const Eigen::Vector2d dir = (u1 - u0) / len;
+    for (double t = 0.1; t <= 0.9; t += step_px / len)
+      sample(Eigen::Vector2d(u0 + t * (u1 - u0)), dir, edge.silhouette);
+  }
+  return true;
+}
+
 /// The image edgel an outline sample corresponds to: given a projected outline point and the
 /// outline's unit image direction there, sets `edgel` (pixels) and returns true when an edgel
 /// running along that direction lies within `max_px`.

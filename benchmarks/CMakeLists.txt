@@ -1,4 +1,4 @@
-# Benchmarks and peer runners (see benchmarks/README).
+# Benchmarks and peer runners (see README, "Benchmarks and accuracy").
 
 # ---- blort_visp_peer: ViSP vpMbGenericTracker peer (optional) ----
 # Benchmark-only: links ViSP (and, through it, OpenCV) and none of blort's libraries, so it

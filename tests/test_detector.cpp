@@ -657,8 +657,8 @@ TEST(Detector, RenderedCubeOnTheGroundIsDetectedAndLifted) {
     // Plain: within 1 cm and 10%. Textured: the print makes other quads compete with the true
     // faces. Here the first hypothesis (and the best of a full run as well) is a flap whose top
     // takes in the yellow upper band of a side, which has the top's colour: 65 x 83 x 59 mm as
-    // lifted, 65 x 85 x 57 mm polished on its edges (README, "Basic-shape detection": false
-    // and inaccurate lifts), hence 12 mm and 23% for it.
+    // lifted, 65 x 85 x 57 mm polished on its edges (docs/detector.md: false and
+    // inaccurate lifts), hence 12 mm and 23% for it.
     EXPECT_LT((d.world_T_object.translation() - gt).norm(), textured ? 0.012 : 0.01)
         << "textured " << textured;
     const double tol = textured ? 0.016 : 0.007;

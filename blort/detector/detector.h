@@ -116,7 +116,7 @@ struct DetectorConfig {
   /// it) must fit within this fraction of max_reprojection_px. Their fit has the fewest
   /// redundant observations (four top corners and one base point for six parameters), and
   /// real boxes fit them to 0.1-0.2 px where printed quads on the ground with a stray line
-  /// mostly reach 0.4-1.2 px (README, "Basic-shape detection", for the measured variants).
+  /// mostly reach 0.4-1.2 px (docs/detector.md, for the measured variants).
   double top_edge_reprojection_factor = 0.16;
   /// Rim-only cylinders (GroupingOptions::rim_only_cylinders): a top rim fixes a cylinder only
   /// up to its height, which is searched from min_size_m to max_size_m in 2% steps; each

@@ -14,9 +14,9 @@ namespace blort {
 /// Parameters of the flow measurement (TrackerConfig::flow, YAML keys flow_*).
 struct FlowConfig {
   /// Measure the motion by optical flow (false: the motion model only). Off by default: on
-  /// blort_eval's full suite at 4x200 it is no gain (boxes 94.8% without, 93.7% with; README,
-  /// "Optical-flow prediction"); `blort bench`'s box sequence at 2x50 / 3x100 / 4x300 /
-  /// 4x200: 77.3 / 96.0 / 93.3 / 98.0% of frames without, 92.0 / 83.3 / 97.3 / 83.3% with.
+  /// blort_eval's full suite at 4x200 it is no gain (boxes 94.8% without, 93.7% with;
+  /// docs/tracker.md, "Optical-flow prediction"); `blort bench`'s box sequence at 2x50 / 3x100 /
+  /// 4x300 / 4x200: 77.3 / 96.0 / 93.3 / 98.0% of frames without, 92.0 / 83.3 / 97.3 / 83.3% with.
   bool enabled = false;
   int max_points = 120;          ///< Shi-Tomasi corners tracked per object and frame
   double min_distance_px = 5;    ///< least distance between two corners (pixels)

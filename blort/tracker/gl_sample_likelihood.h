@@ -19,9 +19,9 @@ namespace blort {
 /// Why beside the tile-atlas GL path (GlLikelihood): that path rasterises the re-projected
 /// edge texture into every particle's tile, and the backward lookup of a one-pixel-wide edge
 /// texture at another pose loses edge texels, which pulls the estimate towards the
-/// representative pose (README, "The GL path"); forward-projecting the samples has no such
-/// resampling. Needs OpenGL 4.3 (compute shaders, shader storage buffers). The context must be
-/// current on the calling thread for every call after construction.
+/// representative pose (docs/tracker-measurements.md, "The GL path"); forward-projecting the
+/// samples has no such resampling. Needs OpenGL 4.3 (compute shaders, shader storage buffers). The
+/// context must be current on the calling thread for every call after construction.
 class GlSampleLikelihood : public Likelihood {
  public:
   /// Where the camera edges' strengths are looked up once per frame and coarseness (the

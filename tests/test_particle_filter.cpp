@@ -1,9 +1,12 @@
 // ParticleFilter on a synthetic likelihood: resampling, convergence, the wide re-search and the
-// alignment hook, without any rendering.
+// alignment hook, without any rendering; and the tracker configuration's range checks.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <numeric>
+#include <string>
+#include <vector>
 
 #include "blort/core/error.h"
 #include "blort/core/se3.h"
@@ -141,6 +144,40 @@ TEST(ParticleFilter, AlignmentIsKeptOnlyWhenItScoresBetter) {
       EXPECT_GT(rotationDistance(step.camera_T_object, far_away), 0.4);
   }
   EXPECT_EQ(calls, 2);
+}
+
+// A configuration file's out-of-range value is reported under the key the user wrote in the
+// YAML file, with the range it must lie in (a bare field name or a wrong range sends the user
+// looking for a key that does not exist).
+TEST(TrackerConfig, AnOutOfRangeValueIsRejectedUnderItsYamlKey) {
+  struct Case {
+    std::function<void(TrackerConfig&)> spoil;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {[](TrackerConfig& c) { c.filter.sigma_rotation_deg = 95; }, "filter_sigma_rotation_deg in"},
+      {[](TrackerConfig& c) { c.filter.sigma_translation_rel = -1; },
+       "filter_sigma_translation_rel in"},
+      {[](TrackerConfig& c) { c.filter.sigma_min_scale = 2; }, "filter_sigma_min_scale in"},
+      {[](TrackerConfig& c) { c.filter.weight_power = 100; }, "filter_weight_power in (0,100)"},
+      {[](TrackerConfig& c) { c.filter.weight_power = 0; }, "filter_weight_power in (0,100)"},
+      {[](TrackerConfig& c) { c.filter.velocity_damping = 1.5; }, "filter_velocity_damping in"},
+      {[](TrackerConfig& c) { c.camera_edges.spread_levels = 64; },
+       "camera_edges_spread_levels 0..63"},
+      {[](TrackerConfig& c) { c.camera_edges.coarse_spread_levels = 60; },
+       "camera_edges_coarse_spread_levels 0..59"},
+  };
+  for (const Case& k : cases) {
+    TrackerConfig config;
+    EXPECT_NO_THROW(config.validate());
+    k.spoil(config);
+    try {
+      config.validate();
+      ADD_FAILURE() << "accepted: " << k.message;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(k.message), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

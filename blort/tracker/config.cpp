@@ -106,15 +106,18 @@ void TrackerConfig::validate() const {
   };
   check(filter.iterations >= 1 && filter.iterations <= 20, "filter_iterations must be 1..20");
   check(filter.particles >= 2 && filter.particles <= 100000, "filter_particles must be 2..100000");
-  check(filter.sigma_rotation_deg >= 0 && filter.sigma_rotation_deg < 90, "sigma_rotation_deg");
+  check(filter.sigma_rotation_deg >= 0 && filter.sigma_rotation_deg < 90,
+        "filter_sigma_rotation_deg in [0,90)");
   check(filter.sigma_translation_rel >= 0 && filter.sigma_translation_rel < 10,
-        "sigma_translation_rel");
+        "filter_sigma_translation_rel in [0,10)");
   check(filter.anneal > 0 && filter.anneal <= 1, "filter_anneal must be in (0,1]");
-  check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1, "sigma_min_scale in [0,1]");
-  check(filter.weight_power > 0 && filter.weight_power < 100, "weight_power must be > 0");
+  check(filter.sigma_min_scale >= 0 && filter.sigma_min_scale <= 1,
+        "filter_sigma_min_scale in [0,1]");
+  check(filter.weight_power > 0 && filter.weight_power < 100, "filter_weight_power in (0,100)");
   check(filter.motion_model == "static" || filter.motion_model == "constant-velocity",
         "filter_motion_model is static|constant-velocity");
-  check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1, "velocity_damping in [0,1]");
+  check(filter.velocity_damping >= 0 && filter.velocity_damping <= 1,
+        "filter_velocity_damping in [0,1]");
   check(filter.refine_rounds >= 0 && filter.refine_rounds <= 50, "filter_refine_rounds 0..50");
   check(filter.search_iterations >= 0 && filter.search_iterations <= 20,
         "filter_search_iterations 0..20");
@@ -162,10 +165,11 @@ void TrackerConfig::validate() const {
         "quality_lost_drop must be in [0, quality_occluded_drop)");
   check(quality.lost_frames >= 1, "quality_lost_frames must be >= 1");
   check(quality.lost_drift_rel >= 0, "quality_lost_drift_rel must be >= 0");
-  check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64, "spread_levels 0..63");
+  check(camera_edges.spread_levels >= 0 && camera_edges.spread_levels < 64,
+        "camera_edges_spread_levels 0..63");
   check(geometry_edge_weight >= 0 && geometry_edge_weight <= 100, "geometry_edge_weight 0..100");
   check(camera_edges.coarse_spread_levels >= 0 && camera_edges.coarse_spread_levels < 60,
-        "coarse_spread_levels 0..59");
+        "camera_edges_coarse_spread_levels 0..59");
   check(max_model_edge_points >= 50, "max_model_edge_points must be >= 50");
   check(gl_max_tile_px == 0 || (gl_max_tile_px >= 8 && gl_max_tile_px <= 4096),
         "gl_max_tile_px must be 0 (automatic) or in 8..4096");

@@ -3,7 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <functional>
+#include <filesystem>
+#include <fstream>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "blort/core/error.h"
 #include "blort/core/se3.h"
 #include "blort/tracker/particle_filter.h"
+#include "support/test_util.h"
 
 namespace blort {
 namespace {
@@ -146,38 +148,49 @@ TEST(ParticleFilter, AlignmentIsKeptOnlyWhenItScoresBetter) {
   EXPECT_EQ(calls, 2);
 }
 
-// A configuration file's out-of-range value is reported under the key the user wrote in the
-// YAML file, with the range it must lie in (a bare field name or a wrong range sends the user
-// looking for a key that does not exist).
+// A configuration file's out-of-range value is reported with the file, the key as the file
+// spells it and the range it must lie in (a bare field name or a wrong range sends the user
+// looking for a key that does not exist). Both ends of each range are tried.
 TEST(TrackerConfig, AnOutOfRangeValueIsRejectedUnderItsYamlKey) {
+  const std::filesystem::path dir = test::freshTempDir("tracker_config_ranges");
   struct Case {
-    std::function<void(TrackerConfig&)> spoil;
-    std::string message;
+    std::string line;     // one key: value line of the file
+    std::string message;  // what the error must say
   };
   const std::vector<Case> cases = {
-      {[](TrackerConfig& c) { c.filter.sigma_rotation_deg = 95; }, "filter_sigma_rotation_deg in"},
-      {[](TrackerConfig& c) { c.filter.sigma_translation_rel = -1; },
-       "filter_sigma_translation_rel in"},
-      {[](TrackerConfig& c) { c.filter.sigma_min_scale = 2; }, "filter_sigma_min_scale in"},
-      {[](TrackerConfig& c) { c.filter.weight_power = 100; }, "filter_weight_power in (0,100)"},
-      {[](TrackerConfig& c) { c.filter.weight_power = 0; }, "filter_weight_power in (0,100)"},
-      {[](TrackerConfig& c) { c.filter.velocity_damping = 1.5; }, "filter_velocity_damping in"},
-      {[](TrackerConfig& c) { c.camera_edges.spread_levels = 64; },
-       "camera_edges_spread_levels 0..63"},
-      {[](TrackerConfig& c) { c.camera_edges.coarse_spread_levels = 60; },
-       "camera_edges_coarse_spread_levels 0..59"},
+      {"filter_sigma_rotation_deg: 95", "filter_sigma_rotation_deg in [0,90)"},
+      {"filter_sigma_rotation_deg: -1", "filter_sigma_rotation_deg in [0,90)"},
+      {"filter_sigma_translation_rel: -1", "filter_sigma_translation_rel in [0,10)"},
+      {"filter_sigma_min_scale: 2", "filter_sigma_min_scale in [0,1]"},
+      {"filter_weight_power: 100", "filter_weight_power in (0,100)"},
+      {"filter_weight_power: 0", "filter_weight_power in (0,100)"},
+      {"filter_velocity_damping: 1.5", "filter_velocity_damping in [0,1]"},
+      {"filter_velocity_damping: -0.1", "filter_velocity_damping in [0,1]"},
+      {"camera_edges_spread_levels: 64", "camera_edges_spread_levels 0..63"},
+      {"camera_edges_coarse_spread_levels: 60", "camera_edges_coarse_spread_levels 0..59"},
+      {"schedule_frame_budget_ms: -1", "schedule_frame_budget_ms in [0,100000)"},
+      {"schedule_frame_budget_ms: 100000", "schedule_frame_budget_ms in [0,100000)"},
+      {"filter_iterations: 0", "filter_iterations must be 1..20"},
+      {"filter_search_drop: 1.5", "filter_search_drop in [0,1]"},
   };
+  int index = 0;
   for (const Case& k : cases) {
-    TrackerConfig config;
-    EXPECT_NO_THROW(config.validate());
-    k.spoil(config);
+    const std::string path = (dir / ("bad" + std::to_string(index++) + ".yaml")).string();
+    std::ofstream(path) << "%YAML:1.0\n---\n" << k.line << "\n";
     try {
-      config.validate();
-      ADD_FAILURE() << "accepted: " << k.message;
+      TrackerConfig::load(path);
+      ADD_FAILURE() << "accepted: " << k.line;
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find(k.message), std::string::npos) << e.what();
+      const std::string what = e.what();
+      EXPECT_NE(what.find(path), std::string::npos) << what;
+      EXPECT_NE(what.find(k.message), std::string::npos) << what;
     }
   }
+  // Just inside the ranges loads.
+  const std::string fine = (dir / "fine.yaml").string();
+  std::ofstream(fine) << "%YAML:1.0\n---\nfilter_weight_power: 99\nfilter_velocity_damping: 1\n"
+                         "schedule_frame_budget_ms: 0\n";
+  EXPECT_DOUBLE_EQ(TrackerConfig::load(fine).filter.weight_power, 99);
 }
 
 }  // namespace

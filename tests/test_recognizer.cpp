@@ -249,7 +249,19 @@ TEST(RecognitionConfigs, RoundTripThroughYamlAndNameTheFileAndKeyOfBadValues) {
   expectErrorMentions([&] { RecognizerConfig::load(write("matcher.yaml", "matcher: lsh\n")); },
                       {"matcher.yaml", "matcher"});
   expectErrorMentions([&] { LearnConfig::load(write("bw.yaml", "codebook_bandwidth: -1\n")); },
-                      {"bw.yaml", "bandwidth"});
+                      {"bw.yaml", "invalid learn config: codebook_bandwidth must be in (0, 2)"});
+  // Range errors name the key as the file spells it, also for the nested groups' keys.
+  expectErrorMentions(
+      [&] { RecognizerConfig::load(write("inlier.yaml", "ransac_inlier_px: -1\n")); },
+      {"inlier.yaml", "invalid recognizer config: ransac_inlier_px must be > 0"});
+  expectErrorMentions(
+      [&] { RecognizerConfig::load(write("spacing.yaml", "outline_sample_spacing_px: 0.1\n")); },
+      {"spacing.yaml", "outline_sample_spacing_px must be >= 0.5"});
+  expectErrorMentions(
+      [&] { RecognizerConfig::load(write("layers.yaml", "features_octave_layers: 20\n")); },
+      {"layers.yaml", "features_octave_layers must be in 1..8"});
+  expectErrorMentions([&] { LearnConfig::load(write("zoom.yaml", "zoom_out_views: 9\n")); },
+                      {"zoom.yaml", "zoom_out_views must be in 0..4"});
   expectErrorMentions([&] { RecognizerConfig::load((dir / "missing.yaml").string()); },
                       {"missing.yaml", "cannot open"});
   expectErrorMentions([&] { RecognizerConfig::load(dir.string()); }, {"cannot open"});

@@ -18,12 +18,12 @@ bool allFinite(const cv::Mat& m) { return cv::checkRange(m, true, nullptr, -1e6,
 }  // namespace
 
 void CodebookConfig::validate() const {
-  if (!(bandwidth > 0 && bandwidth < 2)) throw Error("codebook.bandwidth must be in (0, 2)");
+  if (!(bandwidth > 0 && bandwidth < 2)) throw Error("codebook_bandwidth must be in (0, 2)");
   if (!(merge_fraction > 0 && merge_fraction <= 1))
-    throw Error("codebook.merge_fraction must be in (0, 1]");
-  if (max_iterations < 1) throw Error("codebook.max_iterations must be >= 1");
-  if (!(convergence > 0)) throw Error("codebook.convergence must be > 0");
-  if (!(location_merge_m >= 0)) throw Error("codebook.location_merge_m must be >= 0");
+    throw Error("codebook_merge_fraction must be in (0, 1]");
+  if (max_iterations < 1) throw Error("codebook_max_iterations must be >= 1");
+  if (!(convergence > 0)) throw Error("codebook_convergence must be > 0");
+  if (!(location_merge_m >= 0)) throw Error("codebook_location_merge_m must be >= 0");
 }
 
 cv::Mat squaredDistances(const cv::Mat& a, const cv::Mat& b) {

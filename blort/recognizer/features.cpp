@@ -37,14 +37,14 @@ cv::Mat stretchContrast(const cv::Mat& grey, const cv::Mat& mask, double fractio
 
 void FeatureConfig::validate() const {
   if (!(stretch_fraction >= 0 && stretch_fraction < 0.5))
-    throw Error("features.stretch_fraction must be in [0, 0.5)");
-  if (max_features < 0) throw Error("features.max_features must be >= 0");
-  if (octave_layers < 1 || octave_layers > 8) throw Error("features.octave_layers must be in 1..8");
+    throw Error("features_stretch_fraction must be in [0, 0.5)");
+  if (max_features < 0) throw Error("features_max_features must be >= 0");
+  if (octave_layers < 1 || octave_layers > 8) throw Error("features_octave_layers must be in 1..8");
   if (!(contrast_threshold > 0) || !std::isfinite(contrast_threshold))
-    throw Error("features.contrast_threshold must be > 0");
+    throw Error("features_contrast_threshold must be > 0");
   if (!(edge_threshold > 1) || !std::isfinite(edge_threshold))
-    throw Error("features.edge_threshold must be > 1");
-  if (!(sigma > 0) || !std::isfinite(sigma)) throw Error("features.sigma must be > 0");
+    throw Error("features_edge_threshold must be > 1");
+  if (!(sigma > 0) || !std::isfinite(sigma)) throw Error("features_sigma must be > 0");
 }
 
 ImageFeatures detectFeatures(const cv::Mat& image, const FeatureConfig& config,

@@ -92,23 +92,31 @@ bool explainsClearlyMore(const Camera& camera, const std::vector<cv::Point3d>& o
 }  // namespace
 
 void LearnConfig::validate() const {
-  features.validate();
-  codebook.validate();
-  if (!(max_view_angle_deg > 0 && max_view_angle_deg <= 90))
-    throw Error("learn.max_view_angle_deg must be in (0, 90]");
-  if (silhouette_margin_px < 0) throw Error("learn.silhouette_margin_px must be >= 0");
-  if (!(keyframe_min_angle_deg >= 0 && keyframe_min_angle_deg < 180))
-    throw Error("learn.keyframe_min_angle_deg must be in [0, 180)");
-  if (!(keyframe_min_confidence >= 0 && keyframe_min_confidence <= 1))
-    throw Error("learn.keyframe_min_confidence must be in [0, 1]");
-  if (!(sharpness_ratio >= 0)) throw Error("learn.sharpness_ratio must be >= 0");
-  if (sharpness_window < 1) throw Error("learn.sharpness_window must be >= 1");
-  if (adjust_rounds < 0) throw Error("learn.adjust_rounds must be >= 0");
-  if (zoom_out_views < 0 || zoom_out_views > 4) throw Error("learn.zoom_out_views must be in 0..4");
-  if (!(zoom_out_step > 0.1 && zoom_out_step < 1))
-    throw Error("learn.zoom_out_step must be in (0.1, 1)");
-  if (!(verify_min_gain >= 1) || !std::isfinite(verify_min_gain))
-    throw Error("learn.verify_min_gain must be >= 1");
+  // The checks name each field by its YAML key; the prefix says which file kind it belongs to.
+  const auto check_ranges = [this] {
+    features.validate();
+    codebook.validate();
+    if (!(max_view_angle_deg > 0 && max_view_angle_deg <= 90))
+      throw Error("max_view_angle_deg must be in (0, 90]");
+    if (silhouette_margin_px < 0) throw Error("silhouette_margin_px must be >= 0");
+    if (!(keyframe_min_angle_deg >= 0 && keyframe_min_angle_deg < 180))
+      throw Error("keyframe_min_angle_deg must be in [0, 180)");
+    if (!(keyframe_min_confidence >= 0 && keyframe_min_confidence <= 1))
+      throw Error("keyframe_min_confidence must be in [0, 1]");
+    if (!(sharpness_ratio >= 0)) throw Error("sharpness_ratio must be >= 0");
+    if (sharpness_window < 1) throw Error("sharpness_window must be >= 1");
+    if (adjust_rounds < 0) throw Error("adjust_rounds must be >= 0");
+    if (zoom_out_views < 0 || zoom_out_views > 4) throw Error("zoom_out_views must be in 0..4");
+    if (!(zoom_out_step > 0.1 && zoom_out_step < 1))
+      throw Error("zoom_out_step must be in (0.1, 1)");
+    if (!(verify_min_gain >= 1) || !std::isfinite(verify_min_gain))
+      throw Error("verify_min_gain must be >= 1");
+  };
+  try {
+    check_ranges();
+  } catch (const Error& e) {
+    throw Error(std::string("invalid learn config: ") + e.what());
+  }
 }
 
 ObjectLearner::ObjectLearner(const Camera& camera, const Mesh& mesh, const LearnConfig& config)

@@ -72,7 +72,8 @@ struct LearnConfig {
   bool correct_tracker = false;
   double sharpness_ratio = 0.7;
   int sharpness_window = 9;
-  void validate() const;  ///< throws blort::Error naming the bad field
+  /// Throws blort::Error naming the bad field by its YAML key, with the range it must lie in.
+  void validate() const;
   /// Reads a YAML file (flat keys: features_*, codebook_* and the field names above; any
   /// subset) and validates it; throws blort::Error naming file and key.
   static LearnConfig load(const std::string& path);

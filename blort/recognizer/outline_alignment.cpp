@@ -21,14 +21,12 @@ constexpr int kMaxRoundsPerStep = 40;
 
 void OutlineAlignmentConfig::validate() const {
   if (!(min_truncation_px > 0 && truncation_px >= min_truncation_px))
-    throw Error("outline alignment: need truncation_px >= min_truncation_px > 0");
-  if (!(anchor_truncation_px > 0))
-    throw Error("outline alignment: anchor_truncation_px must be > 0");
-  if (!(outline_weight > 0)) throw Error("outline alignment: outline_weight must be > 0");
-  if (!(sample_spacing_px >= 0.5))
-    throw Error("outline alignment: sample_spacing_px must be >= 0.5");
+    throw Error("need outline_truncation_px >= outline_min_truncation_px > 0");
+  if (!(anchor_truncation_px > 0)) throw Error("outline_anchor_truncation_px must be > 0");
+  if (!(outline_weight > 0)) throw Error("outline_weight must be > 0");
+  if (!(sample_spacing_px >= 0.5)) throw Error("outline_sample_spacing_px must be >= 0.5");
   if (!(final_step_px > 0 && initial_step_px >= final_step_px))
-    throw Error("outline alignment: need initial_step_px >= final_step_px > 0");
+    throw Error("need outline_initial_step_px >= outline_final_step_px > 0");
 }
 
 /// Per orientation bin, the distance (pixels) from each pixel of a region of interest to the

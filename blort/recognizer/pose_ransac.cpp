@@ -75,11 +75,11 @@ int drawNear(const std::vector<int>& near, const std::vector<double>& weights, s
 }  // namespace
 
 void PoseRansacConfig::validate() const {
-  if (!(inlier_px > 0)) throw Error("recognizer.inlier_px must be > 0");
-  if (!(eta0 > 0 && eta0 < 1)) throw Error("recognizer.eta0 must be in (0, 1)");
-  if (max_iterations < 1) throw Error("recognizer.max_iterations must be >= 1");
-  if (!(local_sampling_px >= 0)) throw Error("recognizer.local_sampling_px must be >= 0");
-  if (keep < 1) throw Error("pose RANSAC keep must be >= 1");
+  if (!(inlier_px > 0)) throw Error("ransac_inlier_px must be > 0");
+  if (!(eta0 > 0 && eta0 < 1)) throw Error("ransac_eta0 must be in (0, 1)");
+  if (max_iterations < 1) throw Error("ransac_max_iterations must be >= 1");
+  if (!(local_sampling_px >= 0)) throw Error("ransac_local_sampling_px must be >= 0");
+  if (keep < 1) throw Error("ransac_keep must be >= 1");
 }
 
 PoseRansac::PoseRansac(const Camera& camera, const PoseRansacConfig& config)

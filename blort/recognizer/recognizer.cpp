@@ -42,26 +42,32 @@ cv::Mat rootSift(const cv::Mat& descriptors) {
 }  // namespace
 
 void RecognizerConfig::validate() const {
-  features.validate();
-  if (matcher != "flann" && matcher != "brute")
-    throw Error("recognizer.matcher must be 'flann' or 'brute', not '" + matcher + "'");
-  if (!(ratio > 0 && ratio <= 1)) throw Error("recognizer.ratio must be in (0, 1]");
-  if (flann_trees < 1 || flann_checks < 1)
-    throw Error("recognizer.flann_trees/checks must be >= 1");
-  if (max_candidates < 1) throw Error("recognizer.max_candidates must be >= 1");
-  ransac.validate();
-  if (!(polish_px >= 0)) throw Error("recognizer.polish_px must be >= 0");
-  if (!(rematch_ratio >= 0 && rematch_ratio <= 1))
-    throw Error("recognizer.rematch_ratio must be in [0, 1]");
-  if (min_inliers < 4) throw Error("recognizer.min_inliers must be >= 4");
-  if (!(min_confidence >= 0 && min_confidence <= 1))
-    throw Error("recognizer.min_confidence must be in [0, 1]");
-  outline.validate();
-  if (!(outline_min_gain >= 0 && outline_min_gain <= 1))
-    throw Error("recognizer.outline_min_gain must be in [0, 1]");
-  if (max_instances < 1) throw Error("recognizer.max_instances must be >= 1");
-  if (!(max_overlap >= 0 && max_overlap <= 1))
-    throw Error("recognizer.max_overlap must be in [0, 1]");
+  // The checks name each field by its YAML key; the prefix says which file kind it belongs to.
+  const auto check_ranges = [this] {
+    features.validate();
+    if (matcher != "flann" && matcher != "brute")
+      throw Error("matcher must be 'flann' or 'brute', not '" + matcher + "'");
+    if (!(ratio > 0 && ratio <= 1)) throw Error("ratio must be in (0, 1]");
+    if (flann_trees < 1 || flann_checks < 1)
+      throw Error("flann_trees and flann_checks must be >= 1");
+    if (max_candidates < 1) throw Error("max_candidates must be >= 1");
+    ransac.validate();
+    if (!(polish_px >= 0)) throw Error("polish_px must be >= 0");
+    if (!(rematch_ratio >= 0 && rematch_ratio <= 1)) throw Error("rematch_ratio must be in [0, 1]");
+    if (min_inliers < 4) throw Error("min_inliers must be >= 4");
+    if (!(min_confidence >= 0 && min_confidence <= 1))
+      throw Error("min_confidence must be in [0, 1]");
+    outline.validate();
+    if (!(outline_min_gain >= 0 && outline_min_gain <= 1))
+      throw Error("outline_min_gain must be in [0, 1]");
+    if (max_instances < 1) throw Error("max_instances must be >= 1");
+    if (!(max_overlap >= 0 && max_overlap <= 1)) throw Error("max_overlap must be in [0, 1]");
+  };
+  try {
+    check_ranges();
+  } catch (const Error& e) {
+    throw Error(std::string("invalid recognizer config: ") + e.what());
+  }
 }
 
 /// A recognisable object: geometry for the silhouette, entries for matching.

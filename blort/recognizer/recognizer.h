@@ -73,7 +73,8 @@ struct RecognizerConfig {
   /// Seed of RANSAC and of the FLANN trees (cv::theRNG() is set to seed + object index while
   /// each index is built, then restored): results do not depend on what ran before.
   unsigned seed = 1;
-  void validate() const;  ///< throws blort::Error naming the bad field
+  /// Throws blort::Error naming the bad field by its YAML key, with the range it must lie in.
+  void validate() const;
   /// Reads a YAML file (flat keys: features_*, ransac_* and the field names above; any subset,
   /// the rest keep their defaults) and validates it; throws blort::Error naming file and key.
   static RecognizerConfig load(const std::string& path);

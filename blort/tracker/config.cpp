@@ -154,7 +154,7 @@ void TrackerConfig::validate() const {
   check(flow.min_inlier_ratio >= 0 && flow.min_inlier_ratio <= 1, "flow_min_inlier_ratio in [0,1]");
   check(flow.min_information >= 0, "flow_min_information must be >= 0");
   check(schedule.frame_budget_ms >= 0 && schedule.frame_budget_ms < 1e5,
-        "schedule_frame_budget_ms must be >= 0");
+        "schedule_frame_budget_ms in [0,100000)");
   check(schedule.min_particles >= 2 && schedule.min_particles <= schedule.max_particles &&
             schedule.max_particles <= 100000,
         "schedule_min_particles / schedule_max_particles: need 2 <= min <= max <= 100000");

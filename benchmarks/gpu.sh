@@ -4,8 +4,8 @@
 # GPU-relevant tests (GL contexts, renderer, GL likelihoods against the reference and the CPU
 # backend, GL-backend tracking) and `blort bench` through both GL paths (the compute-shader
 # sample evaluation, the default on a GPU, and the tile atlas), and writes
-# everything to OUT_DIR (default gpu-out/): gpu.md (the tables for the README), bench.csv,
-# fig10.png, tests.log.
+# everything to OUT_DIR (default gpu-out/): gpu.md (the tables for README.md and
+# docs/tracker-measurements.md), bench.csv, fig10.png, tests.log.
 #
 #   benchmarks/gpu.sh [OUT_DIR]
 #

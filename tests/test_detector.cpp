@@ -83,6 +83,14 @@ struct SyntheticBox {
   Eigen::Vector3d eyeInObject() const {
     return (world_T_object.inverse() * world_T_camera).translation();
   }
+  /// Its vertical faces the camera sees (faceSeen): (axis, sign) in the box's frame.
+  std::vector<std::pair<int, double>> seenSides() const {
+    std::vector<std::pair<int, double>> sides;
+    for (int axis = 0; axis < 2; ++axis)
+      for (const double sign : {-1.0, 1.0})
+        if (faceSeen(extents / 2, eyeInObject(), axis, sign)) sides.push_back({axis, sign});
+    return sides;
+  }
   /// The box as a lifted shape that is exactly right.
   LiftedShape exactLift() const {
     LiftedShape l;
@@ -738,51 +746,48 @@ TEST(Detector, TheFoldFamilyKeepsTheFrontsBaseAndTheTopsFarEdge) {
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
   const LiftedShape l = box.exactLift();
-  const Eigen::Vector3d eye = box.eyeInObject(), half = box.extents / 2;
-  int faces = 0;
-  for (int axis = 0; axis < 2; ++axis)
-    for (const double sign : {-1.0, 1.0}) {
-      if (!(sign * eye[axis] > half[axis])) continue;
-      ++faces;
-      // Ends of the front's bottom edge and of the top's far edge, in the object frame of `c`.
-      auto ends = [&](const LiftedShape& c, bool far_top) {
-        const Eigen::Vector3d h = c.dimensions / 2;
-        Eigen::Vector3d a(0, 0, far_top ? h.z() : -h.z());
-        a[axis] = (far_top ? -sign : sign) * h[axis];
-        Eigen::Vector3d b = a;
-        a[1 - axis] = -h[1 - axis];
-        b[1 - axis] = h[1 - axis];
-        return std::pair{c.world_T_object * a, c.world_T_object * b};
-      };
-      for (const double f : {0.6, 1.0, 1.7}) {
-        LiftedShape c;
-        ASSERT_TRUE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, f * box.extents.z(), c));
-        EXPECT_NEAR(c.dimensions.z(), f * box.extents.z(), 1e-12);
-        EXPECT_NEAR(c.dimensions[1 - axis], box.extents[1 - axis], 1e-12);
-        EXPECT_NEAR(c.world_T_object.translation().z(), c.dimensions.z() / 2, 1e-12);
-        EXPECT_LT(
-            (c.camera_T_object.matrix() - (w_T_c.inverse() * c.world_T_object).matrix()).norm(),
-            1e-9);
-        const auto [b0, b1] = ends(l, false);
-        const auto [c0, c1] = ends(c, false);
-        EXPECT_LT((c0 - b0).norm() + (c1 - b1).norm(), 1e-9) << f;  // the same bottom edge
-        const auto [t0, t1] = ends(l, true);
-        const auto [u0, u1] = ends(c, true);
-        // The far top edge on the image line where it was (a box of this yaw and width cannot
-        // keep its ends too: they slide along it).
-        const Eigen::Vector2d p0 = projectWorld(cam, w_T_c, t0), p1 = projectWorld(cam, w_T_c, t1);
-        const Eigen::Vector2d n = Eigen::Vector2d(p0.y() - p1.y(), p1.x() - p0.x()).normalized();
-        for (const Eigen::Vector3d& u : {u0, u1})
-          EXPECT_LT(std::fabs(n.dot(projectWorld(cam, w_T_c, u) - p0)), 1e-6) << f;
-        if (f == 1.0) {
-          EXPECT_LT((c.dimensions - l.dimensions).norm(), 1e-9);
-        }
-      }
-      // Far above the camera's reach the far edge's view ray never gets that high.
+  const auto sides = box.seenSides();
+  EXPECT_EQ(sides.size(), 2u);  // the generic view sees two sides
+  for (const auto& side : sides) {
+    const int axis = side.first;  // plain locals: the lambda below captures them
+    const double sign = side.second;
+    // Ends of the front's bottom edge and of the top's far edge, in the object frame of `c`.
+    auto ends = [&](const LiftedShape& c, bool far_top) {
+      const Eigen::Vector3d h = c.dimensions / 2;
+      Eigen::Vector3d a(0, 0, far_top ? h.z() : -h.z());
+      a[axis] = (far_top ? -sign : sign) * h[axis];
+      Eigen::Vector3d b = a;
+      a[1 - axis] = -h[1 - axis];
+      b[1 - axis] = h[1 - axis];
+      return std::pair{c.world_T_object * a, c.world_T_object * b};
+    };
+    for (const double f : {0.6, 1.0, 1.7}) {
       LiftedShape c;
-      EXPECT_FALSE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, 5.0, c));
+      ASSERT_TRUE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, f * box.extents.z(), c));
+      EXPECT_NEAR(c.dimensions.z(), f * box.extents.z(), 1e-12);
+      EXPECT_NEAR(c.dimensions[1 - axis], box.extents[1 - axis], 1e-12);
+      EXPECT_NEAR(c.world_T_object.translation().z(), c.dimensions.z() / 2, 1e-12);
+      EXPECT_LT((c.camera_T_object.matrix() - (w_T_c.inverse() * c.world_T_object).matrix()).norm(),
+                1e-9);
+      const auto [b0, b1] = ends(l, false);
+      const auto [c0, c1] = ends(c, false);
+      EXPECT_LT((c0 - b0).norm() + (c1 - b1).norm(), 1e-9) << f;  // the same bottom edge
+      const auto [t0, t1] = ends(l, true);
+      const auto [u0, u1] = ends(c, true);
+      // The far top edge on the image line where it was (a box of this yaw and width cannot
+      // keep its ends too: they slide along it).
+      const Eigen::Vector2d p0 = projectWorld(cam, w_T_c, t0), p1 = projectWorld(cam, w_T_c, t1);
+      const Eigen::Vector2d n = Eigen::Vector2d(p0.y() - p1.y(), p1.x() - p0.x()).normalized();
+      for (const Eigen::Vector3d& u : {u0, u1})
+        EXPECT_LT(std::fabs(n.dot(projectWorld(cam, w_T_c, u) - p0)), 1e-6) << f;
+      if (f == 1.0) {
+        EXPECT_LT((c.dimensions - l.dimensions).norm(), 1e-9);
+      }
     }
-  EXPECT_EQ(faces, 2);  // the generic view sees two sides
+    // Far above the camera's reach the far edge's view ray never gets that high.
+    LiftedShape c;
+    EXPECT_FALSE(cuboidWithFoldAt(l, cam, w_T_c, axis, sign, 5.0, c));
+  }
 }
 
 TEST(Detector, TheFoldMovesToTheEdgedLineOfPureShading) {
@@ -887,15 +892,12 @@ TEST(Detector, AnUnsupportedCuboidIsResizedToTheBoxItsEdgesShow) {
   const Camera& cam = box.cam;
   const Isometry3d& w_T_c = box.world_T_camera;
   const LiftedShape truth = box.exactLift();
-  const Eigen::Vector3d eye = box.eyeInObject(), half = box.extents / 2;
   const EdgelLookup lookup = segmentLookup(visibleEdgeSegments(truth, cam));
   LiftedShape same = truth;
   EXPECT_FALSE(resizeCuboidOnEdgeSupport(same, cam, w_T_c, lookup, 0.015));
   EXPECT_EQ(same.dimensions, truth.dimensions);
   int cases = 0;
-  for (int axis = 0; axis < 2; ++axis) {
-    const double sign = eye[axis] > half[axis] ? 1 : -1;
-    if (!(sign * eye[axis] > half[axis])) continue;  // that face is not seen
+  for (const auto& [axis, sign] : box.seenSides()) {
     LiftedShape deep, low;
     ASSERT_TRUE(cuboidWithExtentAt(truth, w_T_c, axis, sign, 1.6 * box.extents[axis], deep));
     ASSERT_TRUE(cuboidWithFoldAt(truth, cam, w_T_c, axis, sign, 0.7 * box.extents.z(), low));
